@@ -1,0 +1,29 @@
+# Budgets of the escape searches that produce the robustness labels (tooluse-label).
+# Budgets are counted in cost evaluations (collision checks), not seconds, so that a label is a pure
+# function of (config, seed, sample index): interrupted and resumed runs reproduce the same rows.
+search:
+  resolution: 3 mm          # point displacement between checks along an edge
+  k: 12                     # nearest neighbours per roadmap node
+  initial_uniform: 1500     # uniform samples in the first round
+  initial_local: 600        # samples around the start in the first round
+  round_samples: 1500       # samples per refinement round
+  patience: 3               # rounds without improvement before stopping
+  min_rounds: 2
+  tol_rel: 0.005            # improvement that counts, relative to the escape energy
+  max_evals: 150000         # cost evaluations per label (the budget)
+  max_nodes: 30000
+  time_cap: 120 s           # safety cap only; never reached with the budgets above
+
+pcc:
+  tol: 0.5 mm               # ε_min must be this much below the start clearance to count as partially caged
+
+sampling:
+  max_draws: 20000          # rejection draws per start before giving up on a collision-free one
+
+# Per-task overrides of the `search` keys.
+tasks:
+  TapePulling: {}
+  FishScooping:
+    resolution: 4 mm
+  ScissorsHanging:
+    resolution: 2 mm

@@ -1,0 +1,18 @@
+# Learned robustness metric: training (paper §VI-C defaults) and the unified metrics (Eq. 5, 6).
+training:
+  lr: 4.0e-5
+  weight_decay: 1.0e-4
+  batch_size: 32
+  epochs: 200
+  early_stopping_patience: 40     # epochs without a better validation loss (0 = off)
+  split: [0.8, 0.1, 0.1]          # train / validation / test fractions, seeded
+  seed: 0
+
+# Eq. (5): Q̊_mee = Q_max if q̂_c >= q_thres else Q̂_mee.
+# Eq. (6): Q̊_pcc = (Q'_max + Q̂_pcc) if q̂_pc >= q'_thres else 0.
+# Q_max is a "high robustness" value above every finite label of the task (J); Q'_max an offset
+# larger than every clearance (m), so that any partial cage scores above no cage at all.
+unified:
+  TapePulling:  {q_thres: 0.5, Q_max: 0.2 J, q_thres_pcc: 0.5, Q_max_pcc: 5 cm}
+  FishScooping: {q_thres: 0.5, Q_max: 0.3 J, q_thres_pcc: 0.5, Q_max_pcc: 5 cm}
+  ScissorsHanging: {q_thres: 0.5, Q_max: 0.2 J, q_thres_pcc: 0.5, Q_max_pcc: 5 cm}

@@ -1,0 +1,54 @@
+# Tape Pulling (paper §VII): a Franka Panda pulls a tape roll lying flat on the table from out of its
+# reach into a reachable region, using one of three tools. World frame: table top at z = 0, robot base
+# at x = -0.615 m, the pull goes toward -x.
+name: TapePulling
+env_id: TapePulling-v1
+robot: panda
+object: tape_roll
+tools: [cloth_hanger, umbrella, mug_tree]
+default_tool: umbrella
+
+sim:
+  sim_freq: 500 Hz
+  control_freq: 100 Hz
+  max_episode_steps: 100
+
+# s_obj: the roll's (x, y, yaw) on the table (SE(2)); sampled around the tool's work frame.
+object_space:
+  base: se2
+  z: 2.45 cm               # roll centre height when lying flat (half its 4.8 cm height + 0.5 mm)
+  bounds:
+    x: [-8 cm, 8 cm]
+    y: [-8 cm, 8 cm]
+    yaw: [-180 deg, 180 deg]
+
+# s_tool: the tool frame's (x, y, yaw) in the world; z, roll, pitch fixed by the nominal pose.
+tool_space:
+  pose: {p: [0.55, 0.0, 0.004], rpy: [0, 0, 0]}
+  variables:
+    x: [0.25, 0.95]
+    y: [-0.30, 0.30]
+    yaw: [-60 deg, 60 deg]
+
+# E = F_p v·(x, y): while pulled toward -x the roll's friction drags it toward +x relative to the
+# tool, i.e. the field's force -F_p v points along +x. F_p = mu m g with mu 0.5, m 0.15 kg.
+energy:
+  gravity: 9.81 m/s^2
+  pull: {force: 0.74 N, direction: [-1, 0]}
+
+escape:
+  beyond: 25 cm            # roll centre this far from the tool's work frame: no longer held
+
+# --- simulator (maniskill_tooluse/tasks) ---------------------------------------------------------
+scene:
+  table: {x: [-0.45, 1.25], y: [-0.60, 0.60], thickness: 5 cm}   # top at z = 0, in front of the robot base
+  robot_base: [-0.615, 0.0, 0.0]
+  floor_z: -0.75 m
+  # The roll's start: out of the Panda's reach, beyond every tool's nominal pose (x = 0.55 m).
+  object_start: {x: 0.72, y: 0.0, jitter_xy: 2 cm, jitter_yaw: 180 deg}
+
+goal:
+  x_max: 0.45 m            # success: roll centre pulled to x <= x_max (|y| <= y_max), still lying flat
+  y_max: 0.30 m
+  target: [0.40, 0.0]      # the planner's goal position s_obj^G of the roll centre (x, y)
+  flat_tolerance: 1 cm     # centre height within this of its resting height, axis within 10 deg of vertical

@@ -1,0 +1,202 @@
+"""YAML configs, validated on load: every error names the file and the dotted key.
+
+Numbers may be written in SI (``0.055``) or as a quantity with a unit (``5.5 cm``, ``150 g``,
+``30 deg``), so the YAML states its units; accessors return SI values (metres, kilograms, radians,
+newtons, seconds).
+
+A :class:`ConfigNode` is read through its accessors (``req``, ``opt``, ``node`` …); ``done()`` then
+rejects any key that nobody read, so a misspelt key is an error rather than a silently ignored value.
+"""
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+from typing import Any, Iterable
+
+import yaml
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def config_dir() -> Path:
+    """``$TOOLUSE_CONFIG_DIR`` if set, else the repository's ``configs/``."""
+    return Path(os.environ.get("TOOLUSE_CONFIG_DIR", REPO_ROOT / "configs"))
+
+
+class ConfigError(ValueError):
+    """A config file is missing, malformed, or has a wrong/missing/unknown key."""
+
+    def __init__(self, file: str | os.PathLike, key: str, message: str):
+        self.file, self.key = str(file), key
+        where = f"{file}: key '{key}'" if key else f"{file}"
+        super().__init__(f"{where}: {message}")
+
+
+# unit -> factor to SI
+UNITS = {
+    "m": 1.0, "cm": 1e-2, "mm": 1e-3,
+    "kg": 1.0, "g": 1e-3,
+    "rad": 1.0, "deg": 3.141592653589793 / 180.0,
+    "N": 1.0, "s": 1.0, "ms": 1e-3, "Hz": 1.0,
+    "kg/m^3": 1.0, "g/cm^3": 1000.0,
+    "N*m/rad": 1.0, "N*m*s/rad": 1.0, "m/s": 1.0, "m/s^2": 1.0, "rad/s": 1.0, "J": 1.0,
+}
+_QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z][A-Za-z*/^0-9]*)?\s*$")
+
+
+def parse_quantity(value: Any) -> float:
+    """SI float from a number or a ``"<number> <unit>"`` string; raises ValueError otherwise."""
+    if isinstance(value, bool):
+        raise ValueError(f"expected a number, got {value!r}")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str):
+        m = _QUANTITY.match(value)
+        if m:
+            unit = m.group(2)
+            if unit is None:
+                return float(m.group(1))
+            if unit in UNITS:
+                return float(m.group(1)) * UNITS[unit]
+            raise ValueError(f"unknown unit {unit!r} in {value!r}; known units: {', '.join(UNITS)}")
+    raise ValueError(f"expected a number or '<number> <unit>', got {value!r}")
+
+
+class ConfigNode:
+    """A mapping from a YAML file with typed, validated accessors."""
+
+    def __init__(self, data: Any, file: str | os.PathLike, path: str = ""):
+        if not isinstance(data, dict):
+            raise ConfigError(file, path, f"expected a mapping, got {type(data).__name__}")
+        self.data, self.file, self.path = data, str(file), path
+        self._read: set[str] = set()
+
+    # --- helpers ----------------------------------------------------------------------------
+    def key(self, k: str) -> str:
+        return f"{self.path}.{k}" if self.path else k
+
+    def error(self, k: str, message: str) -> ConfigError:
+        return ConfigError(self.file, self.key(k) if k else self.path, message)
+
+    def __contains__(self, k: str) -> bool:
+        return k in self.data
+
+    def keys(self) -> list[str]:
+        return list(self.data)
+
+    def _convert(self, k: str, v: Any, kind, choices, lo, hi, length):
+        try:
+            if kind is float:
+                out = parse_quantity(v)
+            elif kind is int:
+                if isinstance(v, bool) or not isinstance(v, int):
+                    raise ValueError(f"expected an integer, got {v!r}")
+                out = v
+            elif kind is bool:
+                if not isinstance(v, bool):
+                    raise ValueError(f"expected true or false, got {v!r}")
+                out = v
+            elif kind is str:
+                if not isinstance(v, str):
+                    raise ValueError(f"expected a string, got {v!r}")
+                out = v
+            elif kind == "vec":
+                if not isinstance(v, (list, tuple)):
+                    raise ValueError(f"expected a list of numbers, got {v!r}")
+                out = [parse_quantity(x) for x in v]
+                if length is not None and len(out) != length:
+                    raise ValueError(f"expected {length} numbers, got {len(out)}")
+            elif kind == "strs":
+                if not isinstance(v, (list, tuple)) or not all(isinstance(x, str) for x in v):
+                    raise ValueError(f"expected a list of strings, got {v!r}")
+                out = list(v)
+            elif kind is Any:
+                out = v
+            else:
+                raise TypeError(f"unsupported config kind {kind!r}")
+        except ValueError as e:
+            raise self.error(k, str(e)) from None
+        if choices is not None:
+            vals = out if isinstance(out, list) else [out]
+            for x in vals:
+                if x not in choices:
+                    raise self.error(k, f"{x!r} is not allowed; allowed: {', '.join(map(str, choices))}")
+        for x in out if isinstance(out, list) else [out]:
+            if lo is not None and isinstance(x, (int, float)) and x < lo:
+                raise self.error(k, f"{x!r} is below the minimum {lo}")
+            if hi is not None and isinstance(x, (int, float)) and x > hi:
+                raise self.error(k, f"{x!r} is above the maximum {hi}")
+        return out
+
+    # --- accessors --------------------------------------------------------------------------
+    def req(self, k: str, kind=float, *, choices: Iterable | None = None, min=None, max=None, length=None):
+        """A required value of ``kind`` (float, int, bool, str, "vec", "strs" or Any)."""
+        self._read.add(k)
+        if k not in self.data:
+            raise self.error(k, "is missing")
+        return self._convert(k, self.data[k], kind, choices, min, max, length)
+
+    def opt(self, k: str, default, kind=float, *, choices: Iterable | None = None, min=None, max=None, length=None):
+        """An optional value; ``default`` when absent."""
+        self._read.add(k)
+        if k not in self.data or self.data[k] is None:
+            return default
+        return self._convert(k, self.data[k], kind, choices, min, max, length)
+
+    def range(self, k: str) -> tuple[float, float]:
+        """A ``[low, high]`` pair with low <= high."""
+        lo, hi = self.req(k, "vec", length=2)
+        if lo > hi:
+            raise self.error(k, f"range [{lo}, {hi}] has low > high")
+        return lo, hi
+
+    def node(self, k: str, optional: bool = False) -> "ConfigNode | None":
+        self._read.add(k)
+        if k not in self.data:
+            if optional:
+                return None
+            raise self.error(k, "is missing")
+        return ConfigNode(self.data[k], self.file, self.key(k))
+
+    def nodes(self, k: str) -> list["ConfigNode"]:
+        """A list of mappings."""
+        self._read.add(k)
+        v = self.data.get(k)
+        if not isinstance(v, list):
+            raise self.error(k, "expected a list of mappings")
+        return [ConfigNode(x, self.file, f"{self.key(k)}[{i}]") for i, x in enumerate(v)]
+
+    def done(self) -> None:
+        """Raise on keys that were never read (misspelt or unsupported)."""
+        extra = [k for k in self.data if k not in self._read]
+        if extra:
+            known = ", ".join(sorted(self._read)) or "(none)"
+            raise self.error(extra[0], f"is not a known key here; known keys: {known}")
+
+
+def load_yaml(path: str | os.PathLike) -> ConfigNode:
+    """Parse a YAML file into a :class:`ConfigNode` (ConfigError if missing or malformed)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(path, "", "file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ConfigError(path, "", f"is not valid YAML: {e}") from None
+    return ConfigNode(data if data is not None else {}, path)
+
+
+def available(kind: str) -> list[str]:
+    """Names of the configs in ``configs/<kind>/`` (e.g. kind='tools')."""
+    d = config_dir() / kind
+    return sorted(p.stem for p in d.glob("*.yaml")) if d.is_dir() else []
+
+
+def load_named(kind: str, name: str) -> ConfigNode:
+    """``configs/<kind>/<name>.yaml``; an unknown name lists the allowed ones."""
+    names = available(kind)
+    if name not in names:
+        singular = kind[:-1] if kind.endswith("s") else kind
+        raise KeyError(f"unknown {singular} {name!r}; allowed: {', '.join(names) or '(none)'}")
+    return load_yaml(config_dir() / kind / f"{name}.yaml")

@@ -1,0 +1,102 @@
+"""Rigid transforms in numpy, batched over leading axes.
+
+Conventions (shared with SAPIEN/ManiSkill): quaternions are ``wxyz``; poses are 4x4 homogeneous
+matrices ``T`` mapping child-frame points to parent-frame points (``p_parent = T @ p_child``).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) from unit quaternions (..., 4) in wxyz order."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    r = np.empty(q.shape[:-1] + (3, 3))
+    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    r[..., 0, 1] = 2 * (x * y - w * z)
+    r[..., 0, 2] = 2 * (x * z + w * y)
+    r[..., 1, 0] = 2 * (x * y + w * z)
+    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    r[..., 1, 2] = 2 * (y * z - w * x)
+    r[..., 2, 0] = 2 * (x * z - w * y)
+    r[..., 2, 1] = 2 * (y * z + w * x)
+    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+def matrix_to_quat(r: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) wxyz with w >= 0 from rotation matrices (..., 3, 3) (vectorized;
+    each row uses the numerically safest of the four standard formulas)."""
+    r = np.asarray(r, dtype=float)
+    m = r.reshape(-1, 3, 3)
+    m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
+    cand = np.stack([
+        np.stack([1 + m00 + m11 + m22, m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]], 1),
+        np.stack([m[:, 2, 1] - m[:, 1, 2], 1 + m00 - m11 - m22, m[:, 0, 1] + m[:, 1, 0], m[:, 0, 2] + m[:, 2, 0]], 1),
+        np.stack([m[:, 0, 2] - m[:, 2, 0], m[:, 0, 1] + m[:, 1, 0], 1 - m00 + m11 - m22, m[:, 1, 2] + m[:, 2, 1]], 1),
+        np.stack([m[:, 1, 0] - m[:, 0, 1], m[:, 0, 2] + m[:, 2, 0], m[:, 1, 2] + m[:, 2, 1], 1 - m00 - m11 + m22], 1),
+    ], 1)
+    # The largest diagonal term (4 w², 4 x², 4 y² or 4 z²) picks the formula; that row is 4·q·q_k.
+    pick = np.argmax(np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], 1), 1)
+    out = cand[np.arange(len(m)), pick]
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    out *= np.where(out[:, :1] < 0, -1.0, 1.0)
+    return out.reshape(r.shape[:-2] + (4,))
+
+
+def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """wxyz quaternion(s) (..., 4) of the extrinsic x-y-z rotation ``Rz(yaw) Ry(pitch) Rx(roll)``
+    (angles may be arrays of one shape)."""
+    roll, pitch, yaw = (np.asarray(a, dtype=float) for a in (roll, pitch, yaw))
+    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
+    return np.stack([
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ], axis=-1)
+
+
+def make_pose(p=(0.0, 0.0, 0.0), q=(1.0, 0.0, 0.0, 0.0)) -> np.ndarray:
+    """4x4 pose from a position (metres) and a wxyz quaternion; both may be batched."""
+    p = np.asarray(p, dtype=float)
+    q = np.asarray(q, dtype=float)
+    batch = np.broadcast_shapes(p.shape[:-1], q.shape[:-1])
+    t = np.zeros(batch + (4, 4))
+    t[..., :3, :3] = quat_to_matrix(q)
+    t[..., :3, 3] = p
+    t[..., 3, 3] = 1.0
+    return t
+
+
+def rot_x(angle) -> np.ndarray:
+    """4x4 rotations about the local x axis by ``angle`` (radians, may be an array)."""
+    a = np.asarray(angle, dtype=float)
+    t = np.zeros(a.shape + (4, 4))
+    c, s = np.cos(a), np.sin(a)
+    t[..., 0, 0] = 1.0
+    t[..., 1, 1] = c
+    t[..., 1, 2] = -s
+    t[..., 2, 1] = s
+    t[..., 2, 2] = c
+    t[..., 3, 3] = 1.0
+    return t
+
+
+def invert(t: np.ndarray) -> np.ndarray:
+    """Inverse of rigid 4x4 poses (batched)."""
+    out = np.zeros_like(t)
+    rt = np.swapaxes(t[..., :3, :3], -1, -2)
+    out[..., :3, :3] = rt
+    out[..., :3, 3] = -np.einsum("...ij,...j->...i", rt, t[..., :3, 3])
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def transform_points(t: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Apply poses (..., 4, 4) to points (..., N, 3)."""
+    return np.einsum("...ij,...nj->...ni", t[..., :3, :3], pts) + t[..., None, :3, 3]

@@ -1,0 +1,73 @@
+"""Network inputs from configurations: ``(tool variables, object state) -> features``.
+
+The paper's input is the object's and the tool's configurations. We feed the tool's variables as they
+are and the object's root pose *relative to the tool's work frame* (every energy field and the
+collision geometry are invariant to a common translation, so this is the part the label depends on),
+with rotations in a continuous form: (cos, sin) of the yaw for SE(2), the first two columns of the
+rotation matrix (the 6-D representation) for SE(3); joint angles as they are (radians).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry.pieces import Body
+from ..geometry.transforms import invert
+from ..robustness.cspace import ObjectCSpace
+from ..robustness.dataset import column_names
+from ..tasks.spec import TaskSpec
+
+
+class FeatureMap:
+    """Feature map of one task–tool pair; ``fm(tool_values (B, k), obj_states (B, d)) -> (B, F)``."""
+
+    def __init__(self, spec: TaskSpec, tool: Body, space: ObjectCSpace):
+        self.spec, self.space = spec, space
+        self.work_local = tool.info.get("frames", {}).get("work", np.eye(4))
+        self.tool_cols, self.obj_cols = column_names(spec, space)
+        names = list(self.tool_cols)
+        if space.base == "se2":
+            names += ["rel_x", "rel_y", "rel_cos_yaw", "rel_sin_yaw"]
+        else:
+            names += ["rel_x", "rel_y", "rel_z"] + [f"rel_r{i}{j}" for j in range(2) for i in range(3)]
+        names += [f"j{i}" for i in range(space.dof)]
+        self.names = names
+
+    @property
+    def width(self) -> int:
+        return len(self.names)
+
+    def check(self, tool_values: np.ndarray, obj_states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t = np.asarray(tool_values, dtype=float)
+        o = np.asarray(obj_states, dtype=float)
+        if t.ndim == 1:
+            t = t.reshape(1, -1) if len(self.tool_cols) else t.reshape(-1, 0)
+        if o.ndim == 1:
+            o = o[None]
+        if t.shape[1] != len(self.tool_cols):
+            raise ValueError(f"tool configuration has {t.shape[1]} columns; expected {len(self.tool_cols)}: "
+                             f"{', '.join(self.tool_cols) or '(none)'}")
+        if o.shape[1] != len(self.obj_cols):
+            raise ValueError(f"object state has {o.shape[1]} columns; expected {len(self.obj_cols)}: {', '.join(self.obj_cols)}")
+        if len(t) not in (len(o), 1) and t.shape[1]:
+            raise ValueError(f"{len(t)} tool configurations for {len(o)} object states")
+        if not (np.isfinite(t).all() and np.isfinite(o).all()):
+            raise ValueError("configurations contain NaN or infinite values")
+        return t, o
+
+    def __call__(self, tool_values: np.ndarray, obj_states: np.ndarray) -> np.ndarray:
+        t, o = self.check(tool_values, obj_states)
+        n = len(o)
+        work = self.spec.tool_space.pose(t if t.shape[1] else np.zeros((1, 0))) @ self.work_local
+        if len(work) == 1:
+            work = np.broadcast_to(work, (n, 4, 4))
+        rel = invert(work) @ self.space.root_poses(o)
+        parts = [np.broadcast_to(t, (n, t.shape[1]))]
+        if self.space.base == "se2":
+            parts.append(rel[:, :2, 3])
+            parts.append(np.stack([rel[:, 0, 0], rel[:, 1, 0]], 1))
+        else:
+            parts.append(rel[:, :3, 3])
+            parts.append(rel[:, :3, :2].transpose(0, 2, 1).reshape(n, 6))
+        if self.space.dof:
+            parts.append(o[:, self.space.n_root:])
+        return np.concatenate(parts, 1).astype(np.float32)

@@ -1,0 +1,63 @@
+"""The paper's network (§VI-B): three hidden layers 128-128-64, each Linear → ReLU → BatchNorm, a
+sigmoid cage-status head and a linear value head; and its inference form with the batch norms folded
+into the following linear layers (numpy, float32), which answers a CMA-ES population in one product.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+HIDDEN = (128, 128, 64)
+
+
+class RobustnessMLP(nn.Module):
+    """``forward(x) -> (status logit (B,), normalized value (B,))``; x is already normalized."""
+
+    def __init__(self, n_in: int, hidden=HIDDEN):
+        super().__init__()
+        layers, prev = [], n_in
+        for h in hidden:
+            layers += [nn.Linear(prev, h), nn.ReLU(), nn.BatchNorm1d(h)]
+            prev = h
+        self.body = nn.Sequential(*layers)
+        self.status = nn.Linear(prev, 1)
+        self.value = nn.Linear(prev, 1)
+
+    def forward(self, x: torch.Tensor):
+        h = self.body(x)
+        return self.status(h).squeeze(-1), self.value(h).squeeze(-1)
+
+
+class FoldedMLP:
+    """Eval-mode network as plain matrices: ReLU(x W1 + b1) → … with every BatchNorm's affine map folded
+    into the next layer. Same outputs as ``RobustnessMLP.eval()`` up to float32 rounding."""
+
+    def __init__(self, net: RobustnessMLP):
+        net = net.eval()
+        mods = list(net.body)
+        self.layers = []
+        scale = shift = None
+        with torch.no_grad():
+            for i in range(0, len(mods), 3):
+                lin, bn = mods[i], mods[i + 2]
+                w = lin.weight.double().numpy().T.copy()
+                b = lin.bias.double().numpy().copy()
+                if scale is not None:  # previous BN: h' = h * scale + shift feeds this layer
+                    b = b + shift @ w
+                    w = w * scale[:, None]
+                self.layers.append((w.astype(np.float32), b.astype(np.float32)))
+                g = bn.weight.double().numpy() / np.sqrt(bn.running_var.double().numpy() + bn.eps)
+                scale, shift = g, bn.bias.double().numpy() - bn.running_mean.double().numpy() * g
+            wh = torch.cat([net.status.weight, net.value.weight]).double().numpy().T
+            bh = torch.cat([net.status.bias, net.value.bias]).double().numpy()
+            self.head = ((wh * scale[:, None]).astype(np.float32), (bh + shift @ wh).astype(np.float32))
+
+    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        h = np.asarray(x, np.float32)
+        for w, b in self.layers:
+            h = h @ w
+            h += b
+            np.maximum(h, 0, out=h)
+        out = h @ self.head[0] + self.head[1]
+        return out[:, 0], out[:, 1]

@@ -1,0 +1,112 @@
+"""Batched robustness queries for the planner: one call answers a whole CMA-ES population × time steps
+for one tool, on the CPU, without autograd (folded numpy network).
+
+    model = RobustnessModel.for_pair("ScissorsHanging", "treble_hook", "mee")
+    pred = model(tool_values, obj_states)        # pred.status, pred.value, pred.unified, all (B,)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..config import config_dir, load_yaml
+from ..geometry.registry import load_object, load_tool
+from ..robustness.cspace import ObjectCSpace
+from ..tasks.spec import load_task
+from .features import FeatureMap
+from .model import FoldedMLP, RobustnessMLP
+from .train import model_path
+
+
+@dataclass(frozen=True)
+class Unified:
+    """Eq. (5)/(6) constants: status threshold and the high value (J for MEE, m offset for PCC)."""
+
+    q_thres: float
+    q_max: float
+
+
+def load_unified(task: str, metric: str, path=None) -> Unified:
+    c = load_yaml(path or config_dir() / "metric.yaml")
+    c.node("training")
+    u = c.node("unified")
+    spec = load_task(task)
+    node = u.node(spec.name)
+    vals = {k: node.req(k, float, min=0) for k in ("q_thres", "Q_max", "q_thres_pcc", "Q_max_pcc")}
+    node.done()
+    for k in vals:
+        if k.startswith("q_thres") and vals[k] > 1:
+            raise node.error(k, f"must lie in [0, 1], got {vals[k]}")
+    if metric == "mee":
+        return Unified(vals["q_thres"], vals["Q_max"])
+    return Unified(vals["q_thres_pcc"], vals["Q_max_pcc"])
+
+
+@dataclass
+class Prediction:
+    status: np.ndarray    # q̂: probability of complete cage (MEE) / partial cage (PCC)
+    value: np.ndarray     # Q̂ (J for MEE, m for PCC)
+    unified: np.ndarray   # Q̊ of Eq. (5) / (6)
+
+
+class RobustnessModel:
+    """A trained network for one task–tool pair and metric, with its feature map and normalization."""
+
+    def __init__(self, checkpoint: dict, path: str = ""):
+        info = checkpoint["info"]
+        self.info, self.path = info, path
+        self.task, self.tool, self.metric = info["task"], info["tool"], info["metric"]
+        spec = load_task(self.task)
+        space = ObjectCSpace(load_object(spec.object), spec.object_space.base, spec.object_space.z,
+                             spec.object_space.joint_bounds)
+        self.features = FeatureMap(spec, load_tool(self.tool), space)
+        if self.features.names != info["features"]:
+            raise ValueError(f"{path}: the checkpoint's features {info['features']} differ from the task's "
+                             f"{self.features.names}; retrain with `tooluse-train`")
+        self.net = RobustnessMLP(checkpoint["n_in"])
+        self.net.load_state_dict(checkpoint["state_dict"])
+        self.net.eval()
+        n = checkpoint["norm"]
+        self.x_mean = np.asarray(n["x_mean"], np.float32)
+        self.x_std = np.asarray(n["x_std"], np.float32)
+        self.v_mean, self.v_std = float(n["v_mean"]), float(n["v_std"])
+        self.folded = FoldedMLP(self.net)
+        self.unified_cfg = load_unified(self.task, self.metric)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "RobustnessModel":
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"no model file at {path}; train it with `tooluse-train` (see README)")
+        return cls(torch.load(path, map_location="cpu", weights_only=False), str(path))
+
+    @classmethod
+    def for_pair(cls, task: str, tool: str, metric: str, root=None) -> "RobustnessModel":
+        spec = load_task(task)
+        if metric not in ("mee", "pcc"):
+            raise ValueError(f"unknown metric {metric!r}; allowed: mee, pcc")
+        return _cached(spec.name, spec.check_tool(tool), metric, str(root) if root else None)
+
+    def predict_features(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        xn = (np.asarray(x, np.float32) - self.x_mean) / self.x_std
+        logit, v = self.folded(xn)
+        return 1.0 / (1.0 + np.exp(-logit)), v * self.v_std + self.v_mean
+
+    def unified(self, status: np.ndarray, value: np.ndarray) -> np.ndarray:
+        u = self.unified_cfg
+        if self.metric == "mee":
+            return np.where(status >= u.q_thres, u.q_max, value)
+        return np.where(status >= u.q_thres, u.q_max + value, 0.0)
+
+    def __call__(self, tool_values: np.ndarray, obj_states: np.ndarray) -> Prediction:
+        p, v = self.predict_features(self.features(tool_values, obj_states))
+        return Prediction(p, v, self.unified(p, v))
+
+
+@lru_cache(maxsize=64)
+def _cached(task: str, tool: str, metric: str, root: str | None) -> RobustnessModel:
+    return RobustnessModel.load(model_path(task, tool, metric, root))

@@ -1,0 +1,85 @@
+"""``tooluse-train --report``: test-set scores of every shipped model, a markdown table and, per task,
+violin plots of |Q̂ − Q| (the paper's Fig. 7) under ``models/<task>/report/``."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..config import REPO_ROOT
+from ..tasks.spec import load_task, task_names
+from .train import model_path
+
+UNITS = {"mee": (1e-3, "mJ"), "pcc": (1e-3, "mm")}
+
+
+def _load_info(path: Path) -> dict:
+    return torch.load(path, map_location="cpu", weights_only=False)["info"]
+
+
+def write_report(root=None) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    root = Path(root) if root is not None else REPO_ROOT / "models"
+    lines = [
+        "# Learned robustness metric: held-out test scores",
+        "",
+        "One network per object–tool pair and metric (paper §VI-B), trained with `tooluse-train --all`",
+        "on the shipped label datasets (80/10/10 seeded split). Status accuracy is of q̂ ≥ 0.5 against the",
+        "label; the value MAE is over the test rows whose value is defined (MEE: not completely caged; PCC:",
+        "partially caged), next to the standard deviation of those labels (MAE/std: 1 = no better than",
+        "predicting the mean).",
+        "",
+        "| task | tool | metric | test rows | status acc. | caged frac. | value rows | value MAE | label std | MAE/std |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for task in task_names():
+        errs = {}
+        for tool in load_task(task).tools:
+            for metric in ("mee", "pcc"):
+                p = model_path(task, tool, metric, root)
+                if not p.exists():
+                    continue
+                info = _load_info(p)
+                s = info["scores"]["test"]
+                unit, uname = UNITS[metric]
+                ratio = s["value_mae"] / s["value_std"] if s["value_std"] and s["value_std"] > 0 else float("nan")
+                lines.append(
+                    f"| {task} | {tool} | {metric.upper()} | {s['n']} | {s['status_accuracy']:.3f} | {s['caged_fraction']:.2f} | "
+                    f"{s['value_n']} | {s['value_mae'] / unit:.2f} {uname} | {s['value_std'] / unit:.2f} {uname} | {ratio:.2f} |")
+                errs[(tool, metric)] = np.asarray(s["abs_errors"]) / unit
+        for metric in ("mee", "pcc"):
+            data = [(tool, e) for (tool, m), e in errs.items() if m == metric and len(e) > 1]
+            if not data:
+                continue
+            fig, ax = plt.subplots(figsize=(1.8 + 1.6 * len(data), 3.2))
+            parts = ax.violinplot([e for _, e in data], showextrema=False, showmedians=False)
+            for body in parts["bodies"]:
+                body.set_alpha(0.6)
+            for i, (_, e) in enumerate(data, start=1):
+                q1, med, q3 = np.percentile(e, [25, 50, 75])
+                iqr = q3 - q1
+                lo, hi = max(e.min(), q1 - 1.5 * iqr), min(e.max(), q3 + 1.5 * iqr)
+                ax.vlines(i, lo, hi, color="k", lw=1)
+                ax.vlines(i, q1, q3, color="k", lw=5)
+                ax.hlines(med, i - 0.08, i + 0.08, color="w", lw=2)
+            ax.set_xticks(range(1, len(data) + 1), [t for t, _ in data])
+            ax.set_ylabel(f"|Q̂ − Q| ({UNITS[metric][1]})")
+            ax.set_title(f"{task}: {metric.upper()} prediction error (test split)")
+            fig.tight_layout()
+            out = root / task / "report" / f"{metric}_abs_error_violin.png"
+            out.parent.mkdir(parents=True, exist_ok=True)
+            fig.savefig(out, dpi=120)
+            plt.close(fig)
+            lines.append("")
+            lines.append(f"![{task} {metric}]({task}/report/{metric}_abs_error_violin.png)")
+    path = root / "README.md"
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    os.replace(tmp, path)
+    return path

@@ -1,0 +1,205 @@
+"""Training one network per object–tool pair and metric (``tooluse-train``).
+
+Loss = BCE(q̂, q) + SmoothL1(Q̂, Q) on the samples whose value is defined (MEE: not completely caged;
+PCC: partially caged). Inputs are standardized with training-set statistics and values with their
+mean/std; both are stored with the weights. The split (train/validation/test) is a seeded permutation;
+the checkpoint keeps the epoch with the best validation loss.
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..config import REPO_ROOT, config_dir, load_yaml
+from ..geometry.registry import load_object, load_tool
+from ..robustness.cspace import ObjectCSpace
+from ..robustness.dataset import dataset_path, read_dataset
+from ..tasks.spec import load_task
+from .features import FeatureMap
+from .model import RobustnessMLP
+
+
+@dataclass
+class TrainConfig:
+    lr: float = 4e-5
+    weight_decay: float = 1e-4
+    batch_size: int = 32
+    epochs: int = 200
+    patience: int = 40
+    split: tuple = (0.8, 0.1, 0.1)
+    seed: int = 0
+
+
+def load_train_config(path=None) -> TrainConfig:
+    c = load_yaml(path or config_dir() / "metric.yaml")
+    t = c.node("training")
+    split = t.req("split", "vec", length=3, min=0)
+    if abs(sum(split) - 1) > 1e-6:
+        raise t.error("split", f"fractions must sum to 1, got {sum(split)}")
+    cfg = TrainConfig(lr=t.req("lr", float, min=0), weight_decay=t.req("weight_decay", float, min=0),
+                      batch_size=t.req("batch_size", int, min=1), epochs=t.req("epochs", int, min=1),
+                      patience=t.req("early_stopping_patience", int, min=0), split=tuple(split),
+                      seed=t.req("seed", int))
+    t.done()
+    c.node("unified")  # validated by query.load_unified
+    c.done()
+    return cfg
+
+
+def value_mask(metric: str, caged: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """Where the value label is defined: MEE when not completely caged, PCC when partially caged."""
+    defined = np.isfinite(value)
+    return defined & (~caged if metric == "mee" else caged)
+
+
+def model_path(task: str, tool: str, metric: str, root=None) -> Path:
+    root = Path(root) if root is not None else REPO_ROOT / "models"
+    return root / task / tool / f"{metric}.pt"
+
+
+def load_arrays(task: str, tool: str, metric: str, data_root=None):
+    """(feature map, X, caged, value, provenance) of a pair's dataset."""
+    spec = load_task(task)
+    path = dataset_path(spec.name, spec.check_tool(tool), metric, data_root)
+    if not path.exists():
+        raise FileNotFoundError(f"no dataset at {path}; make it with `tooluse-label --task {spec.name} "
+                                f"--tool {tool} --metric {metric}`")
+    table, meta = read_dataset(path)
+    obj = load_object(spec.object)
+    space = ObjectCSpace(obj, spec.object_space.base, spec.object_space.z, spec.object_space.joint_bounds)
+    fm = FeatureMap(spec, load_tool(tool), space)
+    cols = table.to_pydict()
+    tv = np.stack([cols[c] for c in fm.tool_cols], 1) if fm.tool_cols else np.zeros((table.num_rows, 0))
+    ov = np.stack([cols[c] for c in fm.obj_cols], 1)
+    x = fm(tv, ov)
+    caged = np.asarray(cols["caged"], bool)
+    value = np.asarray(cols["value"], float)
+    meta = dict(meta, path=str(path.relative_to(REPO_ROOT)) if path.is_relative_to(REPO_ROOT) else str(path))
+    meta.pop("configs", None)
+    return fm, x, caged, value, meta
+
+
+def split_indices(n: int, split, seed: int):
+    perm = np.random.default_rng(seed).permutation(n)
+    a = int(round(split[0] * n))
+    b = a + int(round(split[1] * n))
+    return perm[:a], perm[a:b], perm[b:]
+
+
+def scores(net: RobustnessMLP, norm: dict, x: np.ndarray, caged: np.ndarray, value: np.ndarray, metric: str) -> dict:
+    """Status accuracy and value MAE (label units) on a set, with the labels' spread."""
+    net.eval()
+    with torch.no_grad():
+        logit, v = net(torch.from_numpy((x - norm["x_mean"]) / norm["x_std"]).float())
+    p = torch.sigmoid(logit).numpy()
+    v = v.numpy() * norm["v_std"] + norm["v_mean"]
+    m = value_mask(metric, caged, value)
+    err = np.abs(v[m] - value[m])
+    return {
+        "n": int(len(x)), "status_accuracy": float(((p >= 0.5) == caged).mean()) if len(x) else float("nan"),
+        "caged_fraction": float(caged.mean()) if len(x) else float("nan"),
+        "value_n": int(m.sum()), "value_mae": float(err.mean()) if m.any() else float("nan"),
+        "value_median_ae": float(np.median(err)) if m.any() else float("nan"),
+        "value_std": float(value[m].std()) if m.any() else float("nan"),
+        "abs_errors": err.astype(float).tolist(),
+    }
+
+
+def train_arrays(x: np.ndarray, caged: np.ndarray, value: np.ndarray, metric: str, cfg: TrainConfig,
+                 progress: bool = True, desc: str = "train"):
+    """Train on arrays; returns (net, normalization, {train, val, test} scores, history)."""
+    from tqdm import tqdm
+
+    torch.manual_seed(cfg.seed)
+    tr, va, te = split_indices(len(x), cfg.split, cfg.seed)
+    x_mean, x_std = x[tr].mean(0), x[tr].std(0) + 1e-6
+    m_tr = value_mask(metric, caged[tr], value[tr])
+    vals = value[tr][m_tr]
+    v_mean = float(vals.mean()) if len(vals) else 0.0
+    v_std = float(vals.std()) + 1e-9 if len(vals) > 1 else 1.0
+    norm = {"x_mean": x_mean.astype(np.float32), "x_std": x_std.astype(np.float32), "v_mean": v_mean, "v_std": v_std}
+
+    def tensors(idx):
+        xx = torch.from_numpy(((x[idx] - x_mean) / x_std).astype(np.float32))
+        cc = torch.from_numpy(caged[idx].astype(np.float32))
+        vm = value_mask(metric, caged[idx], value[idx])
+        vv = torch.from_numpy(np.where(vm, (np.nan_to_num(value[idx], posinf=0, neginf=0) - v_mean) / v_std, 0).astype(np.float32))
+        return xx, cc, vv, torch.from_numpy(vm)
+
+    xt, ct, vt, mt = tensors(tr)
+    xv, cv, vv, mv = tensors(va)
+    net = RobustnessMLP(x.shape[1])
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    bce, sl1 = nn.BCEWithLogitsLoss(), nn.SmoothL1Loss(reduction="sum")
+
+    def loss_of(xx, cc, vv, mm):
+        logit, v = net(xx)
+        loss = bce(logit, cc)
+        if mm.any():
+            loss = loss + sl1(v[mm], vv[mm]) / len(xx)
+        return loss
+
+    best, best_state, since, history = np.inf, None, 0, []
+    bar = tqdm(range(cfg.epochs), desc=desc, disable=not progress, leave=False)
+    g = torch.Generator().manual_seed(cfg.seed)
+    for epoch in bar:
+        net.train()
+        perm = torch.randperm(len(xt), generator=g)
+        total = 0.0
+        for i in range(0, len(perm), cfg.batch_size):
+            b = perm[i:i + cfg.batch_size]
+            if len(b) < 2:
+                continue  # BatchNorm needs two samples
+            opt.zero_grad()
+            loss = loss_of(xt[b], ct[b], vt[b], mt[b])
+            loss.backward()
+            opt.step()
+            total += float(loss) * len(b)
+        net.eval()
+        with torch.no_grad():
+            val = float(loss_of(xv, cv, vv, mv)) if len(xv) else total / len(xt)
+        history.append((total / len(xt), val))
+        bar.set_postfix(train=f"{total / len(xt):.4f}", val=f"{val:.4f}")
+        if val < best - 1e-6:
+            best, since = val, 0
+            best_state = {k: t.clone() for k, t in net.state_dict().items()}
+        else:
+            since += 1
+            if cfg.patience and since >= cfg.patience:
+                break
+    if best_state is not None:
+        net.load_state_dict(best_state)
+    net.eval()
+    out = {name: scores(net, norm, x[idx], caged[idx], value[idx], metric) for name, idx in (("train", tr), ("val", va), ("test", te))}
+    return net, norm, out, history
+
+
+def train_pair(task: str, tool: str, metric: str, cfg: TrainConfig | None = None, *, data_root=None,
+               model_root=None, progress: bool = True) -> Path:
+    cfg = cfg or load_train_config()
+    spec = load_task(task)
+    fm, x, caged, value, meta = load_arrays(spec.name, tool, metric, data_root)
+    t0 = time.perf_counter()
+    net, norm, sc, history = train_arrays(x, caged, value, metric, cfg, progress, f"{spec.name}/{tool}/{metric}")
+    path = model_path(spec.name, tool, metric, model_root)
+    save_checkpoint(path, net, norm, {
+        "task": spec.name, "tool": tool, "metric": metric, "features": fm.names, "tool_cols": fm.tool_cols,
+        "obj_cols": fm.obj_cols, "dataset": meta, "scores": sc, "history": history,
+        "train_config": cfg.__dict__, "train_seconds": time.perf_counter() - t0,
+    })
+    return path
+
+
+def save_checkpoint(path: Path, net: RobustnessMLP, norm: dict, info: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    torch.save({"state_dict": net.state_dict(), "n_in": net.body[0].in_features,
+                "norm": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in norm.items()},
+                "info": info}, tmp)
+    os.replace(tmp, path)

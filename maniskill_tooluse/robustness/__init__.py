@@ -1,0 +1,1 @@
+"""Robustness labelling: collision checking, escape-energy search and partial-caging clearance."""

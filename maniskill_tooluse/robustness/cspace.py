@@ -1,0 +1,219 @@
+"""The object's configuration space: state vectors, their poses, metric, interpolation and sampling.
+
+State layouts (one row per configuration, world frame, metres and radians):
+
+=======  ====================================  =========================================
+base     root part                              rotation
+=======  ====================================  =========================================
+``r3``   x, y, z                                fixed (identity)
+``se2``  x, y, yaw                              yaw about z; z fixed to ``z_fixed``
+``se3``  x, y, z, qw, qx, qy, qz                unit quaternion (wxyz)
+=======  ====================================  =========================================
+
+followed by the object's joint angles. The metric embeds a state into Euclidean coordinates whose
+distances approximate how far the object's points move (metres): rotations are scaled by the
+object's radius, each joint by the reach of the links it moves. Edge resolutions are therefore
+physical displacements.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.pieces import Body
+from ..geometry.transforms import make_pose, matrix_to_quat, quat_to_matrix
+
+BASES = ("r3", "se2", "se3")
+
+
+def _quat_slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Batched slerp between unit quaternions (B, 4) at fractions t (B,)."""
+    dot = np.einsum("ij,ij->i", q0, q1)
+    q1 = np.where(dot[:, None] < 0, -q1, q1)
+    dot = np.abs(dot).clip(-1.0, 1.0)
+    theta = np.arccos(dot)
+    s = np.sin(theta)
+    small = s < 1e-6
+    w0 = np.where(small, 1 - t, np.sin((1 - t) * theta) / np.where(small, 1, s))
+    w1 = np.where(small, t, np.sin(t * theta) / np.where(small, 1, s))
+    q = w0[:, None] * q0 + w1[:, None] * q1
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def random_quaternions(n: int, rng: np.random.Generator) -> np.ndarray:
+    """Uniform random rotations (n, 4) wxyz (Shoemake's method)."""
+    u1, u2, u3 = rng.random((3, n))
+    a, b = np.sqrt(1 - u1), np.sqrt(u1)
+    q = np.stack([b * np.cos(2 * np.pi * u3), a * np.sin(2 * np.pi * u2), a * np.cos(2 * np.pi * u2), b * np.sin(2 * np.pi * u3)], 1)
+    return q * np.where(q[:, :1] < 0, -1.0, 1.0)
+
+
+@dataclass
+class Box:
+    """Axis-aligned sampling bounds for the root position (metres): low (3,), high (3,)."""
+
+    low: np.ndarray
+    high: np.ndarray
+
+
+class ObjectCSpace:
+    """C-space of one object (a :class:`Body`) with a given root parameterization."""
+
+    def __init__(self, body: Body, base: str, z_fixed: float | None = None, joint_bounds=None):
+        if base not in BASES:
+            raise ValueError(f"C-space base {base!r} unknown; allowed: {', '.join(BASES)}")
+        if base == "se2" and z_fixed is None:
+            raise ValueError("an se2 C-space needs z_fixed (the object's world height)")
+        self.body, self.base, self.z_fixed = body, base, z_fixed
+        self.n_root = {"r3": 3, "se2": 3, "se3": 7}[base]
+        self.dof = body.dof
+        self.dim = self.n_root + self.dof
+        self.joint_bounds = np.asarray(joint_bounds if joint_bounds is not None else body.joint_limits, float).reshape(-1, 2)
+        # Object radius: how far any point is from the root origin at rest (rotation lever arm).
+        rest = body.fk(np.eye(4))[0]
+        world_pts, world_r = [], []
+        for li, piece in body.pieces:
+            world_pts.append(rest[li, :3, :3] @ piece.core_points.T + rest[li, :3, 3:4])
+            world_r.append(np.full(len(piece.core_points), piece.core_radius))
+        world_pts = np.concatenate(world_pts, axis=1).T
+        world_r = np.concatenate(world_r)
+        self.radius = float((np.linalg.norm(world_pts, axis=1) + world_r).max())
+        # Joint lever: the farthest point moved by each joint (its subtree), from the joint axis origin.
+        levers = []
+        for j in range(1, len(body.links)):
+            sub = self._subtree(j)
+            mask = np.concatenate([np.full(len(p.core_points), li in sub) for li, p in body.pieces])
+            origin = rest[j, :3, 3]
+            levers.append(float((np.linalg.norm(world_pts[mask] - origin, axis=1) + world_r[mask]).max()))
+        self.joint_lever = np.asarray(levers, float)
+
+    def _subtree(self, j: int) -> set[int]:
+        out = {j}
+        for i, link in enumerate(self.body.links):
+            if link.parent is not None and link.parent in out:
+                out.add(i)
+        return out
+
+    # --- states <-> poses -------------------------------------------------------------------
+    def root_poses(self, states: np.ndarray) -> np.ndarray:
+        s = np.atleast_2d(states)
+        if self.base == "r3":
+            return make_pose(s[:, :3])
+        if self.base == "se2":
+            yaw = s[:, 2]
+            q = np.stack([np.cos(yaw / 2), np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2)], 1)
+            p = np.stack([s[:, 0], s[:, 1], np.full(len(s), self.z_fixed)], 1)
+            return make_pose(p, q)
+        return make_pose(s[:, :3], s[:, 3:7])
+
+    def joints(self, states: np.ndarray) -> np.ndarray:
+        return np.atleast_2d(states)[:, self.n_root:]
+
+    def link_poses(self, states: np.ndarray) -> np.ndarray:
+        """World poses (B, L, 4, 4) of the object's links."""
+        s = np.atleast_2d(states)
+        return self.body.fk(self.root_poses(s), self.joints(s) if self.dof else None)
+
+    def from_pose(self, root_pose: np.ndarray, joints=None) -> np.ndarray:
+        """State vector from a root pose (4, 4) and joint angles."""
+        t = np.asarray(root_pose, float)
+        if self.base == "r3":
+            root = t[:3, 3]
+        elif self.base == "se2":
+            root = np.array([t[0, 3], t[1, 3], np.arctan2(t[1, 0], t[0, 0])])
+        else:
+            root = np.concatenate([t[:3, 3], matrix_to_quat(t[:3, :3])])
+        j = np.zeros(self.dof) if joints is None else np.asarray(joints, float).reshape(self.dof)
+        return np.concatenate([root, j])
+
+    # --- metric -----------------------------------------------------------------------------
+    def embed(self, states: np.ndarray) -> np.ndarray:
+        """Euclidean features whose distances approximate point displacements (metres)."""
+        s = np.atleast_2d(states)
+        parts = [s[:, :3] if self.base != "se2" else s[:, :2]]
+        if self.base == "se2":
+            parts.append(self.radius * np.stack([np.cos(s[:, 2]), np.sin(s[:, 2])], 1))
+        elif self.base == "se3":
+            # A rotation matrix scaled by r/sqrt(2): Frobenius distance ~ r * angle for small angles.
+            parts.append(quat_to_matrix(s[:, 3:7]).reshape(len(s), 9) * (self.radius / np.sqrt(2)))
+        if self.dof:
+            parts.append(s[:, self.n_root:] * self.joint_lever)
+        return np.concatenate(parts, axis=1)
+
+    def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(self.embed(a) - self.embed(b), axis=1)
+
+    def interpolate(self, a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """States at fractions t (B,) along the geodesic from a (B, dim) to b (B, dim)."""
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        t = np.asarray(t, float).reshape(-1)
+        out = a + (b - a) * t[:, None]
+        if self.base == "se2":
+            d = (b[:, 2] - a[:, 2] + np.pi) % (2 * np.pi) - np.pi
+            out[:, 2] = a[:, 2] + d * t
+        elif self.base == "se3":
+            out[:, 3:7] = _quat_slerp(a[:, 3:7], b[:, 3:7], t)
+        return out
+
+    # --- sampling ---------------------------------------------------------------------------
+    def sample_uniform(self, n: int, box: Box, rng: np.random.Generator) -> np.ndarray:
+        """Uniform states: root position in ``box``, uniform rotation, joints within bounds."""
+        s = np.empty((n, self.dim))
+        if self.base == "se2":
+            s[:, :2] = rng.uniform(box.low[:2], box.high[:2], (n, 2))
+            s[:, 2] = rng.uniform(-np.pi, np.pi, n)
+        else:
+            s[:, :3] = rng.uniform(box.low, box.high, (n, 3))
+            if self.base == "se3":
+                s[:, 3:7] = random_quaternions(n, rng)
+        if self.dof:
+            lo, hi = self.joint_bounds[:, 0], self.joint_bounds[:, 1]
+            s[:, self.n_root:] = rng.uniform(lo, hi, (n, self.dof))
+        return s
+
+    def sample_near(self, centres: np.ndarray, scale: float | np.ndarray, rng: np.random.Generator,
+                    angular_boost: float = 1.0) -> np.ndarray:
+        """One Gaussian perturbation of each centre (B, dim) with displacement scale(s) in metres.
+
+        Rotations and joints move by ``angular_boost`` times the angle that displaces the object's
+        farthest point by the scale: the metric's lever arms are worst cases, and the parts that meet
+        the tool are often much nearer the root (e.g. a finger ring on a hook), so unboosted steps
+        explore orientations far more slowly than positions."""
+        c = np.atleast_2d(centres)
+        n = len(c)
+        sc = np.broadcast_to(np.asarray(scale, float), (n,))
+        s = c.copy()
+        if self.base == "se2":
+            s[:, :2] += rng.normal(size=(n, 2)) * sc[:, None]
+            s[:, 2] = (s[:, 2] + rng.normal(size=n) * angular_boost * sc / self.radius + np.pi) % (2 * np.pi) - np.pi
+        else:
+            s[:, :3] += rng.normal(size=(n, 3)) * sc[:, None]
+            if self.base == "se3":
+                # Small random rotation vector of angle ~ scale / radius, composed on the left.
+                rv = rng.normal(size=(n, 3)) * (angular_boost * sc / self.radius)[:, None]
+                ang = np.linalg.norm(rv, axis=1)
+                axis = rv / np.maximum(ang, 1e-12)[:, None]
+                dq = np.concatenate([np.cos(ang / 2)[:, None], axis * np.sin(ang / 2)[:, None]], 1)
+                s[:, 3:7] = _quat_mul(dq, c[:, 3:7])
+        if self.dof:
+            s[:, self.n_root:] += rng.normal(size=(n, self.dof)) * (angular_boost * sc[:, None] / np.maximum(self.joint_lever, 1e-3))
+            s[:, self.n_root:] = np.clip(s[:, self.n_root:], self.joint_bounds[:, 0], self.joint_bounds[:, 1])
+        return s
+
+    def in_box(self, states: np.ndarray, box: Box) -> np.ndarray:
+        s = np.atleast_2d(states)
+        k = 2 if self.base == "se2" else 3
+        return np.all((s[:, :k] >= box.low[:k]) & (s[:, :k] <= box.high[:k]), axis=1)
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = a.T
+    bw, bx, by, bz = b.T
+    q = np.stack([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ], 1)
+    return q / np.linalg.norm(q, axis=1, keepdims=True)

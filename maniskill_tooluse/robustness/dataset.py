@@ -1,0 +1,277 @@
+"""Labelled datasets: sample collision-free configurations in task bounds and label them, in parallel,
+resumably, reproducibly.
+
+Row ``i`` of a dataset is a pure function of (configs, seed, i): its random generator is
+``default_rng([seed, i])``, which draws the tool's configuration, the object's start (rejection until
+collision-free) and the search's samples; search budgets are counted in evaluations, not seconds. So a
+run interrupted (Ctrl-C, a killed worker, a crash) and resumed with ``--resume`` yields exactly the rows
+of an uninterrupted run. Rows are saved atomically (write a temporary file, then rename) every few
+seconds, on interrupt and at the end, in ``data/labels/<task>/<tool>/<metric>.parquet`` with the
+provenance (config, seed, budget, code version) in the Parquet metadata.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..config import REPO_ROOT, ConfigNode, config_dir, load_yaml
+from ..tasks.spec import load_task
+from .bottleneck import SearchParams
+from .labels import METRICS, label_mee, label_pcc
+from .problem import EscapeProblem
+
+SEARCH_KEYS = {
+    "resolution": float, "k": int, "initial_uniform": int, "initial_local": int, "round_samples": int,
+    "patience": int, "min_rounds": int, "tol_rel": float, "max_evals": int, "max_nodes": int,
+}
+
+
+@dataclass
+class LabelConfig:
+    search: SearchParams
+    pcc_tol: float
+    max_draws: int
+    raw: dict
+
+
+def load_label_config(task: str, path: str | os.PathLike | None = None) -> LabelConfig:
+    """Search budgets for a task from ``configs/labels.yaml`` (its ``tasks.<Task>`` overrides applied)."""
+    c = load_yaml(path or config_dir() / "labels.yaml")
+    s = c.node("search")
+    values = {k: s.req(k, kind, min=0) for k, kind in SEARCH_KEYS.items()}
+    time_cap = s.req("time_cap", float, min=0)
+    s.done()
+    tasks = c.node("tasks")
+    overrides: dict[str, dict] = {}
+    for name in tasks.keys():
+        node = tasks.node(name)
+        try:
+            canon = load_task(name).name
+        except KeyError as e:
+            raise tasks.error(name, str(e)) from None
+        for k in node.keys():
+            if k not in SEARCH_KEYS:
+                raise node.error(k, f"is not a search key; allowed: {', '.join(SEARCH_KEYS)}")
+        overrides[canon] = {k: node.req(k, SEARCH_KEYS[k], min=0) for k in node.keys()}
+        node.done()
+    tasks.done()
+    values.update(overrides.get(task, {}))
+    p = c.node("pcc")
+    tol = p.req("tol", float, min=0)
+    p.done()
+    sm = c.node("sampling")
+    draws = sm.req("max_draws", int, min=1)
+    sm.done()
+    c.done()
+    raw = dict(values, time_cap=time_cap, pcc_tol=tol, max_draws=draws)
+    return LabelConfig(SearchParams(time_budget=time_cap, **values), tol, draws, raw)
+
+
+def dataset_path(task: str, tool: str, metric: str, root: str | os.PathLike | None = None) -> Path:
+    root = Path(root) if root is not None else REPO_ROOT / "data" / "labels"
+    return root / task / tool / f"{metric}.parquet"
+
+
+def code_version() -> str:
+    try:
+        rev = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(REPO_ROOT), "status", "--porcelain", "--", "maniskill_tooluse", "configs"],
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        return (rev or "unknown") + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+# --- one row ---------------------------------------------------------------------------------
+def column_names(spec, space) -> tuple[list[str], list[str]]:
+    """Names of the tool-variable and object-state columns of a task's datasets."""
+    tool_cols = [f"tool_{v.name}" for v in spec.tool_space.variables]
+    base = {"r3": ["x", "y", "z"], "se2": ["x", "y", "yaw"], "se3": ["x", "y", "z", "qw", "qx", "qy", "qz"]}
+    obj_cols = [f"obj_{n}" for n in base[space.base]] + [f"obj_j{i}" for i in range(space.dof)]
+    return tool_cols, obj_cols
+
+
+def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: int):
+    """(tool values, collision-free object state) drawn in the task's bounds."""
+    tool = problem.sample_tool_values(1, rng)[0]
+    problem.set_tool(tool)
+    drawn = 0
+    while drawn < max_draws:
+        cand = problem.sample_object_states(64, rng)
+        drawn += len(cand)
+        free = np.flatnonzero(~problem.collides(cand))
+        if len(free):
+            return tool, cand[free[0]]
+    raise RuntimeError(f"no collision-free start found in {max_draws} draws around the tool at {tool}")
+
+
+def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, index: int) -> dict:
+    rng = np.random.default_rng([seed, index])
+    tool, start = sample_start(problem, rng, cfg.max_draws)
+    if metric == "mee":
+        lab = label_mee(problem, start, cfg.search, rng)
+    else:
+        lab = label_pcc(problem, start, cfg.search, rng, cfg.pcc_tol)
+    tool_cols, obj_cols = column_names(problem.spec, problem.space)
+    row = {"index": index}
+    row.update(dict(zip(tool_cols, map(float, tool))))
+    row.update(dict(zip(obj_cols, map(float, start))))
+    row.update(lab.as_row())
+    return row
+
+
+# --- worker processes ------------------------------------------------------------------------
+_WORKER: dict = {}
+
+
+def _init_worker(task: str, tool: str, metric: str, seed: int, label_cfg_path):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and saves
+    from ..geometry.registry import load_object, load_tool
+
+    spec = load_task(task)
+    _WORKER.update(
+        problem=EscapeProblem(spec, load_object(spec.object), load_tool(tool)),
+        cfg=load_label_config(spec.name, label_cfg_path), metric=metric, seed=seed,
+    )
+
+
+def _work(index: int) -> dict:
+    w = _WORKER
+    return label_row(w["problem"], w["cfg"], w["metric"], w["seed"], index)
+
+
+# --- the job ---------------------------------------------------------------------------------
+def _save(path: Path, rows: dict[int, dict], meta: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ordered = [rows[i] for i in sorted(rows)]
+    table = pa.Table.from_pylist(ordered) if ordered else pa.table({})
+    table = table.replace_schema_metadata({b"tooluse": json.dumps(meta).encode()})
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)
+
+
+def read_dataset(path: str | os.PathLike):
+    """(pyarrow Table, provenance dict) of a saved dataset."""
+    t = pq.read_table(path)
+    meta = json.loads((t.schema.metadata or {}).get(b"tooluse", b"{}"))
+    return t, meta
+
+
+class LabelJob:
+    """``tooluse-label`` for one (task, tool, metric)."""
+
+    def __init__(self, task: str, tool: str, metric: str, n: int, *, seed: int = 0, workers: int = 2,
+                 resume: bool = False, overwrite: bool = False, out: str | os.PathLike | None = None,
+                 label_config: str | os.PathLike | None = None, save_every: float = 5.0, progress: bool = True):
+        spec = load_task(task)
+        self.task, self.tool = spec.name, spec.check_tool(tool)
+        if metric not in METRICS:
+            raise ValueError(f"unknown metric {metric!r}; allowed: {', '.join(METRICS)}")
+        if n < 1:
+            raise ValueError(f"--n must be at least 1, got {n}")
+        if workers < 1:
+            raise ValueError(f"--workers must be at least 1, got {workers}")
+        self.metric, self.n, self.seed, self.workers = metric, n, seed, workers
+        self.label_config = label_config
+        self.cfg = load_label_config(self.task, label_config)
+        self.path = dataset_path(self.task, self.tool, metric, out)
+        self.save_every, self.progress = save_every, progress
+        self.rows: dict[int, dict] = {}
+        self.meta = {
+            "task": self.task, "tool": self.tool, "metric": metric, "seed": seed, "method": "roadmap",
+            "budget": self.cfg.raw, "code_version": code_version(),
+            "configs": {name: (config_dir() / rel).read_text() for name, rel in self._config_files(spec).items()},
+        }
+        if self.path.exists():
+            if overwrite:
+                self.path.unlink()
+            elif not resume:
+                raise FileExistsError(f"{self.path} exists; pass --resume to continue it or --overwrite to replace it")
+            else:
+                table, meta = read_dataset(self.path)
+                for k in ("task", "tool", "metric", "seed", "budget"):
+                    if meta.get(k) != self.meta[k]:
+                        raise ValueError(f"{self.path}: cannot resume, its {k} {meta.get(k)!r} differs from {self.meta[k]!r}")
+                self.rows = {r["index"]: r for r in table.to_pylist()}
+
+    def _config_files(self, spec) -> dict[str, str]:
+        return {"task": f"tasks/{Path(spec.file).name}", "tool": f"tools/{self.tool}.yaml",
+                "object": f"objects/{spec.object}.yaml", "labels": "labels.yaml"}
+
+    def save(self) -> None:
+        self.meta["rows"] = len(self.rows)
+        self.meta["saved"] = time.strftime("%Y-%m-%dT%H:%M:%S")
+        _save(self.path, self.rows, self.meta)
+
+    def run(self) -> Path:
+        from tqdm import tqdm
+
+        todo = [i for i in range(self.n) if i not in self.rows]
+        bar = tqdm(total=self.n, initial=self.n - len(todo), desc=f"{self.task}/{self.tool}/{self.metric}",
+                   unit="label", disable=not self.progress, smoothing=0.05)
+        restarts = 0
+        try:
+            while todo:
+                try:
+                    self._run_pool(todo, bar)
+                except BrokenProcessPool:
+                    restarts += 1
+                    self.save()
+                    if restarts > 5:
+                        raise RuntimeError(f"workers keep dying; {len(self.rows)} rows saved in {self.path}; "
+                                           "fix the cause and rerun with --resume") from None
+                    bar.write(f"a worker died; {len(self.rows)} rows saved; restarting the workers")
+                todo = [i for i in range(self.n) if i not in self.rows]
+        except KeyboardInterrupt:
+            self.save()
+            bar.close()
+            raise
+        self.save()
+        bar.close()
+        return self.path
+
+    def _run_pool(self, todo: list[int], bar) -> None:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        last = time.monotonic()
+        with ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(self.task, self.tool, self.metric, self.seed, self.label_config)) as ex:
+            pending = {}
+            it = iter(todo)
+            try:
+                for _ in range(self.workers * 2):
+                    i = next(it, None)
+                    if i is not None:
+                        pending[ex.submit(_work, i)] = i
+                while pending:
+                    done, _ = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
+                    for f in done:
+                        i = pending.pop(f)
+                        self.rows[i] = f.result()
+                        bar.update(1)
+                        j = next(it, None)
+                        if j is not None:
+                            pending[ex.submit(_work, j)] = j
+                    if time.monotonic() - last > self.save_every:
+                        self.save()
+                        last = time.monotonic()
+            except BaseException:
+                for f in pending:
+                    f.cancel()
+                for p in list(getattr(ex, "_processes", {}).values()):
+                    p.terminate()
+                raise

@@ -1,0 +1,81 @@
+"""One robustness label for one configuration: minimum escape energy (MEE) or partial caging
+clearance (PCC), with the paper's definitions (Preliminary; SPEC §2).
+
+* MEE: ``Q_mee = max_path E − E(start)`` over the cheapest collision-free escape; no escape within the
+  budget → completely caged, ``q_c = 1`` and ``Q_mee = inf``.
+* PCC: the escape maximizing its smallest clearance has clearance ε* (a minimax search on −clearance);
+  any dilation ε > ε* blocks every escape, so ε_min = ε*. With ε_col the start's clearance, the object
+  is partially caged (``q_pc = 1``, ``Q_pcc = −ε_min``) when ε_min < ε_col (a dilation in [0, ε_col]
+  cages it without touching it); otherwise ``q_pc = 0`` and ``Q_pcc`` is undefined (NaN). No escape at
+  all (a complete cage) gives ε_min = 0.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .bitstar import bitstar_search
+from .bottleneck import BottleneckSearch, SearchParams
+from .problem import EscapeProblem
+
+METRICS = ("mee", "pcc")
+METHODS = ("roadmap", "bitstar")
+
+
+@dataclass
+class Label:
+    caged: bool          # q_c (MEE) or q_pc (PCC)
+    value: float         # Q_mee (J, inf when caged) or Q_pcc (m, NaN when not partially caged)
+    seconds: float
+    start_cost: float    # E(start) (J) or ε_col (m)
+    bottleneck: float    # highest energy on the path (J) or ε* (m)
+    nodes: int
+    edges: int
+    evals: int
+    rounds: int
+
+    def as_row(self) -> dict:
+        return asdict(self)
+
+
+def check_start(problem: EscapeProblem, start: np.ndarray) -> None:
+    if problem.collides(start[None])[0]:
+        raise ValueError("the start configuration is in collision with the tool; labels need a collision-free start")
+
+
+def label_mee(problem: EscapeProblem, start: np.ndarray, params: SearchParams, rng: np.random.Generator,
+              method: str = "roadmap") -> Label:
+    check_start(problem, start)
+    t0 = time.perf_counter()
+    if method == "bitstar":
+        r = bitstar_search(problem.space, problem.mee_field(), problem.escaped, problem.search_box(), start,
+                           time_budget=params.time_budget, resolution=params.resolution,
+                           seed=int(rng.integers(2**31)))
+    elif method == "roadmap":
+        r = BottleneckSearch(problem.space, problem.mee_field(), problem.escaped, problem.search_box(), start,
+                             params, rng).run()
+    else:
+        raise ValueError(f"unknown search method {method!r}; allowed: {', '.join(METHODS)}")
+    return Label(
+        caged=not r.escaped, value=r.value, seconds=time.perf_counter() - t0, start_cost=r.start_cost,
+        bottleneck=r.bottleneck, nodes=r.nodes, edges=r.edges_checked, evals=r.cost_evals, rounds=r.rounds,
+    )
+
+
+def label_pcc(problem: EscapeProblem, start: np.ndarray, params: SearchParams, rng: np.random.Generator,
+              tol: float = 5e-4) -> Label:
+    """``tol`` (m): ε_min must be below ε_col by this much to count as partially caged."""
+    check_start(problem, start)
+    t0 = time.perf_counter()
+    eps_col = float(problem.clearance(start[None])[0])
+    r = BottleneckSearch(problem.space, problem.clearance_field(), problem.escaped, problem.search_box(), start,
+                         params, rng).run()
+    eps_min = -r.bottleneck if r.escaped else 0.0
+    partial = eps_min < eps_col - tol
+    return Label(
+        caged=bool(partial), value=-eps_min if partial else float("nan"), seconds=time.perf_counter() - t0,
+        start_cost=eps_col, bottleneck=eps_min, nodes=r.nodes, edges=r.edges_checked, evals=r.cost_evals,
+        rounds=r.rounds,
+    )

@@ -1,0 +1,136 @@
+"""The escape problem of one object–tool pair in one task, composed from separate parts.
+
+* C-space: :class:`~.cspace.ObjectCSpace` from the task's ``object_space`` and the object's Body;
+* validity / clearance: a collision checker over the exact convex pieces the simulator uses;
+* energy: the task's field (:class:`maniskill_tooluse.tasks.energy.EnergyField`);
+* escaped region: the object's centre of mass ``below`` metres under the tool's lowest point, or
+  ``beyond`` metres (horizontally) from the tool's work frame (task ``escape`` section);
+* sampling bounds: the tool's world bounding box grown by the object's radius, down to the escape depth.
+
+The tool's configuration is fixed per query with :meth:`EscapeProblem.set_tool`; everything is in the
+world frame (metres, radians, joules).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry.pieces import Body
+from ..geometry.transforms import euler_to_quat, make_pose, matrix_to_quat, transform_points
+from ..tasks.energy import EnergyField
+from ..tasks.spec import TaskSpec
+from .bottleneck import CostField
+from .cspace import Box, ObjectCSpace
+
+
+class EscapeProblem:
+    def __init__(self, spec: TaskSpec, obj: Body, tool: Body, checker=None):
+        self.spec, self.obj, self.tool = spec, obj, tool
+        os_ = spec.object_space
+        self.space = ObjectCSpace(obj, os_.base, os_.z, os_.joint_bounds)
+        self.energy_field = EnergyField(spec.energy, obj)
+        if checker is None:
+            from .collision import CollisionChecker
+
+            checker = CollisionChecker(obj, tool)
+        self.checker = checker
+        verts = np.concatenate([p.mesh[0] for _, p in tool.pieces])
+        self._tool_points = verts
+        self.work_local = tool.info.get("frames", {}).get("work", np.eye(4))
+        self.set_tool(np.zeros(len(spec.tool_space.variables)))
+
+    # --- tool configuration -----------------------------------------------------------------
+    def set_tool(self, values: np.ndarray) -> None:
+        """Fix the tool's configuration (the task's tool_space variables, world frame)."""
+        self.tool_values = np.asarray(values, float).reshape(-1)
+        self.tool_pose = self.spec.tool_space.pose(self.tool_values[None])[0]
+        self.work_pose = self.tool_pose @ self.work_local
+        pts = transform_points(self.tool_pose, self._tool_points)
+        self.tool_low, self.tool_high = pts.min(axis=0), pts.max(axis=0)
+
+    # --- fields -----------------------------------------------------------------------------
+    def energy(self, states: np.ndarray) -> np.ndarray:
+        s = np.atleast_2d(states)
+        return self.energy_field(self.space.link_poses(s), self.space.joints(s) if self.space.dof else None)
+
+    def collides(self, states: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        return self.checker.collides(self.space.link_poses(np.atleast_2d(states)), self.tool_pose, margin)
+
+    def clearance(self, states: np.ndarray) -> np.ndarray:
+        return self.checker.distance(self.space.link_poses(np.atleast_2d(states)), self.tool_pose)
+
+    def escaped(self, states: np.ndarray) -> np.ndarray:
+        s = np.atleast_2d(states)
+        com = self.obj.com(self.space.link_poses(s))
+        out = np.zeros(len(s), bool)
+        esc = self.spec.escape
+        if esc.below is not None:
+            out |= com[:, 2] < self.tool_low[2] - esc.below
+        if esc.beyond is not None:
+            out |= np.linalg.norm(com[:, :2] - self.work_pose[:2, 3], axis=1) > esc.beyond
+        return out
+
+    def mee_field(self) -> CostField:
+        """Energy where collision-free, inf in collision; the energy alone is the cheap lower bound."""
+        def cost(states):
+            c = self.energy(states)
+            c[self.collides(states)] = np.inf
+            return c
+        return CostField(cost, self.energy, self.clearance)
+
+    def clearance_field(self) -> CostField:
+        """Minus the clearance (metres) where collision-free: a minimax path on it maximizes the
+        smallest clearance along the escape."""
+        def cost(states):
+            d = self.clearance(states)
+            return np.where(d > 0, -d, np.inf)
+        return CostField(cost, None, self.clearance)
+
+    def search_box(self) -> Box:
+        """Root-position sampling bounds (world) that contain the tool's neighbourhood and the escape
+        boundary."""
+        r = self.space.radius
+        low, high = self.tool_low - r, self.tool_high + r
+        esc = self.spec.escape
+        if esc.below is not None:
+            low[2] = min(low[2], self.tool_low[2] - esc.below - r)
+        if self.space.base == "se2" and esc.beyond is not None:
+            c = self.work_pose[:3, 3]
+            low[:2] = np.minimum(low[:2], c[:2] - esc.beyond - 0.02)
+            high[:2] = np.maximum(high[:2], c[:2] + esc.beyond + 0.02)
+        return Box(low, high)
+
+    # --- start sampling ---------------------------------------------------------------------
+    def sample_tool_values(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        v = self.spec.tool_space.variables
+        if not v:
+            return np.zeros((n, 0))
+        return rng.uniform([x.low for x in v], [x.high for x in v], (n, len(v)))
+
+    def sample_object_states(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """Object states drawn in the task's object_space bounds around the current tool's work frame
+        (collision not checked)."""
+        os_ = self.spec.object_space
+        offs = {k: np.zeros(n) for k in ("x", "y", "z", "roll", "pitch", "yaw")}
+        for var in os_.bounds:
+            offs[var.name] = rng.uniform(var.low, var.high, n)
+        q = euler_to_quat(offs["roll"], offs["pitch"], offs["yaw"])
+        offset = make_pose(np.stack([offs["x"], offs["y"], offs["z"]], 1), q)
+        if os_.base == "se2":
+            # Planar: only the work frame's position and heading matter; z is fixed in the world.
+            w = self.work_pose
+            yaw_w = np.arctan2(w[1, 0], w[0, 0])
+            c, s = np.cos(yaw_w), np.sin(yaw_w)
+            x = w[0, 3] + c * offs["x"] - s * offs["y"]
+            y = w[1, 3] + s * offs["x"] + c * offs["y"]
+            root = np.stack([x, y, (offs["yaw"] + yaw_w + np.pi) % (2 * np.pi) - np.pi], 1)
+        else:
+            poses = self.work_pose @ offset @ os_.nominal
+            root = np.concatenate([poses[:, :3, 3], matrix_to_quat(poses[:, :3, :3])], 1)
+        if self.space.dof:
+            jb = self.space.joint_bounds
+            lo, hi = jb[:, 0], jb[:, 1]
+            if os_.joint_sample is not None:
+                lo, hi = np.maximum(lo, os_.joint_sample[0]), np.minimum(hi, os_.joint_sample[1])
+            joints = rng.uniform(lo, hi, (n, self.space.dof))
+            return np.concatenate([root, joints], 1)
+        return root

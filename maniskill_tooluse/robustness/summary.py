@@ -1,0 +1,71 @@
+"""``tooluse-label --summary``: a README table of every shipped label dataset."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..config import REPO_ROOT
+from ..tasks.spec import load_task, task_names
+from .dataset import dataset_path, read_dataset
+
+
+def _q(v: np.ndarray, unit: float, fmt: str) -> str:
+    if len(v) == 0:
+        return "—"
+    q = np.percentile(v, [25, 50, 75]) / unit
+    return " / ".join(format(x, fmt) for x in q)
+
+
+def summary_rows(root=None) -> list[dict]:
+    out = []
+    for task in task_names():
+        for tool in load_task(task).tools:
+            row = {"task": task, "tool": tool}
+            for metric in ("mee", "pcc"):
+                path = dataset_path(task, tool, metric, root)
+                if not path.exists():
+                    continue
+                t, meta = read_dataset(path)
+                caged = np.asarray(t.column("caged").to_pylist(), bool)
+                value = np.asarray(t.column("value").to_pylist(), float)
+                secs = np.asarray(t.column("seconds").to_pylist(), float)
+                row[metric] = dict(n=len(caged), caged=caged.mean(), values=value[np.isfinite(value)],
+                                   seconds=float(np.median(secs)), version=meta.get("code_version", "?"))
+            out.append(row)
+    return out
+
+
+def write_summary(root=None) -> Path:
+    rows = summary_rows(root)
+    lines = [
+        "# Robustness label datasets",
+        "",
+        "One Parquet file per object–tool pair and metric: `<task>/<tool>/<metric>.parquet`, one row per",
+        "sample (`index`, the tool's configuration `tool_*`, the object's state `obj_*`, `caged`, `value`,",
+        "`seconds`, search statistics), provenance (configs, seed, budget, code version) in the file's",
+        "metadata. Regenerate with `tooluse-label --all --n 1000 --resume` (then `tooluse-label --summary`).",
+        "",
+        "MEE: `caged` is q_c (no escape found within the budget), `value` is Q_mee in mJ (inf when caged).",
+        "PCC: `caged` is q_pc (partially caged), `value` is Q_pcc = -ε_min in mm (NaN when not partially caged).",
+        "",
+        "| task | tool | MEE rows | q_c = 1 | Q_mee quartiles (mJ) | s/label | PCC rows | q_pc = 1 | Q_pcc quartiles (mm) | s/label |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        cells = [r["task"], r["tool"]]
+        for metric, unit, fmt in (("mee", 1e-3, ".1f"), ("pcc", 1e-3, ".2f")):
+            m = r.get(metric)
+            if m is None:
+                cells += ["0", "—", "—", "—"]
+            else:
+                cells += [str(m["n"]), f"{m['caged']:.0%}", _q(m["values"], unit, fmt), f"{m['seconds']:.2f}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    root = Path(root) if root is not None else REPO_ROOT / "data" / "labels"
+    root.mkdir(parents=True, exist_ok=True)
+    path = root / "README.md"
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    os.replace(tmp, path)
+    return path

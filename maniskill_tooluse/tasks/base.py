@@ -1,0 +1,608 @@
+"""What the three tool-use tasks share: the task spec, the tool choice, the table, the object and the
+tool built from their Bodies, the two ways of moving the tool, timed external forces, a fast physics
+path for planner rollouts, and the object/tool state accessors the labeller, planner and evaluator use.
+
+Frames and units (everywhere in this module): world frame with the table top at z = 0 and the robot
+base at ``scene.robot_base``; poses are 4x4 matrices (``p_world = T @ p_local``); metres, kilograms,
+radians, newtons, seconds. Object joint angles are in the Body's joint order.
+
+Tool control (``tool_control=`` kwarg):
+
+* ``"robot"`` (default): the robot's controller drives. A Panda holds the tool rigidly: the tool is a
+  kinematic body whose kinematic target is ``T_tcp · grasp⁻¹`` at every physics substep (``panda_hand_tcp``
+  link, ``grasp`` from the tool's ``info["frames"]``), so the tool pushes the object through contacts
+  but never lags or slips in the hand. Robot and held tool do not collide with each other. At reset the
+  arm is placed by IK so that the tool sits at the spec's nominal tool pose; if that pose is out of
+  reach the arm goes as close as IK gets and the tool sits wherever the hand is (``tool_reachable`` in
+  ``evaluate()`` is then false).
+* ``"direct"``: the tool is a kinematic body and the action is its target configuration: the task's
+  ``tool_space`` variables, absolute, each mapped from [-1, 1] to its bounds, reached by linear
+  interpolation (position; slerp for rotation) over the control step's substeps. The robot stays parked
+  at its rest keyframe with all its collisions disabled. This is the planner's rollout mode.
+"""
+from __future__ import annotations
+
+import time
+from collections import deque
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import sapien
+import sapien.physx as physx
+import torch
+from gymnasium.utils import seeding
+
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.utils import common
+from mani_skill.utils.structs.types import SimConfig
+
+from ..config import ConfigError, ConfigNode
+from ..geometry.sapien_shapes import to_sapien_pose
+from ..geometry.transforms import invert, make_pose, matrix_to_quat, transform_points
+from . import sim_build
+from .energy import EnergyField
+from .sim_build import BuiltBody, pose_matrix
+from .spec import TaskSpec, load_task
+
+TOOL_CONTROLS = ("robot", "direct")
+
+
+def pose7(t: np.ndarray) -> np.ndarray:
+    """(7,) position + wxyz quaternion of a 4x4 pose."""
+    return np.concatenate([t[:3, 3], matrix_to_quat(t[:3, :3])])
+
+
+def _slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Quaternions (n, 4) between unit quaternions q0 and q1 (wxyz) at fractions s (n,)."""
+    d = float(np.dot(q0, q1))
+    if d < 0:
+        q1, d = -q1, -d
+    if d > 0.9995:
+        q = q0[None] + s[:, None] * (q1 - q0)[None]
+        return q / np.linalg.norm(q, axis=1, keepdims=True)
+    th = np.arccos(d)
+    return (np.sin((1 - s) * th)[:, None] * q0 + np.sin(s * th)[:, None] * q1) / np.sin(th)
+
+
+def _pose_values(pose: np.ndarray, names) -> np.ndarray:
+    """Pose variables ``names`` (x, y, z, roll, pitch, yaw; Rz·Ry·Rx Euler angles) of a 4x4 pose."""
+    r = pose[:3, :3]
+    comp = dict(x=pose[0, 3], y=pose[1, 3], z=pose[2, 3], roll=np.arctan2(r[2, 1], r[2, 2]),
+                pitch=-np.arcsin(np.clip(r[2, 0], -1.0, 1.0)), yaw=np.arctan2(r[1, 0], r[0, 0]))
+    return np.array([comp[n] for n in names], dtype=float)
+
+
+def _registry():
+    # imported lazily: the geometry registry builds meshes and is not needed to register the envs
+    from ..geometry import registry
+
+    return registry
+
+
+class ToolUseEnv(BaseEnv):
+    """Base class of TapePulling, FishScooping and ScissorsHanging (see the module docstring).
+
+    Subclasses set ``task_name`` and implement ``_read_scene`` / ``_read_goal`` (their own config keys),
+    ``_load_task_scene``, ``_sample_object_start``, ``_evaluate`` and ``_dense_reward``.
+    """
+
+    task_name: str = ""
+    SUPPORTED_ROBOTS = ["panda", "xarm7_suction"]
+    SUPPORTED_REWARD_MODES = ("normalized_dense", "dense", "sparse", "none")
+    tool_body_type = "kinematic"
+    """PhysX body type of the tool: kinematic (moved by the robot or directly) or static (hooks)."""
+    holds_tool = True
+    """Whether the robot holds the tool in its hand (Panda tasks); hooks are fixed to the wall."""
+    grasp_link_name = "panda_hand_tcp"
+    max_dense_reward = 1.0
+    reconfigure_on_seed = True
+    """Rebuild the PhysX scene on every seeded reset: PhysX keeps contact caches across teleports, so
+    without a fresh scene the same start state can evolve differently (≈1 mm after a hard impact)."""
+    ik_tolerance = (5e-3, 0.05)
+    """(metres, radians): IK placements farther than this from the target count as unreachable."""
+
+    def __init__(self, *args, tool: str | None = None, tool_control: str = "robot", robot_uids=None,
+                 robot_init_qpos_noise: float = 0.0, **kwargs):
+        self.task_spec: TaskSpec = load_task(self.task_name)
+        spec = self.task_spec
+        self.tool_name = spec.check_tool(spec.default_tool if tool is None else tool)
+        if tool_control not in TOOL_CONTROLS:
+            raise ValueError(f"tool_control {tool_control!r} unknown; allowed: {', '.join(TOOL_CONTROLS)}")
+        self.tool_control = tool_control
+        self.robot_init_qpos_noise = float(robot_init_qpos_noise)
+        self._read_sections()
+        reg = _registry()
+        self.object_body = reg.load_object(spec.object)
+        self._tool_bodies: dict = {}
+        self._load_tool_body = reg.load_tool
+        self.energy_field = EnergyField(spec.energy, self.object_body)
+        self._forces: list = []
+        self._plan: deque = deque()
+        self._driven_target: np.ndarray | None = None
+        self.tool_reachable = True
+        super().__init__(*args, robot_uids=spec.robot if robot_uids is None else robot_uids, **kwargs)
+        if self.tool_control == "direct":
+            k = len(self._direct_low) + self._direct_extra_dims
+            space = gym.spaces.Box(-1.0, 1.0, (k,), dtype=np.float32)
+            self.single_action_space = space
+            self._orig_single_action_space = space
+            self.action_space = gym.spaces.Box(-1.0, 1.0, (1, k), dtype=np.float32)
+
+    # ------------------------------------------------------------------------------------------ #
+    # Config
+    # ------------------------------------------------------------------------------------------ #
+    def _section(self, name: str) -> ConfigNode:
+        try:
+            return self.task_spec.section(name)
+        except KeyError:
+            raise ConfigError(self.task_spec.file, name, "is missing") from None
+
+    def _read_sections(self) -> None:
+        """Read and validate the stage-owned ``scene`` and ``goal`` sections (unknown keys are errors)."""
+        scene = self._section("scene")
+        table = scene.node("table")
+        self.table_x = table.range("x")
+        self.table_y = table.range("y")
+        self.table_thickness = table.opt("thickness", 0.05, float, min=1e-3)
+        table.done()
+        self.robot_base = np.array(scene.req("robot_base", "vec", length=3))
+        self.floor_z = scene.req("floor_z", float, max=-0.05)
+        self.object_angular_damping = scene.opt("object_angular_damping", sim_build.ANGULAR_DAMPING, float, min=0)
+        self._read_scene(scene)
+        scene.done()
+        goal = self._section("goal")
+        self._read_goal(goal)
+        goal.done()
+
+    def _read_scene(self, node: ConfigNode) -> None:
+        """Read the task's own keys of the ``scene`` section."""
+
+    def _read_goal(self, node: ConfigNode) -> None:
+        """Read the task's own keys of the ``goal`` section."""
+
+    @staticmethod
+    def _read_object_start(node: ConfigNode) -> dict:
+        """``{x, y, yaw, jitter_xy, jitter_yaw}`` of an object start on the table (metres, radians)."""
+        out = dict(
+            x=node.req("x", float), y=node.req("y", float), yaw=node.opt("yaw", 0.0, float),
+            jitter_xy=node.opt("jitter_xy", 0.0, float, min=0), jitter_yaw=node.opt("jitter_yaw", 0.0, float, min=0),
+        )
+        node.done()
+        return out
+
+    # ------------------------------------------------------------------------------------------ #
+    # Simulation setup
+    # ------------------------------------------------------------------------------------------ #
+    @property
+    def _default_sim_config(self):
+        spec = load_task(self.task_name)
+        return SimConfig(sim_freq=int(round(spec.sim_freq)), control_freq=int(round(spec.control_freq)))
+
+    def _load_agent(self, options: dict):
+        super()._load_agent(options, sapien.Pose(p=self.robot_base.tolist()))
+
+    @property
+    def tool_body(self):
+        """The current tool's Body (geometry, frames)."""
+        if self.tool_name not in self._tool_bodies:
+            self._tool_bodies[self.tool_name] = self._load_tool_body(self.tool_name)
+        return self._tool_bodies[self.tool_name]
+
+    def _load_scene(self, options: dict):
+        scene = self.scene
+        x0, x1 = self.table_x
+        y0, y1 = self.table_y
+        h = self.table_thickness
+        table_mat = sim_build.material(*sim_build.TABLE_FRICTION)
+        self.table = sim_build.build_box(scene, "table", [(x1 - x0) / 2, (y1 - y0) / 2, h / 2],
+                                         make_pose(((x0 + x1) / 2, (y0 + y1) / 2, -h / 2)), "static", table_mat)
+        fb = scene.create_actor_builder()
+        # PhysX planes face +x: turn the normal up.
+        fb.add_plane_collision(sapien.Pose(p=[0, 0, self.floor_z], q=[0.7071068, 0, -0.7071068, 0]), material=table_mat)
+        fb.initial_pose = sapien.Pose()
+        self.floor = fb.build_static("floor")
+
+        self._load_task_scene(options)
+
+        tool = self.tool_body
+        frames = tool.info.get("frames", {})
+        self.grasp_frame = np.asarray(frames.get("grasp", np.eye(4)), dtype=float)
+        self.work_frame = np.asarray(frames.get("work", np.eye(4)), dtype=float)
+        nominal = self.task_spec.tool_space.nominal
+        self.tool = sim_build.build_actor(scene, tool, "tool", self.tool_body_type, nominal,
+                                          sim_build.material(*sim_build.TOOL_FRICTION))
+        # The object starts clear of everything; _initialize_episode places it.
+        park = make_pose((0.0, 0.0, 2.0))
+        self.obj = sim_build.build_body(scene, self.object_body, "object", "dynamic", park,
+                                        sim_build.material(*sim_build.OBJECT_FRICTION))
+        for c in self.obj.links:
+            c.set_angular_damping(self.object_angular_damping)
+
+        robot_links = [link._objs[0] for link in self.agent.robot.links]
+        if self.tool_control == "direct":
+            for c in robot_links:
+                sim_build.set_collision_types(c, 0, 0)
+        elif self.holds_tool:
+            for c in robot_links:
+                sim_build.set_collision_types(c, sim_build.TYPE_ROBOT, sim_build.TYPE_DEFAULT | sim_build.TYPE_ROBOT)
+            self.tool.set_collision_types(sim_build.TYPE_HELD_TOOL, sim_build.TYPE_DEFAULT)
+        self._driven = self._direct_body() if self.tool_control == "direct" else None
+        self._hand = None
+        if self.tool_control == "robot" and self.holds_tool:
+            self._hand = self.agent.robot.find_link_by_name(self.grasp_link_name)._objs[0]
+            self._grasp = self.grasp_frame
+            self._inv_grasp = to_sapien_pose(invert(self.grasp_frame))
+            self._pin = self.agent.robot._objs[0].create_pinocchio_model()
+            names = [lk.name for lk in self.agent.robot._objs[0].get_links()]
+            self._hand_index = next(i for i, n in enumerate(names) if n.endswith(self.grasp_link_name))
+        self._lo, self._hi = self._direct_bounds()
+
+    def _clear(self):
+        # BaseEnv._clear ends with gc.collect() to free GPU memory; on the CPU backend that costs ~0.16 s
+        # of every rebuild for nothing, so drop the same references without it.
+        self._close_viewer()
+        self.agent = None
+        self._sensors = dict()
+        self._human_render_cameras = dict()
+        self.scene = None
+        self._hidden_objects = []
+
+    def _load_task_scene(self, options: dict) -> None:
+        """Task-specific fixtures (block, wall)."""
+
+    # ------------------------------------------------------------------------------------------ #
+    # Reset
+    # ------------------------------------------------------------------------------------------ #
+    def reset(self, seed=None, options=None):
+        """Reset; ``options={"tool": name}`` switches the tool (rebuilding the scene), ``seed`` seeds both
+        ManiSkill's episode RNG (used for every randomization) and gymnasium's ``np_random`` and rebuilds
+        the scene (see ``reconfigure_on_seed``), so that the same seed gives the same episode."""
+        options = dict(options or {})
+        if "tool" in options:
+            name = self.task_spec.check_tool(options.pop("tool"))
+            if name != self.tool_name:
+                self.tool_name = name
+                options["reconfigure"] = True
+        if seed is not None:
+            s = seed[0] if np.iterable(seed) else seed
+            self._np_random, _ = seeding.np_random(int(s))
+            if self.reconfigure_on_seed:
+                options.setdefault("reconfigure", True)
+        return super().reset(seed=seed, options=options)
+
+    def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
+        rng = self._batched_episode_rng[0]
+        self._forces.clear()
+        self._plan.clear()
+        self._initialize_robot(rng)
+        self.set_tool_pose(self.task_spec.tool_space.nominal)
+        root, joints = self._sample_object_start(rng)
+        self.set_object_state(root, joints)
+        self._initialize_task(rng)
+
+    def _initialize_robot(self, rng) -> None:
+        robot = self.agent.robot._objs[0]
+        qpos = np.asarray(self.agent.keyframes["rest"].qpos, dtype=np.float32).copy()
+        noise = rng.normal(size=qpos.shape) * self.robot_init_qpos_noise
+        if self.tool_control == "robot":
+            qpos = qpos + noise.astype(np.float32)
+        robot.set_root_pose(sapien.Pose(p=self.robot_base.tolist()))
+        robot.set_qpos(qpos)
+        robot.set_qvel(np.zeros_like(qpos))
+
+    def _initialize_task(self, rng) -> None:
+        """Task-specific episode state after the object is placed."""
+
+    def _sample_object_start(self, rng) -> tuple[np.ndarray, np.ndarray | None]:
+        """(root pose 4x4, joint angles) of the object at the start of an episode, drawn with ``rng``."""
+        raise NotImplementedError
+
+    def _rest_height(self, rot: np.ndarray | None = None, joints=None, gap: float = 5e-4) -> float:
+        """Root height (m) at which the object, turned by ``rot`` (4x4, rotation only) with joint angles
+        ``joints``, has its lowest point ``gap`` above the table top."""
+        rot = np.eye(4) if rot is None else rot
+        poses = self.object_body.fk(rot, None if joints is None else np.asarray(joints)[None])[0]
+        low = min(float((transform_points(poses[i], p.core_points)[:, 2] - p.core_radius).min())
+                  for i, p in self.object_body.pieces)
+        return gap - low
+
+    def _table_start(self, start: dict, z: float, rng, base: np.ndarray | None = None) -> np.ndarray:
+        """Root pose at (x, y) + uniform jitter, height ``z``, yaw + jitter, times ``base`` (4x4)."""
+        j = rng.uniform(-1.0, 1.0, size=3)
+        x = start["x"] + start["jitter_xy"] * j[0]
+        y = start["y"] + start["jitter_xy"] * j[1]
+        yaw = start["yaw"] + start["jitter_yaw"] * j[2]
+        t = make_pose((x, y, z), (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)))
+        return t if base is None else t @ base
+
+    # ------------------------------------------------------------------------------------------ #
+    # Tool
+    # ------------------------------------------------------------------------------------------ #
+    def tool_pose(self) -> np.ndarray:
+        """World pose (4x4) of the tool frame."""
+        return self.tool.root_pose()
+
+    def tool_config(self) -> np.ndarray:
+        """The tool's current configuration: its pose read as the tool-space variables (metres/radians,
+        order of ``task_spec.tool_space.names``; angles from Rz(yaw)·Ry(pitch)·Rx(roll))."""
+        return _pose_values(self.tool_pose(), self.task_spec.tool_space.names)
+
+    def set_tool_config(self, values) -> bool:
+        """Place the tool at the task's tool-space configuration ``values`` (absolute, world frame, in the
+        order of ``task_spec.tool_space.names``; metres/radians). See :meth:`set_tool_pose`."""
+        values = np.asarray(values, dtype=float).reshape(-1)
+        names = self.task_spec.tool_space.names
+        if len(values) != len(names):
+            raise ValueError(f"{self.task_name}: tool config needs {len(names)} values ({', '.join(names) or 'none'}), got {len(values)}")
+        return self.set_tool_pose(self.task_spec.tool_space.pose(values)[0])
+
+    def set_tool_pose(self, pose: np.ndarray) -> bool:
+        """Teleport the tool frame to ``pose`` (4x4 world), velocities zero, pending tool motion dropped.
+
+        With a robot holding the tool, the arm is moved there by IK instead (joint targets reset to the
+        new joint angles) and the tool follows the hand; returns False (and leaves the tool at the hand)
+        when the pose is out of reach. Otherwise returns True."""
+        pose = np.asarray(pose, dtype=float)
+        self._plan.clear()
+        if self._hand is not None:
+            ok = self._place_hand(pose)
+            self.tool.set_state(pose_matrix(self._hand.entity_pose) @ invert(self._grasp))
+            self.tool_reachable = ok
+            return ok
+        self.tool.set_state(pose)
+        if self._driven is self.tool:
+            self._driven_target = pose.copy()
+        return True
+
+    def _place_hand(self, tool_pose: np.ndarray) -> bool:
+        """IK for the hand holding the tool at ``tool_pose``; a parallel gripper's grasp turned by 180°
+        about its approach axis is the same grasp, so both are tried and the better one kept."""
+        robot = self.agent.robot._objs[0]
+        base_inv = invert(pose_matrix(robot.get_root_pose()))
+        q0 = np.asarray(self.agent.keyframes["rest"].qpos, dtype=float)
+        mask = np.zeros(robot.dof, dtype=int)
+        arm = [i for i, j in enumerate(robot.get_active_joints()) if j.name.endswith(tuple(self.agent.arm_joint_names))]
+        mask[arm] = 1
+        lim = np.asarray(robot.get_qlimit(), dtype=float)
+        best = None
+        for grasp in (self.grasp_frame, self.grasp_frame @ make_pose(q=(0.0, 0.0, 0.0, 1.0))):
+            target = tool_pose @ grasp
+            q, _, _ = self._pin.compute_inverse_kinematics(self._hand_index, to_sapien_pose(base_inv @ target),
+                                                          initial_qpos=q0, active_qmask=mask, max_iterations=300)
+            q = np.clip(np.asarray(q, dtype=float), lim[:, 0], lim[:, 1])
+            # judge the clipped solution by forward kinematics, not by the solver's own flag
+            self._pin.compute_forward_kinematics(q)
+            got = pose_matrix(self._pin.get_link_pose(self._hand_index))
+            target_b = base_inv @ target
+            dp = float(np.linalg.norm(got[:3, 3] - target_b[:3, 3]))
+            dr = float(np.arccos(np.clip((np.trace(got[:3, :3].T @ target_b[:3, :3]) - 1) / 2, -1, 1)))
+            err = dp + 0.1 * dr
+            if best is None or err < best[0]:
+                best = (err, q, grasp, dp, dr)
+        _, q, self._grasp, dp, dr = best
+        self._inv_grasp = to_sapien_pose(invert(self._grasp))
+        robot.set_qpos(q.astype(np.float32))
+        robot.set_qvel(np.zeros(robot.dof, dtype=np.float32))
+        self.agent.controller.reset()
+        return bool(dp < self.ik_tolerance[0] and dr < self.ik_tolerance[1])
+
+    # --- direct control -------------------------------------------------------------------------
+    _direct_extra_dims = 0
+    """Action dimensions after the pose variables (ScissorsHanging: suction on/off)."""
+
+    def _direct_body(self) -> BuiltBody:
+        """The kinematic body that direct actions move (the tool; ScissorsHanging: a free suction cup)."""
+        return self.tool
+
+    def _direct_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds (low, high) of the direct-control variables (the tool-space variables)."""
+        v = self.task_spec.tool_space.variables
+        return np.array([x.low for x in v], dtype=float), np.array([x.high for x in v], dtype=float)
+
+    @property
+    def _direct_low(self):
+        return self._direct_bounds()[0]
+
+    def _direct_pose(self, values: np.ndarray) -> np.ndarray:
+        """World pose (4x4) of the directly driven body for direct-control variable values."""
+        return self.task_spec.tool_space.pose(values)[0]
+
+    def _direct_values(self, pose: np.ndarray) -> np.ndarray:
+        """Direct-control variable values of a pose of the driven body (inverse of ``_direct_pose``)."""
+        return _pose_values(pose, self.task_spec.tool_space.names)
+
+    def hold_action(self) -> np.ndarray:
+        """Direct mode: the action that keeps the driven body at its current target (extra dimensions,
+        e.g. suction, keep their current state)."""
+        if self._driven is None:
+            raise ValueError(f"{self.task_name}: hold_action needs tool_control='direct'")
+        target = self._driven_target if self._driven_target is not None else self._driven.root_pose()
+        return np.append(self.values_to_action(self._direct_values(target)), self._direct_extra_state()).astype(np.float32)
+
+    def _direct_extra_state(self) -> np.ndarray:
+        """Current values of the extra direct-control dimensions, as actions."""
+        return np.zeros(self._direct_extra_dims)
+
+    def action_to_values(self, action) -> np.ndarray:
+        """Direct-control variable values (metres/radians) of an action in [-1, 1]."""
+        a = np.clip(np.asarray(action, dtype=float).reshape(-1)[: len(self._lo)], -1.0, 1.0)
+        return self._lo + (a + 1.0) * 0.5 * (self._hi - self._lo)
+
+    def values_to_action(self, values) -> np.ndarray:
+        """Inverse of :meth:`action_to_values` (without the extra dimensions)."""
+        v = np.asarray(values, dtype=float).reshape(-1)
+        span = np.where(self._hi > self._lo, self._hi - self._lo, 1.0)
+        return (2.0 * (v - self._lo) / span - 1.0).astype(np.float32)
+
+    def set_driven_target(self, values, n_substeps: int | None = None) -> None:
+        """Direct mode: move the driven body to the configuration ``values`` (metres/radians) by linear
+        interpolation over the next ``n_substeps`` physics substeps (default: one control step)."""
+        if self._driven is None:
+            raise ValueError(f"{self.task_name}: set_driven_target needs tool_control='direct' (this env uses {self.tool_control!r})")
+        self.set_driven_pose_target(self._direct_pose(np.asarray(values, dtype=float)), n_substeps)
+
+    def set_driven_pose_target(self, pose: np.ndarray, n_substeps: int | None = None) -> None:
+        """Direct mode: like :meth:`set_driven_target` with a world pose (4x4)."""
+        n = self._sim_steps_per_control if n_substeps is None else int(n_substeps)
+        start = self._driven_target if self._driven_target is not None else self._driven.root_pose()
+        s = np.arange(1, n + 1) / n
+        p = start[:3, 3][None] + s[:, None] * (pose[:3, 3] - start[:3, 3])[None]
+        q = _slerp(matrix_to_quat(start[:3, :3]), matrix_to_quat(pose[:3, :3]), s)
+        self._plan = deque(sapien.Pose(p=pi.astype(np.float32), q=qi.astype(np.float32)) for pi, qi in zip(p, q))
+        self._driven_target = np.asarray(pose, dtype=float).copy()
+
+    def _apply_direct_action(self, action: np.ndarray) -> None:
+        self.set_driven_target(self.action_to_values(action))
+        self._apply_direct_extra(np.asarray(action, dtype=float).reshape(-1)[len(self._lo):])
+
+    def _apply_direct_extra(self, extra: np.ndarray) -> None:
+        """Handle the action dimensions after the pose variables."""
+
+    # ------------------------------------------------------------------------------------------ #
+    # Object
+    # ------------------------------------------------------------------------------------------ #
+    def set_object_state(self, root_pose: np.ndarray, joints=None) -> None:
+        """Teleport the object: root link pose (4x4 world), joint angles (radians, body order; zeros
+        when omitted), all velocities zero."""
+        self.obj.set_state(root_pose, joints)
+
+    def object_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(root link pose 4x4 world, joint angles (dof,) in radians, body order)."""
+        return self.obj.root_pose(), self.obj.joint_positions()
+
+    def object_link_poses(self) -> np.ndarray:
+        """(L, 4, 4) world poses of the object's link frames, body link order."""
+        return self.obj.link_poses()
+
+    def object_energy(self) -> float:
+        """The object's energy (J) in the task's field (``tasks.energy.EnergyField``) at its current state."""
+        return float(self.energy_field(self.object_link_poses()[None], self.obj.joint_positions()[None])[0])
+
+    def object_mass(self) -> float:
+        """Total mass (kg) of the object as PhysX has it."""
+        return float(self.obj.masses().sum())
+
+    def object_com(self) -> np.ndarray:
+        """(3,) world centre of mass of the object (from the Body's link centres of mass)."""
+        return self.object_body.com(self.object_link_poses()[None])[0]
+
+    def apply_object_force(self, force, point, duration: float, link: int = 0) -> None:
+        """Push the object with ``force`` (3,) N (world frame, fixed direction) acting at ``point`` (3,)
+        (world, at the time of the call; the point then moves with the link) on link ``link``, for
+        ``duration`` seconds of simulated time (rounded to whole physics substeps, at least one).
+
+        PhysX clears forces after every substep, so the force is re-applied before each substep (in both
+        ``env.step`` and :meth:`step_physics`). Several forces may be active at once and add up."""
+        if not 0 <= link < len(self.obj.links):
+            raise ValueError(f"link {link} out of range; the object has {len(self.obj.links)} links")
+        comp = self.obj.links[link]
+        local = invert(pose_matrix(comp.entity_pose)) @ np.append(np.asarray(point, dtype=float), 1.0)
+        n = max(1, int(round(float(duration) * self.sim_freq)))
+        self._forces.append([comp, np.asarray(force, dtype=np.float32).reshape(3), local[:3], n])
+
+    def clear_object_forces(self) -> None:
+        """Drop every pending force."""
+        self._forces.clear()
+
+    def _apply_forces(self) -> None:
+        keep = []
+        for f in self._forces:
+            comp, force, local, n = f
+            t = pose_matrix(comp.entity_pose)
+            comp.add_force_at_point(force, (t[:3, :3] @ local + t[:3, 3]).astype(np.float32))
+            f[3] = n - 1
+            if f[3] > 0:
+                keep.append(f)
+        self._forces = keep
+
+    # ------------------------------------------------------------------------------------------ #
+    # Stepping
+    # ------------------------------------------------------------------------------------------ #
+    def _before_simulation_step(self):
+        if self._plan:
+            self._driven.root.set_kinematic_target(self._plan.popleft())
+        elif self._hand is not None:
+            self.tool.root.set_kinematic_target(self._hand.entity_pose * self._inv_grasp)
+        if self._forces:
+            self._apply_forces()
+        self._task_before_substep()
+
+    def _task_before_substep(self) -> None:
+        """Task-specific work before every physics substep."""
+
+    def step_physics(self, n_substeps: int | None = None) -> None:
+        """Advance the simulation by ``n_substeps`` physics substeps (default: one control step) without
+        observations, rewards or the elapsed-step counter; tool motion, held tool, forces, robot
+        controller and suction are updated every substep exactly as in ``env.step``."""
+        n = self._sim_steps_per_control if n_substeps is None else int(n_substeps)
+        px = self.scene.px
+        robot = self.tool_control == "robot" and self.agent is not None
+        for _ in range(n):
+            if robot:
+                self.agent.before_simulation_step()
+            self._before_simulation_step()
+            px.step()
+            self._after_simulation_step()
+
+    def step_fast(self, action) -> None:
+        """Apply ``action`` as ``env.step`` would and run one control step through :meth:`step_physics`."""
+        if self.tool_control == "direct":
+            self._apply_direct_action(np.asarray(action, dtype=float).reshape(-1))
+        else:
+            a = np.asarray(common.to_numpy(action), dtype=np.float32).reshape(1, -1)
+            self.agent.set_action(common.to_tensor(a, device=self.device))
+        self.step_physics()
+
+    def _step_action(self, action):
+        if self.tool_control == "robot":
+            return super()._step_action(action)
+        if action is not None:
+            a = common.to_numpy(action).astype(np.float32).reshape(-1)
+            self._apply_direct_action(a)
+            action = common.batch(common.to_tensor(a, device=self.device))
+        self._before_control_step()
+        self.step_physics()
+        self._after_control_step()
+        return action
+
+    def set_state_dict(self, state: dict, env_idx: torch.Tensor = None):
+        super().set_state_dict(state, env_idx)
+        self._plan.clear()
+        self._forces.clear()
+        if self._driven is not None:
+            self._driven_target = self._driven.root_pose()
+
+    # ------------------------------------------------------------------------------------------ #
+    # Evaluation, observations, rewards
+    # ------------------------------------------------------------------------------------------ #
+    def _evaluate(self) -> dict[str, Any]:
+        """Task metrics as Python scalars; must contain ``success``."""
+        raise NotImplementedError
+
+    def evaluate(self) -> dict:
+        out = {"tool_reachable": self.tool_reachable}
+        out.update(self._evaluate())
+        return {k: torch.tensor([v], device=self.device) for k, v in out.items()}
+
+    def _get_obs_extra(self, info: dict):
+        root, joints = self.object_state()
+        obs = dict(tool_pose=pose7(self.tool_pose()), obj_pose=pose7(root))
+        if self.object_body.dof:
+            obs["obj_qpos"] = joints
+        obs.update(self._task_obs())
+        return {k: torch.tensor(np.asarray(v, dtype=np.float32)[None], device=self.device) for k, v in obs.items()}
+
+    def _task_obs(self) -> dict:
+        return {}
+
+    def _dense_reward(self, info: dict) -> float:
+        return float(info["success"][0])
+
+    def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        if bool(info["success"][0]):
+            return torch.tensor([self.max_dense_reward], device=self.device)
+        return torch.tensor([self._dense_reward(info)], dtype=torch.float32, device=self.device)
+
+    def compute_normalized_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        return self.compute_dense_reward(obs, action, info) / self.max_dense_reward

@@ -1,0 +1,89 @@
+"""FishScooping-v1: a Franka Panda scoops a compliant fish off the table and lifts it (paper §VII)."""
+from __future__ import annotations
+
+import numpy as np
+
+from mani_skill.utils.registration import register_env
+
+from ..geometry.transforms import make_pose
+from . import sim_build
+from .base import ToolUseEnv
+from .spec import load_task
+
+_SPEC = load_task("FishScooping")
+
+
+@register_env(_SPEC.env_id, max_episode_steps=_SPEC.max_episode_steps)
+class FishScoopingEnv(ToolUseEnv):
+    """
+    **Task Description:**
+    A fish (10 links joined by 9 compliant revolute joints) lies flat on the table, its nose just short
+    of a fixed block. The Panda holds one of three flat tools (fish slice, wide shovel, shovel; ``tool=``),
+    slides it under the fish from the tail, pushing the fish against the block, and lifts it.
+
+    **Randomizations:**
+    - the fish's head position is drawn uniformly within ``scene.object_start.jitter_xy`` of (x, y) and
+      its yaw uniformly in ±``jitter_yaw``; it lies flat and straight (all joints at 0)
+    - the tool starts at the spec's nominal tool pose (robot mode: the arm is placed there by IK)
+
+    **Success Conditions:**
+    - the fish's centre of mass is at least ``goal.lift_height`` above the table, the fish touches the
+      tool and no part of it touches the table
+    """
+
+    task_name = "FishScooping"
+    SUPPORTED_ROBOTS = ["panda"]
+
+    def _read_scene(self, node):
+        self.object_start = self._read_object_start(node.node("object_start"))
+        block = node.node("block")
+        self.block_center = np.array(block.req("center", "vec", length=3))
+        self.block_half_size = np.array(block.req("half_size", "vec", length=3))
+        if (self.block_half_size <= 0).any():
+            raise block.error("half_size", "must be three positive lengths")
+        block.done()
+
+    def _read_goal(self, node):
+        self.lift_height = node.req("lift_height", float, min=0)
+        self.target_com = np.array(node.req("target_com", "vec", length=3))
+
+    def _load_task_scene(self, options):
+        self.block = sim_build.build_box(self.scene, "block", self.block_half_size, make_pose(self.block_center),
+                                         "static", sim_build.material(*sim_build.TABLE_FRICTION))
+
+    def _sample_object_start(self, rng):
+        return self._table_start(self.object_start, self._rest_height(), rng), np.zeros(self.object_body.dof)
+
+    def _contacts(self) -> tuple[bool, bool]:
+        """(fish touches the tool, fish touches the table)."""
+        fish = set(self.obj.links)
+        tool, table = self.tool.root, self.table._bodies[0]
+        on_tool = on_table = False
+        for c in self.scene.px.get_contacts():
+            b0, b1 = c.bodies
+            other = b1 if b0 in fish else b0 if b1 in fish else None
+            if other is None or not any(p.separation < 1e-3 for p in c.points):
+                continue
+            on_tool |= other is tool
+            on_table |= other is table
+        return on_tool, on_table
+
+    def _evaluate(self):
+        com = self.object_com()
+        on_tool, on_table = self._contacts()
+        lifted = com[2] >= self.lift_height
+        return dict(
+            success=bool(lifted and on_tool and not on_table),
+            com_height=float(com[2]),
+            touching_tool=bool(on_tool),
+            touching_table=bool(on_table),
+            distance_to_target=float(np.linalg.norm(com - self.target_com)),
+        )
+
+    def _task_obs(self):
+        return dict(goal_pos=self.target_com)
+
+    def _dense_reward(self, info):
+        # Being carried by the tool and high up is better; a fish lying on the table earns little.
+        lift = min(float(info["com_height"][0]) / self.lift_height, 1.0)
+        return 0.5 * lift * float(info["touching_tool"][0]) + 0.5 * (1.0 - np.tanh(3.0 * float(info["distance_to_target"][0])))

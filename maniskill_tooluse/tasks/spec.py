@@ -1,0 +1,264 @@
+"""What a task is, read from ``configs/tasks/<task>.yaml``: its robot, object, candidate tools, the
+spaces of the object's and the tool's configurations, its energy field and its "escaped" region.
+
+Every stage reads the task through :class:`TaskSpec` (the simulator, the labeller, the network, the
+planner), so the bounds and constants live in one YAML file. Sections that belong to one stage only
+(``scene``, ``goal``, ``disturbance``, ``planner``) are kept as raw :class:`ConfigNode` s and validated by
+that stage.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from ..config import ConfigNode, available, config_dir, load_yaml
+from ..geometry.transforms import euler_to_quat, make_pose
+
+POSE_VARIABLES = ("x", "y", "z", "roll", "pitch", "yaw")
+OBJECT_BASES = ("se2", "se3")
+
+
+def _snake(name: str) -> str:
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
+
+
+def task_names() -> list[str]:
+    """Canonical task names (CamelCase), e.g. ``TapePulling``."""
+    return sorted("".join(w.capitalize() for w in stem.split("_")) for stem in available("tasks"))
+
+
+def canonical_task(name: str) -> str:
+    """Accepts ``TapePulling``, ``tape_pulling`` or ``TapePulling-v1``; lists the allowed names otherwise."""
+    stem = _snake(name.split("-v")[0]).replace("__", "_")
+    names = task_names()
+    for n in names:
+        if _snake(n) == stem:
+            return n
+    raise KeyError(f"unknown task {name!r}; allowed: {', '.join(names)}")
+
+
+def pose_from_node(node: ConfigNode) -> np.ndarray:
+    """4x4 pose from ``{p: [x, y, z], rpy: [roll, pitch, yaw]}`` (metres, radians; both optional)."""
+    p = node.opt("p", [0.0, 0.0, 0.0], "vec", length=3)
+    rpy = node.opt("rpy", [0.0, 0.0, 0.0], "vec", length=3)
+    node.done()
+    return make_pose(p, euler_to_quat(*rpy))
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One bounded scalar variable (metres or radians)."""
+
+    name: str
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
+class ObjectSpace:
+    """The object's C-space: ``se2`` (x, y, yaw at a fixed world z; roll = pitch = 0) or ``se3`` (position
+    and rotation), times the object's joints.
+
+    Starts are sampled near the tool: the object's root frame is ``work · offset · nominal`` where
+    ``work`` is the tool's work frame, ``offset`` a translation (x, y, z) along the work frame's axes
+    and a rotation Rz(yaw)·Ry(pitch)·Rx(roll) about them, drawn in ``bounds``, and ``nominal`` the
+    object's reference pose there (e.g. scissors hanging blade-down). For
+    se2 the world z is fixed to ``z`` and only x, y, yaw vary. ``joint_bounds`` are the C-space's joint
+    limits (default: the body's); ``joint_sample`` a narrower [low, high] range (radians, every joint)
+    for drawing starts, e.g. a fish lying nearly straight."""
+
+    base: str
+    z: float | None
+    nominal: np.ndarray
+    bounds: tuple[Variable, ...]
+    joint_bounds: tuple[tuple[float, float], ...] | None
+    joint_sample: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class ToolSpace:
+    """The tool's configuration: a nominal world pose whose listed components are variables."""
+
+    nominal: np.ndarray
+    variables: tuple[Variable, ...]
+
+    @property
+    def names(self) -> list[str]:
+        return [v.name for v in self.variables]
+
+    def pose(self, values: np.ndarray) -> np.ndarray:
+        """World poses (B, 4, 4) of the tool frame for variable values (B, k) (absolute, world frame:
+        x/y/z replace the nominal position, roll/pitch/yaw the nominal Euler angles)."""
+        values = np.atleast_2d(np.asarray(values, dtype=float))
+        b = values.shape[0]
+        base_p = self.nominal[:3, 3]
+        r = self.nominal[:3, :3]
+        # nominal Euler angles (extrinsic x-y-z), recovered once
+        pitch0 = -np.arcsin(np.clip(r[2, 0], -1, 1))
+        roll0 = np.arctan2(r[2, 1], r[2, 2])
+        yaw0 = np.arctan2(r[1, 0], r[0, 0])
+        comp = {"x": base_p[0], "y": base_p[1], "z": base_p[2], "roll": roll0, "pitch": pitch0, "yaw": yaw0}
+        cols = {k: np.full(b, v) for k, v in comp.items()}
+        for i, var in enumerate(self.variables):
+            cols[var.name] = values[:, i]
+        q = euler_to_quat(cols["roll"], cols["pitch"], cols["yaw"])
+        return make_pose(np.stack([cols["x"], cols["y"], cols["z"]], axis=1), q)
+
+
+@dataclass(frozen=True)
+class EnergySpec:
+    """The object's energy field (SPEC §2): gravity, optionally a planar pulling field
+    ``F_p v·(x, y)`` (newtons, unit direction ``v`` in the world x-y plane) and the elastic energy of the
+    object's joints (½ k α², k from the object's joints)."""
+
+    gravity: float
+    pull_force: float = 0.0
+    pull_direction: tuple[float, float] = (1.0, 0.0)
+    elastic: bool = False
+
+
+@dataclass(frozen=True)
+class EscapeSpec:
+    """"Escaped" region: the object's centre of mass more than ``below`` metres under the tool's lowest
+    point, or more than ``beyond`` metres (horizontally) from the tool's work-frame origin."""
+
+    below: float | None
+    beyond: float | None
+
+
+@dataclass
+class TaskSpec:
+    name: str
+    env_id: str
+    robot: str
+    object: str
+    tools: list[str]
+    default_tool: str
+    sim_freq: float
+    control_freq: float
+    max_episode_steps: int
+    object_space: ObjectSpace
+    tool_space: ToolSpace
+    energy: EnergySpec
+    escape: EscapeSpec
+    file: str
+    sections: dict[str, ConfigNode] = field(default_factory=dict)
+
+    def section(self, name: str) -> ConfigNode:
+        """A stage-owned section (``scene``, ``goal``, ``disturbance``, ``planner``, …), fresh for reading."""
+        if name not in self.sections:
+            raise KeyError(f"{self.file}: task has no '{name}' section")
+        node = self.sections[name]
+        return ConfigNode(node.data, node.file, node.path)
+
+    def check_tool(self, tool: str) -> str:
+        if tool not in self.tools:
+            raise KeyError(f"unknown tool {tool!r} for {self.name}; allowed: {', '.join(self.tools)}")
+        return tool
+
+
+STAGE_SECTIONS = ("scene", "goal", "disturbance", "planner", "labels", "keyframe", "evaluation")
+
+
+def _variables(node: ConfigNode, allowed) -> tuple[Variable, ...]:
+    out = []
+    for k in node.keys():
+        if k not in allowed:
+            raise node.error(k, f"is not a pose variable; allowed: {', '.join(allowed)}")
+        lo, hi = node.range(k)
+        out.append(Variable(k, lo, hi))
+    node.done()
+    return tuple(out)
+
+
+@lru_cache(maxsize=None)
+def load_task(name: str) -> TaskSpec:
+    """The TaskSpec of a task (any accepted spelling of its name)."""
+    canon = canonical_task(name)
+    path = config_dir() / "tasks" / f"{_snake(canon)}.yaml"
+    c = load_yaml(path)
+    tools = c.req("tools", "strs")
+    known_tools = available("tools")
+    for t in tools:
+        if t not in known_tools:
+            raise c.error("tools", f"tool {t!r} has no configs/tools/{t}.yaml; known: {', '.join(known_tools)}")
+    obj = c.req("object", str, choices=available("objects"))
+    sim = c.node("sim")
+    sim_freq = sim.req("sim_freq", float, min=1)
+    control_freq = sim.req("control_freq", float, min=1)
+    steps = sim.req("max_episode_steps", int, min=1)
+    sim.done()
+
+    os_node = c.node("object_space")
+    base = os_node.req("base", str, choices=OBJECT_BASES)
+    z = os_node.req("z", float) if base == "se2" else None
+    nom = os_node.node("nominal", optional=True)
+    obj_nominal = pose_from_node(nom) if nom is not None else np.eye(4)
+    allowed = ("x", "y", "yaw") if base == "se2" else POSE_VARIABLES
+    bounds = _variables(os_node.node("bounds"), allowed)
+    jb = os_node.opt("joint_bounds", None, Any)
+    joint_bounds = None
+    if jb is not None:
+        if not isinstance(jb, list):
+            raise os_node.error("joint_bounds", "expected a list of [low, high] pairs")
+        sub = ConfigNode({f"j{i}": v for i, v in enumerate(jb)}, path, os_node.key("joint_bounds"))
+        joint_bounds = tuple(sub.range(f"j{i}") for i in range(len(jb)))
+    joint_sample = os_node.range("joint_sample") if "joint_sample" in os_node else None
+    os_node.opt("joint_sample", None, Any)
+    os_node.done()
+
+    ts = c.node("tool_space")
+    nominal = pose_from_node(ts.node("pose"))
+    tvars = _variables(ts.node("variables"), POSE_VARIABLES) if "variables" in ts else ()
+    ts.opt("variables", None, Any)
+    ts.done()
+
+    en = c.node("energy")
+    gravity = en.req("gravity", float, min=0)
+    pull = en.node("pull", optional=True)
+    pf, pdir = 0.0, (1.0, 0.0)
+    if pull is not None:
+        pf = pull.req("force", float, min=0)
+        d = np.array(pull.req("direction", "vec", length=2))
+        if np.linalg.norm(d) < 1e-9:
+            raise pull.error("direction", "must be a non-zero 2-vector")
+        pdir = tuple(d / np.linalg.norm(d))
+        pull.done()
+    elastic = en.opt("elastic", False, bool)
+    en.done()
+
+    es = c.node("escape")
+    below = es.opt("below", None, float, min=0)
+    beyond = es.opt("beyond", None, float, min=0)
+    if below is None and beyond is None:
+        raise es.error("", "needs 'below' or 'beyond'")
+    es.done()
+
+    sections = {}
+    for s in STAGE_SECTIONS:
+        node = c.node(s, optional=True)
+        if node is not None:
+            sections[s] = node
+    spec = TaskSpec(
+        name=c.req("name", str, choices=[canon]),
+        env_id=c.req("env_id", str),
+        robot=c.req("robot", str, choices=("panda", "xarm7_suction")),
+        object=obj,
+        tools=tools,
+        default_tool=c.req("default_tool", str, choices=tools),
+        sim_freq=sim_freq,
+        control_freq=control_freq,
+        max_episode_steps=steps,
+        object_space=ObjectSpace(base, z, obj_nominal, bounds, joint_bounds, joint_sample),
+        tool_space=ToolSpace(nominal, tvars),
+        energy=EnergySpec(gravity, pf, pdir, elastic),
+        escape=EscapeSpec(below, beyond),
+        file=str(path),
+        sections=sections,
+    )
+    c.done()
+    return spec

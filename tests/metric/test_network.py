@@ -1,0 +1,62 @@
+"""The paper's network on a synthetic set with a known analytic answer, and its folded inference form."""
+import numpy as np
+import pytest
+import torch
+
+from maniskill_tooluse.metric.model import FoldedMLP, RobustnessMLP
+from maniskill_tooluse.metric.train import TrainConfig, train_arrays
+
+
+def bowl_dataset(n, seed=0):
+    """A 1 N ball anywhere inside a hemispherical bowl (radius 0.12 m, rim at z = 0): its escape
+    energy is the lift to the rim, -z (J). Inside a closed 3 cm cage around (0, 0, -0.06) it is
+    completely caged (q = 1, value undefined)."""
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(-0.12, 0.12, (4 * n, 3))
+    p = p[(np.linalg.norm(p, axis=1) < 0.12) & (p[:, 2] < 0)][:n]
+    caged = np.linalg.norm(p - [0, 0, -0.06], axis=1) < 0.03
+    value = np.where(caged, np.inf, -p[:, 2])
+    return p.astype(np.float32), caged, value
+
+
+def test_learns_the_bowl():
+    x, caged, value = bowl_dataset(3000)
+    cfg = TrainConfig(lr=2e-3, weight_decay=1e-5, batch_size=64, epochs=60, patience=15)
+    net, norm, scores, _ = train_arrays(x, caged, value, "mee", cfg, progress=False)
+    test = scores["test"]
+    # Labels spread ~0.028 J: the network must do far better than predicting the mean.
+    assert test["value_std"] == pytest.approx(0.028, abs=0.006)
+    assert test["value_mae"] < 0.004
+    assert test["status_accuracy"] > 0.95
+
+
+def test_folded_network_matches_eval_mode():
+    torch.manual_seed(0)
+    net = RobustnessMLP(7)
+    with torch.no_grad():  # give the batch norms non-trivial statistics and affine terms
+        for m in net.body:
+            if isinstance(m, torch.nn.BatchNorm1d):
+                m.running_mean.uniform_(-1, 1)
+                m.running_var.uniform_(0.5, 2)
+                m.weight.uniform_(0.5, 1.5)
+                m.bias.uniform_(-0.5, 0.5)
+    net.eval()
+    x = np.random.default_rng(1).normal(size=(500, 7)).astype(np.float32)
+    with torch.no_grad():
+        a, b = net(torch.from_numpy(x))
+    fa, fb = FoldedMLP(net)(x)
+    assert np.allclose(fa, a.numpy(), atol=1e-4)
+    assert np.allclose(fb, b.numpy(), atol=1e-4)
+
+
+def test_pcc_values_are_learned_where_partially_caged():
+    """For PCC the value is defined on partially caged samples (q = 1), the opposite of MEE."""
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-1, 1, (1500, 2)).astype(np.float32)
+    caged = x[:, 0] > 0
+    value = np.where(caged, -0.01 * (1 + x[:, 1]), np.nan)
+    cfg = TrainConfig(lr=2e-3, weight_decay=1e-5, batch_size=64, epochs=40, patience=10)
+    _, _, scores, _ = train_arrays(x, caged, value, "pcc", cfg, progress=False)
+    assert scores["test"]["value_n"] > 0
+    assert scores["test"]["value_mae"] < 0.3 * scores["test"]["value_std"]
+    assert scores["test"]["status_accuracy"] > 0.95
