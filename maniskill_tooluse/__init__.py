@@ -1,10 +1,12 @@
 """Robustness-aware tool selection and manipulation planning as a ManiSkill3 task plugin.
 
 ``import maniskill_tooluse`` registers the gymnasium ids ``TapePulling-v1``, ``FishScooping-v1`` and
-``ScissorsHanging-v1`` without importing ManiSkill (≈4 s, too slow for every worker that only needs
-geometry): the first ``gym.make`` of one of them imports :mod:`maniskill_tooluse.tasks`, which registers
-the environments and the ``xarm7_suction`` agent with ManiSkill and builds the env. Import
-:mod:`maniskill_tooluse.tasks` directly to have them (and the agent) registered with ManiSkill at once.
+``ScissorsHanging-v1``. If ManiSkill is already imported (``import mani_skill.envs`` first, as ManiSkill
+users do), the environments and the ``xarm7_suction`` agent are registered with ManiSkill's own registry
+at once. Otherwise the ids are registered with gymnasium only and ManiSkill is not imported (≈4 s, too
+slow for every labelling worker that only needs geometry); the first ``gym.make`` of one of them imports
+:mod:`maniskill_tooluse.tasks.envs`, which registers them with ManiSkill and builds the env. Import
+:mod:`maniskill_tooluse.tasks.envs` to register them with ManiSkill explicitly.
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ ENV_IDS = {
 def _make(env_id: str, **kwargs):
     """Entry point of the lazily registered ids: import the tasks (replacing these registrations by
     ManiSkill's own) and build the env through ManiSkill."""
-    from . import tasks  # noqa: F401  (drops the lazy registrations, registers the real ones)
+    from .tasks import envs  # noqa: F401  (drops the lazy registrations, registers the real ones)
     from mani_skill.utils.registration import make
 
     return make(env_id, **kwargs)
@@ -75,3 +77,10 @@ def _register_lazily() -> None:
 
 
 _register_lazily()
+
+# If ManiSkill is already loaded (the usual `import mani_skill.envs` first), registering for real costs
+# nothing more: do it now, so the ids are in ManiSkill's own registry as well.
+import sys as _sys  # noqa: E402
+
+if "mani_skill.envs" in _sys.modules:
+    from .tasks import envs as _envs  # noqa: F401,E402

@@ -26,12 +26,13 @@ object_space:
     yaw: [-30 deg, 30 deg]
   joint_sample: [-12 deg, 12 deg]   # starts lie nearly straight; the search uses the full joint limits
 
-# s_tool: the tool frame's (x, z, pitch) in the vertical x-z plane.
+# s_tool: the tool frame's (x, z, pitch) in the vertical x-z plane. The tool frame's origin is the lowest
+# point of the blade's underside, so z = 2 mm skims the table.
 tool_space:
-  pose: {p: [0.10, 0.0, 0.006], rpy: [0, 0, 0]}
+  pose: {p: [0.10, 0.0, 0.002], rpy: [0, 0, 0]}
   variables:
-    x: [-0.10, 0.30]
-    z: [0.006, 0.30]
+    x: [-0.10, 0.45]
+    z: [0.002, 0.30]
     pitch: [-25 deg, 25 deg]
 
 # E = m g z_com + sum over joints of ½ k α².

@@ -1,5 +1,6 @@
-# A wire clothes hanger lying flat on the table, held by its twisted stem (toward -x); the roll sits
-# inside the triangle against the bottom bar, which pulls it toward -x.
+# A wire clothes hanger held upright by its stem, triangle in the vertical plane across the pull: the
+# bottom bar lies on the table just beyond the roll and drags it toward -x; nothing else reaches the
+# roll's height near it, so the roll can slide along the bar (minimal constraint).
 builder: cloth_hanger
 mass: 45 g
 params:

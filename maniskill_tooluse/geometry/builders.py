@@ -219,10 +219,12 @@ def _flat_bar(p0, w0, p1, w1, z_mid, t, name) -> Piece:
 # --- TapePulling tools --------------------------------------------------------------------------
 @register_builder("cloth_hanger")
 def build_cloth_hanger(ctx: BuildContext) -> Build:
-    """A wire clothes hanger lying flat on the table: the bottom bar along y at +x, the shoulders
-    meeting at the neck toward -x, a twisted stem and the hook beyond it. The robot holds the stem; the
-    roll sits inside the triangle against the bar's middle, which pulls it toward -x. Tool origin = that
-    roll centre (``catch_radius`` + ``clearance`` from the bar's wire)."""
+    """A wire clothes hanger held upright by its hook, its triangle in the tool's y-z plane: the bottom
+    bar runs along y on the table plane just beyond (+x of) the roll's place and pulls the roll toward
+    -x; the shoulders rise from the bar's ends to the neck, far above the roll, so in the roll's plane
+    only the straight bar (and its corners 20 cm out) holds it — the paper's "minimal constraint".
+    Tool origin = the roll centre's place (``catch_radius`` + ``clearance`` from the bar's wire); the hand
+    holds the stem from above."""
     p = ctx.params
     width = p.req("width", float, min=1e-2)
     height = p.req("shoulder_height", float, min=1e-2)
@@ -236,20 +238,14 @@ def build_cloth_hanger(ctx: BuildContext) -> Build:
     step = p.opt("arc_step", np.deg2rad(30), float, min=np.deg2rad(5))
     p.done()
     bar_x = catch_r + clearance + r
-    corners = np.array([[bar_x, -width / 2, r], [bar_x, width / 2, r], [bar_x - height, 0.0, r]])
+    corners = np.array([[bar_x, -width / 2, r], [bar_x, width / 2, r], [bar_x, 0.0, r + height]])
     frame = polyline_capsules(np.array([corners[0], corners[1], corners[2], corners[0]]), r, name="frame")
-    hook_pts = wire_path([("line", stem), ("arc", hook_r, hook_angle)], start=corners[2], heading=np.pi,
-                         plane=((1, 0, 0), (0, 1, 0)), max_arc_step=step)
+    # Stem straight up from the neck, then the hook curling over in the same (y-z) plane.
+    hook_pts = wire_path([("line", stem), ("arc", hook_r, hook_angle)], start=corners[2], heading=np.pi / 2,
+                         plane=((0, 1, 0), (0, 0, 1)), max_arc_step=step)
     pieces = frame + polyline_capsules(hook_pts, r, name="hook")
-    # the roll must fit inside the triangle: its distance to the shoulders
-    d = corners[1, :2] - corners[2, :2]
-    d /= np.linalg.norm(d)
-    c = -corners[2, :2]  # from the neck to the roll centre (the origin)
-    dist = abs(d[0] * c[1] - d[1] * c[0])
-    if dist < catch_r + clearance + r:
-        raise p.error("shoulder_height", f"a roll of radius {catch_r} m does not fit against the bar's middle")
     check_nonnegative_z(ctx, pieces, "the hanger")
-    grasp = hand_frame(np.array([bar_x - height - stem / 2, 0.0, r]), (0, 0, -1), (0, 1, 0))
+    grasp = hand_frame(corners[2] + np.array([0.0, 0.0, stem / 2]), (0, 0, -1), (0, 1, 0))
     work = translation((0.0, 0.0, work_h))
     return Build(single_link("hanger", pieces, ctx.mass), {"grasp": grasp, "work": work},
                  {"width": width + 2 * r, "bar_x": bar_x})

@@ -47,6 +47,10 @@ class CostField:
     cost: Callable[[np.ndarray], np.ndarray]
     lower_bound: Callable[[np.ndarray], np.ndarray] | None = None
     clearance: Callable[[np.ndarray], np.ndarray] | None = None
+    #: ``free(states, margin) -> (B,) bool``: clearance at least ``margin`` (m). With ``exact_lower``
+    #: (cost == lower_bound wherever valid, as for MEE) edges are checked by certified margins.
+    free: Callable[[np.ndarray, float], np.ndarray] | None = None
+    exact_lower: bool = False
 
 
 @dataclass
@@ -65,7 +69,9 @@ class SearchParams:
     min_rounds: int = 2
     refine_fraction: float = 0.25     # share of max_evals kept for the final path descent
     refine_candidates: int = 48       # candidates per descent step
-    prefetch: int = 32                # queued nodes whose edges are checked in the same batch
+    prefetch: int = 64                # unchecked queue entries whose edges are checked in one batch
+    coarse_stride: int = 4            # first-stage spacing (in resolution steps) of an edge check
+    margins: tuple = (16.0, 4.0)      # certified-free margins (× resolution) tried before the fine check
     explore: str = "frontier"         # no-path exploration: "frontier" (coverage cells) or "rrt"
     angular_boost: float = 3.0        # rotation/joint step multiplier in local samples (see sample_near)
 
@@ -108,7 +114,14 @@ class BottleneckSearch:
         self.x = self.space.embed(self.states)
         self.nbrs: list[list[int]] = [[]]
         self._indexed = 1                 # nodes [0, _indexed) have their neighbour lists
-        self.edge_cache: dict[tuple[int, int], float] = {}
+        self.edge_cache: dict[tuple[int, int], float] = {}   # checked edges: their true cost
+        self.edge_lb: dict[tuple[int, int], float] = {}      # unchecked edges: a lower bound
+        # The same edges as arrays (u < v), for the vectorized reachability flood.
+        self._eu = np.zeros(0, np.int64)
+        self._ev = np.zeros(0, np.int64)
+        self._elb = np.zeros(0)
+        self._est = np.zeros(0)                              # flood's view: -1 unchecked, else cost
+        self._reached = np.ones(1, bool)                     # flood state (the start), kept across rounds
         self.cost_evals = 1
         self.edges_checked = 0
 
@@ -144,101 +157,301 @@ class BottleneckSearch:
             idx = np.asarray(idx).reshape(n - self._indexed, -1)
             nbrs = self.nbrs
             nbrs.extend([] for _ in range(n - len(nbrs)))
+            new_u, new_v = [], []
             for i, row in zip(range(self._indexed, n), idx.tolist()):
                 for j in row:
-                    if j != i and j < n:
+                    if j != i and j < n and j not in nbrs[i]:
                         nbrs[i].append(j)
                         nbrs[j].append(i)
+                        new_u.append(i)
+                        new_v.append(j)
             self._indexed = n
+            if new_u:
+                us, vs = np.array(new_u), np.array(new_v)
+                us, vs = np.minimum(us, vs), np.maximum(us, vs)
+                if self.field.lower_bound is not None:
+                    # Lower bounds of the new edges: the cheap bound (the energy without the collision
+                    # check) at the points the edge check will use. For MEE this *is* the edge's cost
+                    # when it is collision-free, so the lazy search never requeues a checked edge.
+                    lb = self._edge_lower(us, vs)
+                    self.edge_lb.update(zip(zip(us.tolist(), vs.tolist()), lb.tolist()))
+                else:
+                    lb = np.maximum(self.costs[us], self.costs[vs])
+                self._eu = np.concatenate([self._eu, us])
+                self._ev = np.concatenate([self._ev, vs])
+                self._elb = np.concatenate([self._elb, lb])
+                self._est = np.concatenate([self._est, np.full(len(us), -1.0)])
         return self.nbrs
 
-    def _check_edges(self, us: np.ndarray, vs: np.ndarray) -> np.ndarray:
-        """Max cost along each edge (inf if any interior point is invalid), checked in one batch."""
-        a, b = self.states[us], self.states[vs]
+    def _flood(self) -> np.ndarray:
+        """Nodes connected to the start by checked collision-free edges (any cost): the reachable set
+        while no escape is known. Grows the previous round's set, checking for each unreached node
+        next to it one edge at a time (the cheapest by lower bound), all such nodes in one batch, so
+        an edge is checked only if it may connect a new node. Returns the reached mask."""
+        self._neighbours()
+        n = len(self.states)
+        reached = np.zeros(n, bool)
+        reached[: len(self._reached)] = self._reached
+        eu, ev, elb = self._eu, self._ev, self._elb
+        cache = self.edge_cache
+        status = self._est   # the flood runs only before any escape is known: it made every check
+        bad = np.isinf(status)
+        stop_at = self.p.max_evals * (1 - self.p.refine_fraction)
+        while not reached[self.goal].any() and self.cost_evals < stop_at:
+            ru, rv = reached[eu], reached[ev]
+            cross = np.flatnonzero((ru != rv) & ~bad)
+            if len(cross) == 0:
+                break
+            tgt = np.where(ru[cross], ev[cross], eu[cross])
+            src = np.where(ru[cross], eu[cross], ev[cross])
+            ok = status[cross] >= 0
+            if ok.any():
+                # Already known to be free: joins without a check (fixed point first).
+                reached[tgt[ok]] = True
+                continue
+            order = np.lexsort((elb[cross], tgt))
+            first = order[np.r_[True, tgt[order][1:] != tgt[order][:-1]]]
+            pick = cross[first]
+            w = self._check_edges(src[first], tgt[first])
+            for k, wi in zip(zip(eu[pick].tolist(), ev[pick].tolist()), w.tolist()):
+                cache[k] = wi
+            status[pick] = w
+            bad[pick] = ~np.isfinite(w)
+            reached[tgt[first][np.isfinite(w)]] = True
+        self._reached = reached
+        return reached
+
+    def _edge_points(self, us: np.ndarray, vs: np.ndarray):
+        """Interior check points of edges us[i] -> vs[i], at most ``resolution`` apart: (edge index,
+        step index, step count) per point."""
         d = np.linalg.norm(self.x[us] - self.x[vs], axis=1)
-        n = np.maximum(np.ceil(d / self.p.resolution).astype(int), 1)
-        out = np.maximum(self.costs[us], self.costs[vs])
+        n = np.maximum(np.ceil(d / self.p.resolution).astype(np.int64), 1)
         inner = n - 1
-        if inner.sum() > 0:
-            rep = np.repeat(np.arange(len(us)), inner)
-            offs = np.concatenate([np.arange(1, m) for m in n if m > 1])
-            t = offs / np.repeat(n, inner)
-            pts = self.space.interpolate(a[rep], b[rep], t)
-            c = self.field.cost(pts)
-            self.cost_evals += len(pts)
-            worst = np.full(len(us), -np.inf)
-            np.maximum.at(worst, rep, c)
-            out = np.maximum(out, worst)
+        total = int(inner.sum())
+        rep = np.repeat(np.arange(len(us)), inner)
+        first = np.cumsum(inner) - inner
+        offs = np.arange(total) - np.repeat(first, inner) + 1
+        return rep, offs, n[rep]
+
+    def _edge_lower(self, us: np.ndarray, vs: np.ndarray, chunk: int = 200000) -> np.ndarray:
+        """max(lower_bound) over each edge's end and check points (cheap: no collision query)."""
+        out = np.maximum(self.costs[us], self.costs[vs])
+        rep, offs, nn = self._edge_points(us, vs)
+        for s0 in range(0, len(rep), chunk):
+            e = rep[s0:s0 + chunk]
+            pts = self.space.interpolate(self.states[us[e]], self.states[vs[e]], offs[s0:s0 + chunk] / nn[s0:s0 + chunk])
+            np.maximum.at(out, e, self.field.lower_bound(pts))
+        return out
+
+    def _check_edges(self, us: np.ndarray, vs: np.ndarray) -> np.ndarray:
+        if self.field.free is not None and self.field.exact_lower and self.field.lower_bound is not None:
+            return self._check_edges_certified(us, vs)
+        return self._check_edges_dense(us, vs)
+
+    def _check_edges_certified(self, us: np.ndarray, vs: np.ndarray) -> np.ndarray:
+        """Edge costs for fields whose cost is the lower bound wherever valid (MEE): the cost is the
+        lower bound's maximum over the edge's check points (cheap), or inf if the edge is not free.
+
+        Freedom is certified coarse to fine: a configuration whose clearance is at least m (one
+        ``free(·, m)`` query) clears every configuration within displacement m of it, i.e. the
+        stretch |t - t0| <= m / D of an edge whose displacement bound is D (see
+        ``ObjectCSpace.displacement_bound``). Each edge is covered by such balls for the margins in
+        ``margins`` (× resolution), largest first; only the balls that fail are covered by the next
+        margin, and what no margin clears is checked plainly at points ``resolution`` apart (by
+        displacement bound, so at least as densely as the dense check). An edge is thus rejected
+        only for a real collision at a check point, and accepted only if every check point is free —
+        the dense check's answer, in far fewer queries where there is room."""
+        a, b = self.states[us], self.states[vs]
+        out = self._edge_lower(us, vs)
         self.edges_checked += len(us)
+        D = np.maximum(self.space.displacement_bound(a, b), 1e-12)
+        d_embed = np.maximum(np.linalg.norm(self.x[us] - self.x[vs], axis=1), 1e-12)
+        res = self.p.resolution
+        if self.field.clearance is not None:
+            # The ends' clearances (exact distances, computed once per node) clear the stretches
+            # t < c_u / D and t > 1 - c_v / D outright, and tell whether a margin is worth trying.
+            self._ensure_clearance(np.concatenate([us, vs]))
+            cu, cv = np.maximum(self.clear[us], 0.0), np.maximum(self.clear[vs], 0.0)
+        else:
+            cu = cv = np.zeros(len(us))
+        room = np.maximum(cu, cv)
+        seg_lo, seg_hi = np.minimum(cu / D, 1.0), np.maximum(1.0 - cv / D, 0.0)
+        seg_e = np.flatnonzero(seg_lo < seg_hi)
+        seg_lo, seg_hi = seg_lo[seg_e], seg_hi[seg_e]
+        for mult in self.p.margins:
+            m = float(mult) * res
+            if len(seg_e) == 0:
+                break
+            h = m / D[seg_e]                               # half-width of a ball, in t
+            nb = np.maximum(np.ceil((seg_hi - seg_lo) / (2 * h)).astype(np.int64), 1)
+            plain = np.ceil((seg_hi - seg_lo) * d_embed[seg_e] / res) + 1
+            # A margin ball must save plain points, and an end of the edge must have that much room
+            # (near contact the balls would all fail and only add queries).
+            use = (nb < plain) & (room[seg_e] >= m)
+            rep = np.repeat(np.flatnonzero(use), nb[use])
+            if len(rep) == 0:
+                continue
+            first = np.cumsum(nb[use]) - nb[use]
+            i = np.arange(len(rep)) - np.repeat(first, nb[use])
+            lo = seg_lo[rep] + 2 * i * h[rep]
+            hi = np.minimum(lo + 2 * h[rep], seg_hi[rep])
+            t = np.minimum(lo + h[rep], seg_hi[rep])
+            e = seg_e[rep]
+            ok = np.asarray(self.field.free(self.space.interpolate(a[e], b[e], t), m), bool)
+            self.cost_evals += len(rep)
+            # Balls that failed, plus the segments that skipped this margin, go to the next level.
+            keep = np.flatnonzero(~use)
+            seg_e = np.concatenate([seg_e[keep], e[~ok]])
+            seg_lo = np.concatenate([seg_lo[keep], lo[~ok]])
+            seg_hi = np.concatenate([seg_hi[keep], hi[~ok]])
+        if len(seg_e):
+            step = res / d_embed[seg_e]
+            k = np.floor((seg_hi - seg_lo) / step).astype(np.int64) + 2   # both ends included
+            rep = np.repeat(np.arange(len(seg_e)), k)
+            first = np.cumsum(k) - k
+            j = np.arange(len(rep)) - np.repeat(first, k)
+            t = np.minimum(seg_lo[rep] + j * step[rep], seg_hi[rep])
+            e = seg_e[rep]
+            # Coarse points first, so most colliding edges are rejected on a fraction of theirs.
+            stride = max(int(self.p.coarse_stride), 1)
+            coarse = j % stride == 0
+            for stage in (coarse, ~coarse):
+                sel = np.flatnonzero(stage & np.isfinite(out[e]))
+                if len(sel) == 0:
+                    continue
+                hit = ~np.asarray(self.field.free(self.space.interpolate(a[e[sel]], b[e[sel]], t[sel]), 0.0), bool)
+                self.cost_evals += len(sel)
+                out[np.unique(e[sel][hit])] = np.inf
+        return out
+
+    def _check_edges_dense(self, us: np.ndarray, vs: np.ndarray) -> np.ndarray:
+        """Max cost along each edge (inf if any interior point is invalid), checked in one batch.
+
+        Interior points lie at most ``resolution`` apart. They are checked in two stages: first every
+        ``coarse_stride``-th point (and the middle one), then the rest only on the edges that are still
+        valid, so an edge through an obstacle usually costs a fraction of its points. The result is the
+        same as checking every point."""
+        out = np.maximum(self.costs[us], self.costs[vs])
+        self.edges_checked += len(us)
+        rep, offs, nn = self._edge_points(us, vs)
+        if len(rep) == 0:
+            return out
+        stride = max(int(self.p.coarse_stride), 1)
+        coarse = (offs % stride == 0) | (offs == nn // 2)
+        for stage in (coarse, ~coarse):
+            sel = np.flatnonzero(stage & np.isfinite(out[rep]))
+            if len(sel) == 0:
+                continue
+            e = rep[sel]
+            pts = self.space.interpolate(self.states[us[e]], self.states[vs[e]], offs[sel] / nn[sel])
+            c = self.field.cost(pts)
+            self.cost_evals += len(sel)
+            np.maximum.at(out, e, c)
         return out
 
     def _dijkstra(self, incumbent: float):
+        """Minimax (bottleneck) Dijkstra from the start with lazily checked edges.
+
+        A queue entry is an edge (u -> v) from the grown tree to a node outside it, keyed by the
+        bottleneck max(level(u), w) at which it would reach v, w being the edge's cost if checked and
+        otherwise the lower bound max(cost(u), cost(v)). An unchecked entry is checked only when it
+        reaches the front (and then requeued with its true cost), so edges into nodes that were already
+        reached are never checked — the LazyPRM idea applied to a bottleneck search. Ties (all entries
+        beyond the path's highest point share its level) are broken by the edge's own cost, which
+        drives the search downhill toward the escaped region. Unchecked entries at the front are
+        checked ``prefetch`` at a time (one per target node) to batch the collision queries; that
+        speculation never changes the result, only how many edges get checked. Returns (bottleneck,
+        node path, reached mask) of the first escaped node reached below ``incumbent``, or
+        (inf, None, reached)."""
         n = len(self.states)
         nbrs = self._neighbours()
-        best = np.full(n, np.inf)
-        parent = np.full(n, -1)
-        done = np.zeros(n, bool)
         costs = self.costs.tolist()
-        best_l = best.tolist()
-        best_l[0] = costs[0]
-        heap = [(costs[0], 0)]
-        cache = self.edge_cache
-        prefetched: set[int] = set()
+        goal = self.goal.tolist()
+        intree = [False] * n
+        level = [np.inf] * n
+        parent = [-1] * n
+        cache, lbs = self.edge_cache, self.edge_lb
+        heap: list = []
+        push, pop = heapq.heappush, heapq.heappop
+        batch_max = max(int(self.p.prefetch), 1)
+
+        def enter(u: int, lev: float, par: int) -> bool:
+            intree[u] = True
+            level[u] = lev
+            parent[u] = par
+            if goal[u]:
+                return True
+            cu = costs[u]
+            for v in nbrs[u]:
+                if intree[v]:
+                    continue
+                key = (u, v) if u < v else (v, u)
+                w = cache.get(key)
+                if w is None:
+                    w = lbs.get(key)
+                    if w is None:
+                        cv = costs[v]
+                        w = cu if cu > cv else cv
+                    checked = False
+                else:
+                    checked = True
+                k = lev if lev > w else w
+                if k < incumbent:
+                    push(heap, (k, 0 if checked else 1, w, u, v))
+            return False
+
+        def result(v: int):
+            path = [v]
+            while parent[path[-1]] >= 0:
+                path.append(parent[path[-1]])
+            return level[v], np.array(path[::-1]), np.array(intree)
+
+        if enter(0, costs[0], -1):
+            return result(0)
         while heap:
-            c, u = heapq.heappop(heap)
-            if done[u]:
+            k, unchecked, w, u, v = pop(heap)
+            checked = not unchecked
+            if intree[v]:
                 continue
-            if c >= incumbent:
-                break
-            done[u] = True
-            if self.goal[u]:
-                path = [u]
-                while parent[path[-1]] >= 0:
-                    path.append(parent[path[-1]])
-                return c, np.array(path[::-1]), done
-            cand, keys = [], []
-            for v in set(nbrs[u]):
-                if done[v]:
+            if not checked:
+                # Checked meanwhile (a duplicate entry, or a speculative batch): use the true cost.
+                wc = cache.get((u, v) if u < v else (v, u))
+                if wc is not None:
+                    if wc < np.inf:
+                        kc = k if k > wc else wc
+                        if kc > k:
+                            push(heap, (kc, 0, wc, u, v))
+                        elif enter(v, k, u):
+                            return result(v)
                     continue
-                lb = c if c > costs[v] else costs[v]
-                if lb >= best_l[v] or lb >= incumbent:
+            else:
+                if enter(v, k, u):
+                    return result(v)
+                continue
+            batch, targets, deferred = [(u, v)], {v}, []
+            while len(batch) < batch_max and heap:
+                item = pop(heap)
+                iu, iv = item[3], item[4]
+                if intree[iv]:
                     continue
-                cand.append(v)
-                keys.append((u, v) if u < v else (v, u))
-            if any(key not in cache for key in keys):
-                # Check this node's edges together with those of the next nodes in the queue (they are
-                # likely to be needed soon): one batched call instead of many small ones.
-                us, vs = [], []
-                for key in keys:
-                    if key not in cache:
-                        us.append(key[0])
-                        vs.append(key[1])
-                for cw, w_node in heapq.nsmallest(self.p.prefetch, heap):
-                    if done[w_node] or w_node in prefetched:
-                        continue
-                    prefetched.add(w_node)
-                    for v in set(nbrs[w_node]):
-                        if done[v]:
-                            continue
-                        lb = cw if cw > costs[v] else costs[v]
-                        if lb >= incumbent:
-                            continue
-                        key = (w_node, v) if w_node < v else (v, w_node)
-                        if key not in cache:
-                            us.append(key[0])
-                            vs.append(key[1])
-                pairs = np.unique(np.array([us, vs]).T, axis=0)
-                w = self._check_edges(pairs[:, 0], pairs[:, 1])
-                for (a_, b_), wi in zip(pairs.tolist(), w.tolist()):
-                    cache[(a_, b_)] = wi
-            for v, key in zip(cand, keys):
-                w = cache[key]
-                nc = c if c > w else w
-                if nc < best_l[v]:
-                    best_l[v] = nc
-                    parent[v] = u
-                    heapq.heappush(heap, (nc, v))
-        return np.inf, None, done
+                if not item[1] or iv in targets or ((iu, iv) if iu < iv else (iv, iu)) in cache:
+                    deferred.append(item)
+                    continue
+                batch.append((iu, iv))
+                targets.add(iv)
+            bu = np.array([b[0] for b in batch])
+            bv = np.array([b[1] for b in batch])
+            weights = self._check_edges(bu, bv).tolist()
+            for (u_, v_), w_ in zip(batch, weights):
+                cache[(u_, v_) if u_ < v_ else (v_, u_)] = w_
+                if w_ < np.inf:
+                    lev = level[u_]
+                    k_ = lev if lev > w_ else w_
+                    if k_ < incumbent:
+                        push(heap, (k_, 0, w_, u_, v_))
+            for item in deferred:
+                push(heap, item)
+        return np.inf, None, np.array(intree)
 
     # --- path descent -----------------------------------------------------------------------
     def _profile(self, path: np.ndarray):
@@ -331,6 +544,13 @@ class BottleneckSearch:
         sc = scales[self.rng.integers(0, len(scales), n)]
         return self.space.sample_near(centres[idx], sc, self.rng)
 
+    def _ensure_clearance(self, nodes: np.ndarray) -> None:
+        """Compute (once) the clearance of the given nodes; each counts as one evaluation."""
+        missing = np.unique(nodes[np.isnan(self.clear[nodes])])
+        if len(missing):
+            self.clear[missing] = self.field.clearance(self.states[missing])
+            self.cost_evals += len(missing)
+
     def _adaptive(self, nodes: np.ndarray, n: int, weights: np.ndarray | None = None) -> np.ndarray:
         """n local samples around the given nodes, each drawn at about the node's clearance (between
         2 × resolution and half the object's radius), with a log-normal spread of the scale."""
@@ -390,7 +610,11 @@ class BottleneckSearch:
         incumbent, path, history, stale, rounds = np.inf, None, [], 0, 0
         while True:
             rounds += 1
-            c, new_path, reached = self._dijkstra(incumbent)
+            if path is None and not self._flood()[self.goal[: len(self._reached)]].any():
+                # No escape connected yet: the flood's reachable set is all the round needs.
+                c, new_path, reached = np.inf, None, self._reached
+            else:
+                c, new_path, reached = self._dijkstra(incumbent)
             if new_path is not None:
                 improved = incumbent - c
                 incumbent, path = c, self.states[new_path]

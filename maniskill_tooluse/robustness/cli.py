@@ -43,7 +43,7 @@ def _single(args) -> int:
     if problem.space.base == "se3":
         state[3:7] /= np.linalg.norm(state[3:7])
     problem.set_tool(tool)
-    cfg = load_label_config(spec.name)
+    cfg = load_label_config(spec.name, args.label_config)
     rng = np.random.default_rng(args.seed)
     lab = (label_mee if args.metric == "mee" else label_pcc)(problem, state, cfg.search, rng)
     for k, v in lab.as_row().items():
@@ -64,9 +64,11 @@ def main(argv=None) -> int:
     ap.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
     ap.add_argument("--all", action="store_true", help="every tool of every task (or of --task), both metrics (or --metric)")
     ap.add_argument("--out", help="dataset root (default data/labels)")
+    ap.add_argument("--label-config", help="search budgets YAML (default configs/labels.yaml)")
     ap.add_argument("--at", help="label one object state instead of a dataset (comma-separated state vector)")
     ap.add_argument("--tool-at", help="with --at: the tool's configuration (comma-separated)")
     ap.add_argument("--summary", action="store_true", help="write data/labels/README.md from the datasets")
+    ap.add_argument("--save-every", type=float, default=5.0, help="seconds between saves (default 5)")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     try:
@@ -93,6 +95,7 @@ def main(argv=None) -> int:
         for task, tool, metric in jobs:
             job = LabelJob(task, tool, metric, args.n, seed=args.seed, workers=args.workers,
                            resume=args.resume or args.all, overwrite=args.overwrite, out=args.out,
+                           label_config=args.label_config, save_every=args.save_every,
                            progress=not args.no_progress)
             path = job.run()
             print(f"{path}: {len(job.rows)} rows")

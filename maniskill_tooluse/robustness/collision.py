@@ -74,7 +74,7 @@ GJK_REL_TOL = 1e-9
 #: Cores closer than this (metres) are treated as overlapping.
 GJK_OVERLAP_TOL = 1e-9
 GJK_MAX_ITER = 64
-#: Samples handled per parallel task (scratch-free kernels; this only sets the scheduling grain).
+#: Samples per parallel task (each task allocates its small scratch arrays once).
 _CHUNK = 64
 #: Thresholds (metres) of the successive rounds of an exact distance query (see ``_sample``).
 DISTANCE_ROUNDS = (0.01, 0.04, 0.16, 0.64, np.inf)
@@ -318,7 +318,7 @@ def _query_set(rel, obj, fixed, thresh, first_hit, w, wc):
     """Smallest pair distance below ``thresh`` between the object (link poses ``rel`` (L, 4, 4) in the
     fixed set's frame) and a fixed piece set; returns ``thresh`` unchanged when no pair gets below it.
     first_hit: stop at the first pair below ``thresh`` (collision query). obj, fixed: packed arrays
-    (see ``CollisionChecker._obj_arrays`` / ``_fixed_arrays``)."""
+    (``CollisionChecker._obj_arrays``, ``_PieceSet.packed``)."""
     o_link_off, o_link_c, o_link_r, o_pts, o_off, o_rad, o_c, o_r, o_bc, o_br, o_bh = obj
     s_pts, s_off, s_rad, s_c, s_bc, s_br, s_bh, n_c, n_r, n_piece, n_skip = fixed
     best = thresh

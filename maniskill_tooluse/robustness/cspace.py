@@ -20,11 +20,125 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit, prange
 
 from ..geometry.pieces import Body
 from ..geometry.transforms import make_pose, matrix_to_quat, quat_to_matrix
+from . import collision as _collision  # noqa: F401  (sets numba's on-disk cache directory first)
 
 BASES = ("r3", "se2", "se3")
+_BASE_CODE = {"r3": 0, "se2": 1, "se3": 2}
+#: Batches smaller than this run FK on the calling thread only (the thread pool's wake-up costs more).
+_FK_SERIAL_BELOW = 1 << 62  # parallel FK measured slower than serial (2 shared cores)
+
+
+@njit(cache=True, inline="always")
+def _fk_one(b, states, base, z_fixed, n_root, parents, origins, coms, masses, poses, com):
+    """Link poses and centre of mass of sample b (see :meth:`ObjectCSpace.link_poses_com`)."""
+    s = states[b]
+    t = poses[b, 0]
+    for i in range(4):
+        for j in range(4):
+            t[i, j] = 0.0
+    t[3, 3] = 1.0
+    if base == 0:
+        t[0, 0] = 1.0
+        t[1, 1] = 1.0
+        t[2, 2] = 1.0
+        t[0, 3], t[1, 3], t[2, 3] = s[0], s[1], s[2]
+    elif base == 1:
+        c, sn = np.cos(s[2]), np.sin(s[2])
+        t[0, 0], t[0, 1], t[1, 0], t[1, 1], t[2, 2] = c, -sn, sn, c, 1.0
+        t[0, 3], t[1, 3], t[2, 3] = s[0], s[1], z_fixed
+    else:
+        w, x, y, z = s[3], s[4], s[5], s[6]
+        nq = np.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / nq, x / nq, y / nq, z / nq
+        t[0, 0] = 1 - 2 * (y * y + z * z)
+        t[0, 1] = 2 * (x * y - w * z)
+        t[0, 2] = 2 * (x * z + w * y)
+        t[1, 0] = 2 * (x * y + w * z)
+        t[1, 1] = 1 - 2 * (x * x + z * z)
+        t[1, 2] = 2 * (y * z - w * x)
+        t[2, 0] = 2 * (x * z - w * y)
+        t[2, 1] = 2 * (y * z + w * x)
+        t[2, 2] = 1 - 2 * (x * x + y * y)
+        t[0, 3], t[1, 3], t[2, 3] = s[0], s[1], s[2]
+    nl = parents.shape[0]
+    for l in range(1, nl):
+        p = poses[b, parents[l]]
+        o = origins[l]
+        # m = parent @ origin, then m @ rot_x(q): columns 1, 2 mix by the joint angle.
+        m = poses[b, l]
+        for i in range(3):
+            for j in range(4):
+                m[i, j] = p[i, 0] * o[0, j] + p[i, 1] * o[1, j] + p[i, 2] * o[2, j] + (p[i, 3] if j == 3 else 0.0)
+        m[3, 0], m[3, 1], m[3, 2], m[3, 3] = 0.0, 0.0, 0.0, 1.0
+        q = s[n_root + l - 1]
+        c, sn = np.cos(q), np.sin(q)
+        for i in range(3):
+            a1, a2 = m[i, 1], m[i, 2]
+            m[i, 1] = a1 * c + a2 * sn
+            m[i, 2] = -a1 * sn + a2 * c
+    mt = 0.0
+    cx = cy = cz = 0.0
+    for l in range(nl):
+        m = poses[b, l]
+        lc = coms[l]
+        wl = masses[l]
+        cx += wl * (m[0, 0] * lc[0] + m[0, 1] * lc[1] + m[0, 2] * lc[2] + m[0, 3])
+        cy += wl * (m[1, 0] * lc[0] + m[1, 1] * lc[1] + m[1, 2] * lc[2] + m[1, 3])
+        cz += wl * (m[2, 0] * lc[0] + m[2, 1] * lc[1] + m[2, 2] * lc[2] + m[2, 3])
+        mt += wl
+    com[b, 0], com[b, 1], com[b, 2] = cx / mt, cy / mt, cz / mt
+
+
+@njit(cache=True)
+def _interp_kernel(a, b, t, base, n_root, out):
+    """out[i] = the state at fraction t[i] from a[i] to b[i] (see ObjectCSpace.interpolate)."""
+    dim = a.shape[1]
+    for i in range(a.shape[0]):
+        ti = t[i]
+        for k in range(dim):
+            out[i, k] = a[i, k] + (b[i, k] - a[i, k]) * ti
+        if base == 1:
+            d = (b[i, 2] - a[i, 2] + np.pi) % (2 * np.pi) - np.pi
+            out[i, 2] = a[i, 2] + d * ti
+        elif base == 2:
+            dot = a[i, 3] * b[i, 3] + a[i, 4] * b[i, 4] + a[i, 5] * b[i, 5] + a[i, 6] * b[i, 6]
+            sign = 1.0
+            if dot < 0.0:
+                sign = -1.0
+                dot = -dot
+            if dot > 1.0:
+                dot = 1.0
+            theta = np.arccos(dot)
+            sn = np.sin(theta)
+            if sn < 1e-6:
+                w0, w1 = 1.0 - ti, ti
+            else:
+                w0, w1 = np.sin((1.0 - ti) * theta) / sn, np.sin(ti * theta) / sn
+            w1 *= sign
+            nq = 0.0
+            for k in range(3, 7):
+                q = w0 * a[i, k] + w1 * b[i, k]
+                out[i, k] = q
+                nq += q * q
+            nq = np.sqrt(nq)
+            for k in range(3, 7):
+                out[i, k] /= nq
+
+
+@njit(cache=True, parallel=True)
+def _fk_parallel(states, base, z_fixed, n_root, parents, origins, coms, masses, poses, com):
+    for b in prange(states.shape[0]):
+        _fk_one(b, states, base, z_fixed, n_root, parents, origins, coms, masses, poses, com)
+
+
+@njit(cache=True)
+def _fk_serial(states, base, z_fixed, n_root, parents, origins, coms, masses, poses, com):
+    for b in range(states.shape[0]):
+        _fk_one(b, states, base, z_fixed, n_root, parents, origins, coms, masses, poses, com)
 
 
 def _quat_slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -87,6 +201,11 @@ class ObjectCSpace:
             origin = rest[j, :3, 3]
             levers.append(float((np.linalg.norm(world_pts[mask] - origin, axis=1) + world_r[mask]).max()))
         self.joint_lever = np.asarray(levers, float)
+        # Packed kinematics for the compiled FK (link_poses_com).
+        self._parents = np.array([-1] + [link.parent for link in body.links[1:]], dtype=np.int64)
+        self._origins = np.stack([np.eye(4)] + [link.joint.origin for link in body.links[1:]])
+        self._coms = np.ascontiguousarray(body.link_coms, dtype=float)
+        self._masses = np.ascontiguousarray(body.link_masses, dtype=float)
 
     def _subtree(self, j: int) -> set[int]:
         out = {j}
@@ -111,9 +230,21 @@ class ObjectCSpace:
         return np.atleast_2d(states)[:, self.n_root:]
 
     def link_poses(self, states: np.ndarray) -> np.ndarray:
-        """World poses (B, L, 4, 4) of the object's links."""
-        s = np.atleast_2d(states)
-        return self.body.fk(self.root_poses(s), self.joints(s) if self.dof else None)
+        """World poses (B, L, 4, 4) of the object's links (same as ``body.fk`` of the root poses and
+        joints, compiled)."""
+        return self.link_poses_com(states)[0]
+
+    def link_poses_com(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World poses (B, L, 4, 4) of the links and the whole object's centre of mass (B, 3), in one
+        compiled pass (the cost field needs both for every configuration it evaluates)."""
+        s = np.ascontiguousarray(np.atleast_2d(states), dtype=float)
+        n, nl = len(s), len(self.body.links)
+        poses = np.empty((n, nl, 4, 4))
+        com = np.empty((n, 3))
+        kernel = _fk_serial if n < _FK_SERIAL_BELOW else _fk_parallel
+        kernel(s, _BASE_CODE[self.base], float(self.z_fixed or 0.0), self.n_root, self._parents, self._origins,
+               self._coms, self._masses, poses, com)
+        return poses, com
 
     def from_pose(self, root_pose: np.ndarray, joints=None) -> np.ndarray:
         """State vector from a root pose (4, 4) and joint angles."""
@@ -141,11 +272,40 @@ class ObjectCSpace:
             parts.append(s[:, self.n_root:] * self.joint_lever)
         return np.concatenate(parts, axis=1)
 
+    def displacement_bound(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(B,) upper bound (metres) on how far any point of the object moves along the interpolated
+        edge a -> b: |Δp| + radius·(rotation angle) + Σ_j lever_j·|Δα_j|. Interpolation is at
+        constant rate in every part (linear, slerp), so the displacement between fractions t and t'
+        is at most this bound times |t - t'| — the basis of certifying a stretch of an edge free from
+        one configuration's clearance. It is never below :meth:`distance`."""
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        if self.base == "se2":
+            dyaw = np.abs((b[:, 2] - a[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+            d = np.linalg.norm(b[:, :2] - a[:, :2], axis=1) + self.radius * dyaw
+        else:
+            d = np.linalg.norm(b[:, :3] - a[:, :3], axis=1)
+            if self.base == "se3":
+                dot = np.abs(np.einsum("ij,ij->i", a[:, 3:7], b[:, 3:7])).clip(0.0, 1.0)
+                d = d + self.radius * 2 * np.arccos(dot)
+        if self.dof:
+            d = d + np.abs(b[:, self.n_root:] - a[:, self.n_root:]) @ self.joint_lever
+        return d
+
     def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.linalg.norm(self.embed(a) - self.embed(b), axis=1)
 
     def interpolate(self, a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """States at fractions t (B,) along the geodesic from a (B, dim) to b (B, dim)."""
+        """States at fractions t (B,) along the geodesic from a (B, dim) to b (B, dim): linear in
+        positions and joints, the shorter way round in yaw (se2), slerp of the quaternion (se3)."""
+        a = np.ascontiguousarray(np.atleast_2d(a), dtype=float)
+        b = np.ascontiguousarray(np.atleast_2d(b), dtype=float)
+        t = np.ascontiguousarray(np.broadcast_to(np.asarray(t, float).reshape(-1), (len(a),)))
+        out = np.empty_like(a)
+        _interp_kernel(a, b, t, _BASE_CODE[self.base], self.n_root, out)
+        return out
+
+    def _interpolate_numpy(self, a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Reference implementation of :meth:`interpolate` (tests)."""
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         t = np.asarray(t, float).reshape(-1)
         out = a + (b - a) * t[:, None]

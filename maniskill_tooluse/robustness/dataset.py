@@ -15,6 +15,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -233,7 +234,7 @@ class LabelJob:
                     if restarts > 5:
                         raise RuntimeError(f"workers keep dying; {len(self.rows)} rows saved in {self.path}; "
                                            "fix the cause and rerun with --resume") from None
-                    bar.write(f"a worker died; {len(self.rows)} rows saved; restarting the workers")
+                    bar.write(f"a worker died; {len(self.rows)} rows saved; restarting the workers", file=sys.stderr)
                 todo = [i for i in range(self.n) if i not in self.rows]
         except KeyboardInterrupt:
             self.save()

@@ -18,18 +18,21 @@ It is slow (one simulation step per configuration, ≈ 7–20 k configurations/s
 scene config (PCM contact generation on by default, as in ManiSkill), so it reproduces what the
 simulator would report.
 
-What PhysX's contacts are, measured against exact distances (numba GJK, confirmed by FCL and by a QP):
+What PhysX's contacts are, measured against exact distances (numba GJK, confirmed by FCL and by a QP)
+on random near-contact poses of single piece pairs (1–2 cm pieces, contact offsets 5 mm each):
 
-- sphere–anything and separated box/hull pairs: separations exact to float32;
-- capsule–capsule (PCM): the manifold's separations can exceed the true signed distance by up to
-  ≈ 1.5 mm when the capsules are tilted against each other (e.g. a 5 mm capsule tilted 30° over another,
-  true −2.0 mm, reported −0.5 mm), so grazing overlaps of < ~1 mm are reported as free;
-- capsule/box–convex hull (PCM): in some penetrating configurations no contact is generated at all
-  (seen up to ≈ 6–9 mm deep), while slightly shallower and deeper poses are reported exactly; with PCM
-  off the misses vanish but every separation becomes approximate (errors of several mm both ways).
+- sphere–sphere, sphere–box, sphere–capsule: exact (to float32);
+- box–box, box–capsule, capsule–capsule and any pair with a convex hull (PCM): the smallest reported
+  separation is never below the true signed distance, but often above it — by > 0.1 mm in 10–30 % of
+  near-contact poses, by up to 1–4 mm at the 99th percentile — and in some poses no contact point is
+  generated at all (both separated within the contact distance and penetrating: capsule/box–hull
+  overlaps up to ≈ 6–9 mm deep were seen unreported, while slightly shallower and deeper poses were
+  reported exactly). For example a 5 mm capsule tilted 30° over another: true −2.0 mm, reported
+  −0.5 mm. With PCM off the misses vanish but separations err by several mm in both directions.
 
-In the agreement test these account for the 0.0–0.4 % of configurations where PhysX and the numba
-checker differ; FCL sides with the numba checker on every one of them.
+So PhysX can call a grazing collision free, practically never the reverse. In the agreement test these
+account for the 0.0–0.4 % of configurations where PhysX and the numba checker differ; FCL sides with
+the numba checker on every one of them.
 """
 from __future__ import annotations
 

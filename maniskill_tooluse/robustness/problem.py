@@ -48,9 +48,22 @@ class EscapeProblem:
         self.tool_low, self.tool_high = pts.min(axis=0), pts.max(axis=0)
 
     # --- fields -----------------------------------------------------------------------------
+    def _energy_from(self, com: np.ndarray, states: np.ndarray) -> np.ndarray:
+        """The task's energy (J) from the centre of mass (B, 3) and the states' joint angles: the
+        formula of :class:`EnergyField` (``tests/robustness/test_search_speed.py`` checks they agree),
+        evaluated on the centre of mass that the compiled FK already computed."""
+        f = self.energy_field
+        e = f.mass * f.spec.gravity * com[:, 2]
+        if f.spec.pull_force:
+            e = e + com[:, :2] @ f.pull
+        if self.space.dof and f.stiffness.any():
+            j = self.space.joints(states)
+            e = e + 0.5 * (j * j) @ f.stiffness
+        return e
+
     def energy(self, states: np.ndarray) -> np.ndarray:
         s = np.atleast_2d(states)
-        return self.energy_field(self.space.link_poses(s), self.space.joints(s) if self.space.dof else None)
+        return self._energy_from(self.space.link_poses_com(s)[1], s)
 
     def collides(self, states: np.ndarray, margin: float = 0.0) -> np.ndarray:
         return self.checker.collides(self.space.link_poses(np.atleast_2d(states)), self.tool_pose, margin)
@@ -58,9 +71,17 @@ class EscapeProblem:
     def clearance(self, states: np.ndarray) -> np.ndarray:
         return self.checker.distance(self.space.link_poses(np.atleast_2d(states)), self.tool_pose)
 
+    def mee_cost(self, states: np.ndarray) -> np.ndarray:
+        """Energy (J) where collision-free, inf in collision; one FK pass for both."""
+        s = np.atleast_2d(states)
+        poses, com = self.space.link_poses_com(s)
+        e = self._energy_from(com, s)
+        e[self.checker.collides(poses, self.tool_pose)] = np.inf
+        return e
+
     def escaped(self, states: np.ndarray) -> np.ndarray:
         s = np.atleast_2d(states)
-        com = self.obj.com(self.space.link_poses(s))
+        com = self.space.link_poses_com(s)[1]
         out = np.zeros(len(s), bool)
         esc = self.spec.escape
         if esc.below is not None:
@@ -71,11 +92,8 @@ class EscapeProblem:
 
     def mee_field(self) -> CostField:
         """Energy where collision-free, inf in collision; the energy alone is the cheap lower bound."""
-        def cost(states):
-            c = self.energy(states)
-            c[self.collides(states)] = np.inf
-            return c
-        return CostField(cost, self.energy, self.clearance)
+        return CostField(self.mee_cost, self.energy, self.clearance,
+                         free=lambda s, m: ~self.collides(s, m), exact_lower=True)
 
     def clearance_field(self) -> CostField:
         """Minus the clearance (metres) where collision-free: a minimax path on it maximizes the

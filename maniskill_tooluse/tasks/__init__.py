@@ -1,13 +1,11 @@
-"""The three ManiSkill3 tasks of the paper (PhysX CPU). Importing this package registers the
-environments ``TapePulling-v1``, ``FishScooping-v1``, ``ScissorsHanging-v1`` and the ``xarm7_suction``
-agent with ManiSkill (this imports ManiSkill, ≈4 s)."""
-from .. import _drop_lazy_registrations
+"""Tasks: what each task is (:mod:`.spec`, its energy field :mod:`.energy`) and its ManiSkill3
+environment (:mod:`.envs`, imported on demand because it imports ManiSkill)."""
 
-_drop_lazy_registrations()
 
-from . import agents  # noqa: E402,F401  (registers xarm7_suction before the tasks use it)
-from .fish_scooping import FishScoopingEnv
-from .scissors_hanging import ScissorsHangingEnv
-from .tape_pulling import TapePullingEnv
+def __getattr__(name):
+    # `from maniskill_tooluse.tasks import TapePullingEnv` still works, importing the envs on first use.
+    if name in ("FishScoopingEnv", "ScissorsHangingEnv", "TapePullingEnv"):
+        from . import envs
 
-__all__ = ["FishScoopingEnv", "ScissorsHangingEnv", "TapePullingEnv"]
+        return getattr(envs, name)
+    raise AttributeError(name)

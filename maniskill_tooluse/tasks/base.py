@@ -9,27 +9,33 @@ radians, newtons, seconds. Object joint angles are in the Body's joint order.
 Tool control (``tool_control=`` kwarg):
 
 * ``"robot"`` (default): the robot's controller drives. A Panda holds the tool rigidly: the tool is a
-  kinematic body whose kinematic target is ``T_tcp · grasp⁻¹`` at every physics substep (``panda_hand_tcp``
-  link, ``grasp`` from the tool's ``info["frames"]``), so the tool pushes the object through contacts
-  but never lags or slips in the hand. Robot and held tool do not collide with each other. At reset the
-  arm is placed by IK so that the tool sits at the spec's nominal tool pose; if that pose is out of
-  reach the arm goes as close as IK gets and the tool sits wherever the hand is (``tool_reachable`` in
-  ``evaluate()`` is then false).
+  kinematic body whose kinematic target is ``T_tcp · grasp⁻¹`` at every physics substep (link
+  ``panda_hand_tcp``, ``grasp`` from the tool's ``info["frames"]``; a parallel gripper's grasp turned by
+  180° about its approach axis is the same grasp, and IK keeps whichever of the two fits the arm
+  better), so the tool pushes the object through contacts but never slips in the hand (it trails the
+  hand by one 2 ms substep). Robot and held tool do not collide with each other. At reset the arm is
+  placed by IK so that the tool sits at the spec's nominal tool pose; if that pose is out of reach the
+  arm goes as close as IK gets and the tool sits wherever the hand is (``tool_reachable`` false).
 * ``"direct"``: the tool is a kinematic body and the action is its target configuration: the task's
   ``tool_space`` variables, absolute, each mapped from [-1, 1] to its bounds, reached by linear
   interpolation (position; slerp for rotation) over the control step's substeps. The robot stays parked
   at its rest keyframe with all its collisions disabled. This is the planner's rollout mode.
+
+Public API (besides the gymnasium/ManiSkill one): ``set_tool_config``, ``tool_config``,
+``set_tool_pose``, ``tool_pose``, ``set_object_state``, ``object_state``, ``object_link_poses``,
+``object_energy``, ``object_mass``, ``object_com``, ``apply_object_force``, ``clear_object_forces``,
+``set_driven_target``, ``set_driven_pose_target``, ``action_to_values``, ``values_to_action``,
+``hold_action``, ``step_physics``, ``step_fast``.
 """
 from __future__ import annotations
 
-import time
+import gc
 from collections import deque
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import sapien
-import sapien.physx as physx
 import torch
 from gymnasium.utils import seeding
 
@@ -99,6 +105,8 @@ class ToolUseEnv(BaseEnv):
     reconfigure_on_seed = True
     """Rebuild the PhysX scene on every seeded reset: PhysX keeps contact caches across teleports, so
     without a fresh scene the same start state can evolve differently (≈1 mm after a hard impact)."""
+    gc_every = 25
+    """Run the garbage collector after every gc_every-th scene rebuild (see ``_clear``)."""
     ik_tolerance = (5e-3, 0.05)
     """(metres, radians): IK placements farther than this from the target count as unreachable."""
 
@@ -123,7 +131,7 @@ class ToolUseEnv(BaseEnv):
         self.tool_reachable = True
         super().__init__(*args, robot_uids=spec.robot if robot_uids is None else robot_uids, **kwargs)
         if self.tool_control == "direct":
-            k = len(self._direct_low) + self._direct_extra_dims
+            k = len(self._lo) + self._direct_extra_dims
             space = gym.spaces.Box(-1.0, 1.0, (k,), dtype=np.float32)
             self.single_action_space = space
             self._orig_single_action_space = space
@@ -239,14 +247,18 @@ class ToolUseEnv(BaseEnv):
         self._lo, self._hi = self._direct_bounds()
 
     def _clear(self):
-        # BaseEnv._clear ends with gc.collect() to free GPU memory; on the CPU backend that costs ~0.16 s
-        # of every rebuild for nothing, so drop the same references without it.
+        # BaseEnv._clear ends with gc.collect() (for GPU memory), ~0.16 s with torch loaded, which would
+        # dominate every seeded reset. The old scene's reference cycles still need collecting (≈0.1 MB
+        # per rebuild otherwise), so collect every gc_every-th rebuild only.
         self._close_viewer()
         self.agent = None
         self._sensors = dict()
         self._human_render_cameras = dict()
         self.scene = None
         self._hidden_objects = []
+        self._rebuilds = getattr(self, "_rebuilds", 0) + 1
+        if self._rebuilds % self.gc_every == 0:
+            gc.collect()
 
     def _load_task_scene(self, options: dict) -> None:
         """Task-specific fixtures (block, wall)."""
@@ -257,7 +269,8 @@ class ToolUseEnv(BaseEnv):
     def reset(self, seed=None, options=None):
         """Reset; ``options={"tool": name}`` switches the tool (rebuilding the scene), ``seed`` seeds both
         ManiSkill's episode RNG (used for every randomization) and gymnasium's ``np_random`` and rebuilds
-        the scene (see ``reconfigure_on_seed``), so that the same seed gives the same episode."""
+        the scene (see ``reconfigure_on_seed``), so that the same seed gives the same episode. A rebuild
+        replaces the scene objects (``self.obj``, ``self.tool``, …): do not keep them across resets."""
         options = dict(options or {})
         if "tool" in options:
             name = self.task_spec.check_tool(options.pop("tool"))
@@ -334,7 +347,8 @@ class ToolUseEnv(BaseEnv):
         values = np.asarray(values, dtype=float).reshape(-1)
         names = self.task_spec.tool_space.names
         if len(values) != len(names):
-            raise ValueError(f"{self.task_name}: tool config needs {len(names)} values ({', '.join(names) or 'none'}), got {len(values)}")
+            raise ValueError(f"{self.task_name}: tool config needs {len(names)} values "
+                             f"({', '.join(names) or 'none'}), got {len(values)}")
         return self.set_tool_pose(self.task_spec.tool_space.pose(values)[0])
 
     def set_tool_pose(self, pose: np.ndarray) -> bool:
@@ -400,10 +414,6 @@ class ToolUseEnv(BaseEnv):
         v = self.task_spec.tool_space.variables
         return np.array([x.low for x in v], dtype=float), np.array([x.high for x in v], dtype=float)
 
-    @property
-    def _direct_low(self):
-        return self._direct_bounds()[0]
-
     def _direct_pose(self, values: np.ndarray) -> np.ndarray:
         """World pose (4x4) of the directly driven body for direct-control variable values."""
         return self.task_spec.tool_space.pose(values)[0]
@@ -418,7 +428,8 @@ class ToolUseEnv(BaseEnv):
         if self._driven is None:
             raise ValueError(f"{self.task_name}: hold_action needs tool_control='direct'")
         target = self._driven_target if self._driven_target is not None else self._driven.root_pose()
-        return np.append(self.values_to_action(self._direct_values(target)), self._direct_extra_state()).astype(np.float32)
+        a = np.append(self.values_to_action(self._direct_values(target)), self._direct_extra_state())
+        return a.astype(np.float32)
 
     def _direct_extra_state(self) -> np.ndarray:
         """Current values of the extra direct-control dimensions, as actions."""
@@ -439,7 +450,8 @@ class ToolUseEnv(BaseEnv):
         """Direct mode: move the driven body to the configuration ``values`` (metres/radians) by linear
         interpolation over the next ``n_substeps`` physics substeps (default: one control step)."""
         if self._driven is None:
-            raise ValueError(f"{self.task_name}: set_driven_target needs tool_control='direct' (this env uses {self.tool_control!r})")
+            raise ValueError(f"{self.task_name}: set_driven_target needs tool_control='direct' "
+                             f"(this env uses {self.tool_control!r})")
         self.set_driven_pose_target(self._direct_pose(np.asarray(values, dtype=float)), n_substeps)
 
     def set_driven_pose_target(self, pose: np.ndarray, n_substeps: int | None = None) -> None:

@@ -14,7 +14,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from ..geometry.transforms import euler_to_quat, invert, make_pose, matrix_to_quat
+from ..geometry.transforms import make_pose
 
 
 def _ramp(a: np.ndarray, b: np.ndarray, n: int) -> list[np.ndarray]:

@@ -86,4 +86,5 @@ class FishScoopingEnv(ToolUseEnv):
     def _dense_reward(self, info):
         # Being carried by the tool and high up is better; a fish lying on the table earns little.
         lift = min(float(info["com_height"][0]) / self.lift_height, 1.0)
-        return 0.5 * lift * float(info["touching_tool"][0]) + 0.5 * (1.0 - np.tanh(3.0 * float(info["distance_to_target"][0])))
+        near = 1.0 - np.tanh(3.0 * float(info["distance_to_target"][0]))
+        return 0.5 * lift * float(info["touching_tool"][0]) + 0.5 * near

@@ -148,7 +148,8 @@ class ScissorsHangingEnv(ToolUseEnv):
         ring_speed = float(np.linalg.norm(lin[0] + np.cross(ang[0], root[:3, 3] - com0)))
         com_z = float(self.object_com()[2])
         held = self.suction.holding
-        at_rest = float(np.linalg.norm(lin, axis=1).max()) <= self.rest_speed and float(np.linalg.norm(ang, axis=1).max()) <= self.rest_angular_speed
+        at_rest = (float(np.linalg.norm(lin, axis=1).max()) <= self.rest_speed
+                   and float(np.linalg.norm(ang, axis=1).max()) <= self.rest_angular_speed)
         return dict(
             success=bool(not held and ring_dist <= self.capture_radius and com_z >= self.min_height
                          and ring_speed <= self.max_ring_speed),

@@ -44,6 +44,10 @@ ANGULAR_DAMPING = 0.05
 MAX_DEPENETRATION_VELOCITY = 0.5
 
 
+_BUILD = {"static": lambda b, n: b.build_static(n), "kinematic": lambda b, n: b.build_kinematic(n),
+          "dynamic": lambda b, n: b.build(n)}
+
+
 def material(static_friction: float, dynamic_friction: float, restitution: float = 0.0) -> physx.PhysxMaterial:
     """A PhysX material (friction coefficients, restitution)."""
     return physx.PhysxMaterial(static_friction, dynamic_friction, restitution)
@@ -170,7 +174,7 @@ def build_actor(scene, body: Body, name: str, body_type: str = "dynamic", pose: 
     builder = scene.create_actor_builder()
     add_link_pieces(builder, body.links[0], mat, visual=scene.can_render())
     builder.initial_pose = to_sapien_pose(np.eye(4) if pose is None else pose)
-    actor = {"static": builder.build_static, "kinematic": builder.build_kinematic, "dynamic": builder.build}[body_type](name)
+    actor = _BUILD[body_type](builder, name)
     comps = [e.find_component_by_type(physx.PhysxRigidBaseComponent) for e in actor._objs]
     _check_shapes(name, body, comps[:1])
     if body_type == "dynamic":
@@ -245,7 +249,7 @@ def build_box(scene, name: str, half_size, pose: np.ndarray, body_type: str = "s
     if scene.can_render():
         builder.add_box_visual(p, half_size=list(half_size))
     builder.initial_pose = to_sapien_pose(pose)
-    actor = {"static": builder.build_static, "kinematic": builder.build_kinematic, "dynamic": builder.build}[body_type](name)
+    actor = _BUILD[body_type](builder, name)
     comp = actor._objs[0].find_component_by_type(physx.PhysxRigidBaseComponent)
     if len(comp.get_collision_shapes()) != 1:
         raise RuntimeError(f"{name}: box collision shape missing")

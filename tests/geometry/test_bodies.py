@@ -203,7 +203,9 @@ def test_tape_tools_contract(name, catch):
     fr = body.info["frames"]
     work, grasp = fr["work"], fr["grasp"]
     np.testing.assert_allclose(work[:2, 3], 0, atol=1e-12)  # origin below the work point
-    assert grasp[0, 3] <= work[0, 3]  # the grasp toward -x (mug tree: right above)
+    # the grasp toward -x (umbrella), right above the work point (mug tree) or above the bar just
+    # beyond it (the upright cloth hanger)
+    assert grasp[0, 3] <= work[0, 3] + 0.08
     np.testing.assert_allclose(grasp[:3, 2], [0, 0, -1], atol=1e-9)  # approached from above
     # the roll placed at its work position (centre at the work height, 2.4 cm) is free
     roll = _roll_points() + [0, 0, 0.0245]

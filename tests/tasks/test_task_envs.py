@@ -46,8 +46,8 @@ def test_make_check_env_and_seeded_reset(env_id, tool):
             np.testing.assert_array_equal(state_a[k], state_b[k], err_msg=k)
         np.testing.assert_array_equal(obs_a, obs_b)
         # the seed matters: another seed puts the object elsewhere
-        assert not np.array_equal(state_a["actors/object" if "actors/object" in state_a else "articulations/object"],
-                                  state_other["actors/object" if "actors/object" in state_other else "articulations/object"])
+        key = "actors/object" if "actors/object" in state_a else "articulations/object"
+        assert not np.array_equal(state_a[key], state_other[key])
     finally:
         env.close()
 
@@ -70,6 +70,19 @@ def test_lazy_registration_does_not_import_maniskill():
 
     code = "import sys, maniskill_tooluse, gymnasium as gym; assert 'mani_skill' not in sys.modules; " \
            "assert 'TapePulling-v1' in gym.envs.registration.registry; print('ok')"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "ok" in out.stdout
+
+
+def test_registered_with_maniskill_when_it_is_loaded_first():
+    import subprocess
+    import sys
+
+    code = ("import mani_skill.envs, maniskill_tooluse; from mani_skill.utils.registration import REGISTERED_ENVS; "
+            "assert {'TapePulling-v1', 'FishScooping-v1', 'ScissorsHanging-v1'} <= set(REGISTERED_ENVS); "
+            "from mani_skill.agents.registration import REGISTERED_AGENTS; assert 'xarm7_suction' in REGISTERED_AGENTS; "
+            "print('ok')")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "ok" in out.stdout

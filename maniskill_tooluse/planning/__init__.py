@@ -1,0 +1,1 @@
+"""Planning (paper §V): CMA-ES keyframe optimization and VP-STO trajectory optimization."""

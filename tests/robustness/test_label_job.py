@@ -1,0 +1,127 @@
+"""The labelling job: reproducible rows, nothing lost or duplicated by Ctrl-C or a killed worker."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from maniskill_tooluse.robustness.cli import main as label_main
+from maniskill_tooluse.robustness.dataset import LabelJob, read_dataset
+
+TINY = """
+search: {resolution: 5 mm, k: 8, initial_uniform: 150, initial_local: 80, round_samples: 150, patience: 2,
+         min_rounds: 1, tol_rel: 0.01, max_evals: 6000, max_nodes: 4000, time_cap: 60 s}
+pcc: {tol: 0.5 mm}
+sampling: {max_draws: 5000}
+tasks: {}
+"""
+TASK, TOOL, N = "TapePulling", "umbrella", 14
+
+
+@pytest.fixture(scope="module")
+def tiny_config(tmp_path_factory):
+    p = tmp_path_factory.mktemp("cfg") / "labels.yaml"
+    p.write_text(TINY)
+    return p
+
+
+@pytest.fixture(scope="module")
+def reference(tiny_config, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref")
+    job = LabelJob(TASK, TOOL, "mee", N, seed=3, workers=2, out=out, label_config=tiny_config, progress=False)
+    table, meta = read_dataset(job.run())
+    return table, meta
+
+
+def rows_without_timing(table):
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in table.to_pylist()]
+
+
+def test_dataset_rows_and_provenance(reference):
+    table, meta = reference
+    assert table.num_rows == N
+    assert table.column("index").to_pylist() == list(range(N))
+    for col in ("tool_x", "tool_y", "tool_yaw", "obj_x", "obj_y", "obj_yaw", "caged", "value", "seconds", "evals"):
+        assert col in table.column_names
+    assert meta["seed"] == 3 and meta["metric"] == "mee" and meta["budget"]["max_evals"] == 6000
+    assert {"task", "tool", "object", "labels"} <= set(meta["configs"])
+    assert meta["code_version"]
+
+
+def _cli(args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "maniskill_tooluse.robustness.cli", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _wait_rows(path: Path, at_least: int, proc, timeout=120):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if path.exists():
+            try:
+                if pq.read_metadata(path).num_rows >= at_least:
+                    return
+            except Exception:  # a rename may be in progress
+                pass
+        if proc.poll() is not None:
+            raise AssertionError(f"labeller ended early: {proc.communicate()}")
+        time.sleep(0.2)
+    raise AssertionError("no rows saved in time")
+
+
+def _args(out, cfg, *extra):
+    return ["--task", TASK, "--tool", TOOL, "--metric", "mee", "--n", str(N), "--workers", "2", "--seed", "3",
+            "--out", str(out), "--label-config", str(cfg), "--no-progress", "--save-every", "0.1", *extra]
+
+
+def test_sigint_then_resume_reproduces_the_rows(reference, tiny_config, tmp_path):
+    path = tmp_path / TASK / TOOL / "mee.parquet"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = _cli(_args(tmp_path, tiny_config), env=env)
+    _wait_rows(path, 2, proc)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "--resume" in err
+    saved = pq.read_table(path).num_rows
+    assert 2 <= saved < N
+    assert label_main(_args(tmp_path, tiny_config, "--resume")) == 0
+    table, _ = read_dataset(path)
+    assert rows_without_timing(table) == rows_without_timing(reference[0])
+
+
+def test_killed_worker_loses_and_duplicates_nothing(reference, tiny_config, tmp_path):
+    path = tmp_path / TASK / TOOL / "mee.parquet"
+    proc = _cli(_args(tmp_path, tiny_config, "--overwrite"))
+    _wait_rows(path, 1, proc)
+    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    workers = [int(c) for c in children
+               if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="ignore").replace("\0", " ")]
+    assert workers, "no worker processes found"
+    assert pq.read_metadata(path).num_rows < N  # the kill lands mid-run
+    os.kill(workers[0], signal.SIGKILL)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert "a worker died" in err
+    table, _ = read_dataset(path)
+    assert table.num_rows == N
+    assert len(set(table.column("index").to_pylist())) == N
+    assert rows_without_timing(table) == rows_without_timing(reference[0])
+
+
+def test_bad_arguments_are_clear_errors(tiny_config, tmp_path, capsys):
+    assert label_main(["--task", "Juggling", "--tool", "x", "--metric", "mee", "--out", str(tmp_path)]) == 2
+    assert "unknown task 'Juggling'; allowed: FishScooping, ScissorsHanging, TapePulling" in capsys.readouterr().err
+    assert label_main(["--task", TASK, "--tool", "spoon", "--metric", "mee", "--out", str(tmp_path)]) == 2
+    assert "allowed: cloth_hanger, umbrella, mug_tree" in capsys.readouterr().err
+    assert label_main(["--task", TASK, "--tool", TOOL, "--metric", "mee", "--n", "0", "--out", str(tmp_path)]) == 2
+    assert "--n must be at least 1" in capsys.readouterr().err
+    # A start in collision: the roll's centre on the umbrella's shaft.
+    code = label_main(["--task", TASK, "--tool", TOOL, "--metric", "mee", "--at", "0.30,0.0,0.0",
+                       "--tool-at", "0.55,0.0,0.0", "--label-config", str(tiny_config)])
+    assert code == 2
+    assert "in collision" in capsys.readouterr().err
