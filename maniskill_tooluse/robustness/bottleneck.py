@@ -74,6 +74,7 @@ class SearchParams:
     margins: tuple = (16.0, 4.0)      # certified-free margins (× resolution) tried before the fine check
     explore: str = "frontier"         # no-path exploration: "frontier" (coverage cells) or "rrt"
     angular_boost: float = 3.0        # rotation/joint step multiplier in local samples (see sample_near)
+    explore_below: float = 0.0        # extra share of round_samples exploring below the incumbent
 
 
 @dataclass
@@ -157,23 +158,23 @@ class BottleneckSearch:
             idx = np.asarray(idx).reshape(n - self._indexed, -1)
             nbrs = self.nbrs
             nbrs.extend([] for _ in range(n - len(nbrs)))
-            new_u, new_v = [], []
-            for i, row in zip(range(self._indexed, n), idx.tolist()):
-                for j in row:
-                    if j != i and j < n and j not in nbrs[i]:
-                        nbrs[i].append(j)
-                        nbrs[j].append(i)
-                        new_u.append(i)
-                        new_v.append(j)
+            rows = np.repeat(np.arange(self._indexed, n), idx.shape[1])
+            cols = idx.reshape(-1)
+            ok = (cols != rows) & (cols < n)
+            # Every edge touching a new node is new; a pair found from both ends is kept once.
+            pairs = np.unique(np.stack([np.minimum(rows[ok], cols[ok]), np.maximum(rows[ok], cols[ok])], 1), axis=0)
+            for a_, b_ in pairs.tolist():
+                nbrs[a_].append(b_)
+                nbrs[b_].append(a_)
             self._indexed = n
-            if new_u:
-                us, vs = np.array(new_u), np.array(new_v)
-                us, vs = np.minimum(us, vs), np.maximum(us, vs)
+            if len(pairs):
+                us, vs = pairs[:, 0], pairs[:, 1]
                 if self.field.lower_bound is not None:
                     # Lower bounds of the new edges: the cheap bound (the energy without the collision
-                    # check) at the points the edge check will use. For MEE this *is* the edge's cost
-                    # when it is collision-free, so the lazy search never requeues a checked edge.
-                    lb = self._edge_lower(us, vs)
+                    # check) at the ends and three interior points. The edge's cost is the maximum
+                    # over all its check points, so this is a lower bound, and usually tight (the
+                    # check computes the exact value; the search requeues the edge if it is higher).
+                    lb = self._edge_lower(us, vs, interior=3)
                     self.edge_lb.update(zip(zip(us.tolist(), vs.tolist()), lb.tolist()))
                 else:
                     lb = np.maximum(self.costs[us], self.costs[vs])
@@ -221,11 +222,11 @@ class BottleneckSearch:
         self._reached = reached
         return reached
 
-    def _edge_points(self, us: np.ndarray, vs: np.ndarray):
+    def _edge_points(self, us: np.ndarray, vs: np.ndarray, resolution: float | None = None):
         """Interior check points of edges us[i] -> vs[i], at most ``resolution`` apart: (edge index,
         step index, step count) per point."""
         d = np.linalg.norm(self.x[us] - self.x[vs], axis=1)
-        n = np.maximum(np.ceil(d / self.p.resolution).astype(np.int64), 1)
+        n = np.maximum(np.ceil(d / (resolution or self.p.resolution)).astype(np.int64), 1)
         inner = n - 1
         total = int(inner.sum())
         rep = np.repeat(np.arange(len(us)), inner)
@@ -233,10 +234,22 @@ class BottleneckSearch:
         offs = np.arange(total) - np.repeat(first, inner) + 1
         return rep, offs, n[rep]
 
-    def _edge_lower(self, us: np.ndarray, vs: np.ndarray, chunk: int = 200000) -> np.ndarray:
-        """max(lower_bound) over each edge's end and check points (cheap: no collision query)."""
+    def _edge_lower(self, us: np.ndarray, vs: np.ndarray, interior: int | None = None,
+                    chunk: int = 200000) -> np.ndarray:
+        """max(lower_bound) over each edge's end and check points (cheap: no collision query), or
+        over its ends and ``interior`` evenly spaced check points (a lower bound of that)."""
         out = np.maximum(self.costs[us], self.costs[vs])
-        rep, offs, nn = self._edge_points(us, vs)
+        if interior is not None:
+            d = np.linalg.norm(self.x[us] - self.x[vs], axis=1)
+            n = np.maximum(np.ceil(d / self.p.resolution).astype(np.int64), 1)
+            k = np.minimum(n - 1, interior)
+            rep = np.repeat(np.arange(len(us)), k)
+            first = np.cumsum(k) - k
+            j = np.arange(len(rep)) - np.repeat(first, k) + 1
+            nn = n[rep]
+            offs = np.maximum(np.round(j * nn / (k[rep] + 1)), 1)   # check-point indices
+        else:
+            rep, offs, nn = self._edge_points(us, vs)
         for s0 in range(0, len(rep), chunk):
             e = rep[s0:s0 + chunk]
             pts = self.space.interpolate(self.states[us[e]], self.states[vs[e]], offs[s0:s0 + chunk] / nn[s0:s0 + chunk])
@@ -275,14 +288,14 @@ class BottleneckSearch:
         else:
             cu = cv = np.zeros(len(us))
         room = np.maximum(cu, cv)
-        seg_lo, seg_hi = np.minimum(cu / D, 1.0), np.maximum(1.0 - cv / D, 0.0)
+        seg_lo, seg_hi = np.minimum(0.98 * cu / D, 1.0), np.maximum(1.0 - 0.98 * cv / D, 0.0)
         seg_e = np.flatnonzero(seg_lo < seg_hi)
         seg_lo, seg_hi = seg_lo[seg_e], seg_hi[seg_e]
         for mult in self.p.margins:
             m = float(mult) * res
             if len(seg_e) == 0:
                 break
-            h = m / D[seg_e]                               # half-width of a ball, in t
+            h = 0.98 * m / D[seg_e]                        # half-width of a ball, in t (2 % spare)
             nb = np.maximum(np.ceil((seg_hi - seg_lo) / (2 * h)).astype(np.int64), 1)
             plain = np.ceil((seg_hi - seg_lo) * d_embed[seg_e] / res) + 1
             # A margin ball must save plain points, and an end of the edge must have that much room
@@ -325,6 +338,9 @@ class BottleneckSearch:
         return out
 
     def _check_edges_dense(self, us: np.ndarray, vs: np.ndarray) -> np.ndarray:
+        return self._check_edges_dense_at(us, vs, self.p.resolution)
+
+    def _check_edges_dense_at(self, us: np.ndarray, vs: np.ndarray, resolution: float) -> np.ndarray:
         """Max cost along each edge (inf if any interior point is invalid), checked in one batch.
 
         Interior points lie at most ``resolution`` apart. They are checked in two stages: first every
@@ -333,7 +349,7 @@ class BottleneckSearch:
         same as checking every point."""
         out = np.maximum(self.costs[us], self.costs[vs])
         self.edges_checked += len(us)
-        rep, offs, nn = self._edge_points(us, vs)
+        rep, offs, nn = self._edge_points(us, vs, resolution)
         if len(rep) == 0:
             return out
         stride = max(int(self.p.coarse_stride), 1)
@@ -639,6 +655,13 @@ class BottleneckSearch:
                 loc = np.array([seg / 4, seg / 2, seg, 2 * seg])
                 batch = [self._local(top, m // 2, loc), self._local(path, m // 4, loc),
                          self.space.sample_uniform(m - m // 2 - m // 4, self.box, self.rng)]
+                if p.explore_below > 0:
+                    # Keep exploring what is reachable below the incumbent (frontier-weighted, as before
+                    # the first escape): a different route may cross lower than the current path can
+                    # be bent to.
+                    reach = np.flatnonzero(reached) if reached.any() else np.zeros(1, int)
+                    k_exp = int(p.explore_below * m)
+                    batch.append(self._adaptive(reach, k_exp, self._frontier_weights(reach)))
             else:
                 # Not escaped yet: flood outward from what the start can reach. The escape must pass
                 # the reachable set's costliest, least explored places, so centres are weighted by

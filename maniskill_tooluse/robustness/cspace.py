@@ -201,6 +201,17 @@ class ObjectCSpace:
             origin = rest[j, :3, 3]
             levers.append(float((np.linalg.norm(world_pts[mask] - origin, axis=1) + world_r[mask]).max()))
         self.joint_lever = np.asarray(levers, float)
+        # Bounds that hold in every joint configuration (the triangle inequality along the chain):
+        # how far a point can be from the root origin, and from each joint's origin in its subtree.
+        ext = np.zeros(len(body.links))
+        for li, piece in body.pieces:
+            ext[li] = max(ext[li], float(np.linalg.norm(piece.core_points, axis=1).max()) + piece.core_radius)
+        chain = np.zeros(len(body.links))
+        for j in range(1, len(body.links)):
+            chain[j] = chain[body.links[j].parent] + float(np.linalg.norm(body.links[j].joint.origin[:3, 3]))
+        self.reach = float((chain + ext).max())
+        self.joint_reach = np.array([max(chain[l] - chain[j] + ext[l] for l in self._subtree(j))
+                                     for j in range(1, len(body.links))], float)
         # Packed kinematics for the compiled FK (link_poses_com).
         self._parents = np.array([-1] + [link.parent for link in body.links[1:]], dtype=np.int64)
         self._origins = np.stack([np.eye(4)] + [link.joint.origin for link in body.links[1:]])
@@ -274,21 +285,23 @@ class ObjectCSpace:
 
     def displacement_bound(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(B,) upper bound (metres) on how far any point of the object moves along the interpolated
-        edge a -> b: |Δp| + radius·(rotation angle) + Σ_j lever_j·|Δα_j|. Interpolation is at
+        edge a -> b: |Δp| + reach·(rotation angle) + Σ_j joint_reach_j·|Δα_j|, where ``reach`` and
+        ``joint_reach`` bound a point's distance from the root and from each joint in every joint
+        configuration (chain lengths plus piece extents). Interpolation is at
         constant rate in every part (linear, slerp), so the displacement between fractions t and t'
         is at most this bound times |t - t'| — the basis of certifying a stretch of an edge free from
         one configuration's clearance. It is never below :meth:`distance`."""
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         if self.base == "se2":
             dyaw = np.abs((b[:, 2] - a[:, 2] + np.pi) % (2 * np.pi) - np.pi)
-            d = np.linalg.norm(b[:, :2] - a[:, :2], axis=1) + self.radius * dyaw
+            d = np.linalg.norm(b[:, :2] - a[:, :2], axis=1) + self.reach * dyaw
         else:
             d = np.linalg.norm(b[:, :3] - a[:, :3], axis=1)
             if self.base == "se3":
                 dot = np.abs(np.einsum("ij,ij->i", a[:, 3:7], b[:, 3:7])).clip(0.0, 1.0)
-                d = d + self.radius * 2 * np.arccos(dot)
+                d = d + self.reach * 2 * np.arccos(dot)
         if self.dof:
-            d = d + np.abs(b[:, self.n_root:] - a[:, self.n_root:]) @ self.joint_lever
+            d = d + np.abs(b[:, self.n_root:] - a[:, self.n_root:]) @ self.joint_reach
         return d
 
     def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -44,6 +44,7 @@ from mani_skill.utils import common
 from mani_skill.utils.structs.types import SimConfig
 
 from ..config import ConfigError, ConfigNode
+from ..geometry.pieces import Body, Link, box
 from ..geometry.sapien_shapes import to_sapien_pose
 from ..geometry.transforms import invert, make_pose, matrix_to_quat, transform_points
 from . import sim_build
@@ -154,6 +155,9 @@ class ToolUseEnv(BaseEnv):
         self.table_y = table.range("y")
         self.table_thickness = table.opt("thickness", 0.05, float, min=1e-3)
         table.done()
+        self._fixtures: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        (x0, x1), (y0, y1), h = self.table_x, self.table_y, self.table_thickness
+        self._add_fixture("table", [(x1 - x0) / 2, (y1 - y0) / 2, h / 2], make_pose(((x0 + x1) / 2, (y0 + y1) / 2, -h / 2)))
         self.robot_base = np.array(scene.req("robot_base", "vec", length=3))
         self.floor_z = scene.req("floor_z", float, max=-0.05)
         self.object_angular_damping = scene.opt("object_angular_damping", sim_build.ANGULAR_DAMPING, float, min=0)
@@ -165,6 +169,18 @@ class ToolUseEnv(BaseEnv):
 
     def _read_scene(self, node: ConfigNode) -> None:
         """Read the task's own keys of the ``scene`` section."""
+
+    def _add_fixture(self, name: str, half_size, pose: np.ndarray) -> None:
+        """A static box of the scene (table, block, wall): half extents (m) and world pose."""
+        self._fixtures[name] = (np.asarray(half_size, dtype=float), np.asarray(pose, dtype=float))
+
+    def fixture_bodies(self) -> list[tuple[str, "Body", np.ndarray]]:
+        """The scene's static boxes as (name, Body, world pose), from the same numbers the simulator's
+        actors are built from, for collision checks outside the simulator (e.g. the planner's)."""
+        out = []
+        for name, (half, pose) in self._fixtures.items():
+            out.append((name, Body(name, [Link(name, [box(half)], mass=1.0)]), pose))
+        return out
 
     def _read_goal(self, node: ConfigNode) -> None:
         """Read the task's own keys of the ``goal`` section."""
@@ -199,12 +215,10 @@ class ToolUseEnv(BaseEnv):
 
     def _load_scene(self, options: dict):
         scene = self.scene
-        x0, x1 = self.table_x
-        y0, y1 = self.table_y
-        h = self.table_thickness
         table_mat = sim_build.material(*sim_build.TABLE_FRICTION)
-        self.table = sim_build.build_box(scene, "table", [(x1 - x0) / 2, (y1 - y0) / 2, h / 2],
-                                         make_pose(((x0 + x1) / 2, (y0 + y1) / 2, -h / 2)), "static", table_mat)
+        self.fixtures = {name: sim_build.build_box(scene, name, half, pose, "static", table_mat)
+                         for name, (half, pose) in self._fixtures.items()}
+        self.table = self.fixtures["table"]
         fb = scene.create_actor_builder()
         # PhysX planes face +x: turn the normal up.
         fb.add_plane_collision(sapien.Pose(p=[0, 0, self.floor_z], q=[0.7071068, 0, -0.7071068, 0]), material=table_mat)

@@ -42,14 +42,14 @@ class FishScoopingEnv(ToolUseEnv):
         if (self.block_half_size <= 0).any():
             raise block.error("half_size", "must be three positive lengths")
         block.done()
+        self._add_fixture("block", self.block_half_size, make_pose(self.block_center))
 
     def _read_goal(self, node):
         self.lift_height = node.req("lift_height", float, min=0)
         self.target_com = np.array(node.req("target_com", "vec", length=3))
 
     def _load_task_scene(self, options):
-        self.block = sim_build.build_box(self.scene, "block", self.block_half_size, make_pose(self.block_center),
-                                         "static", sim_build.material(*sim_build.TABLE_FRICTION))
+        self.block = self.fixtures["block"]
 
     def _sample_object_start(self, rng):
         return self._table_start(self.object_start, self._rest_height(), rng), np.zeros(self.object_body.dof)

@@ -65,6 +65,10 @@ class ScissorsHangingEnv(ToolUseEnv):
         self.wall_y = wall.range("y")
         self.wall_z = wall.range("z")
         wall.done()
+        t = self.wall_thickness
+        (y0, y1), (z0, z1) = self.wall_y, self.wall_z
+        self._add_fixture("wall", [t / 2, (y1 - y0) / 2, (z1 - z0) / 2],
+                          make_pose((self.wall_x + t / 2, (y0 + y1) / 2, (z0 + z1) / 2)))
         self.object_start = self._read_object_start(node.node("object_start"))
         cup = node.node("cup")
         self.cup_start = pose_from_node(cup.node("start"))
@@ -84,11 +88,7 @@ class ScissorsHangingEnv(ToolUseEnv):
 
     # --- scene ---------------------------------------------------------------------------------
     def _load_task_scene(self, options):
-        t = self.wall_thickness
-        (y0, y1), (z0, z1) = self.wall_y, self.wall_z
-        self.wall = sim_build.build_box(self.scene, "wall", [t / 2, (y1 - y0) / 2, (z1 - z0) / 2],
-                                        make_pose((self.wall_x + t / 2, (y0 + y1) / 2, (z0 + z1) / 2)), "static",
-                                        sim_build.material(*sim_build.TABLE_FRICTION))
+        self.wall = self.fixtures["wall"]
         self.cup = None
         self.cup_suction = None
         if self.tool_control == "direct":

@@ -1,0 +1,142 @@
+"""Speed and accuracy of the robustness labels (not a test: prints a table, gates nothing).
+
+For each task and tool, ``--n`` configurations are drawn exactly as the dataset does
+(``sample_start(problem, default_rng([seed, i]))``, the search then continuing with that generator)
+and labelled with the configured budget (``configs/labels.yaml``) and with ``--mult`` times that
+budget (evaluations and nodes; an independent generator), for MEE and PCC. Reported per row:
+
+- seconds per label at the configured budget: median / p75 / p90;
+- relative error of the value against the long run, |Q - Q10| / max(|Q10|, floor), median and p75,
+  over the configurations that both runs label as escaping (MEE: floor 1 mJ on Q_mee; PCC: floor
+  0.5 mm on ε_min, the clearance of the best escape);
+- agreement of the caged flag (q_c for MEE, q_pc for PCC) between the two runs;
+- how often the long run found a lower value (every value is an upper bound, so lower is better).
+
+``--bitstar K`` also labels the first K configurations' MEE with OMPL BIT* (``--bitstar-seconds``, the
+paper's 3 s) and compares it with the long run.
+
+    python bench/labels.py                          # every task, its first tool, 50 configs
+    python bench/labels.py --tasks ScissorsHanging --tools coat_hook treble_hook --n 20
+    python bench/labels.py --all-tools --n 50 --bitstar 10
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from maniskill_tooluse.geometry.registry import load_object, load_tool  # noqa: E402
+from maniskill_tooluse.robustness.dataset import load_label_config, sample_start  # noqa: E402
+from maniskill_tooluse.robustness.labels import label_mee, label_pcc  # noqa: E402
+from maniskill_tooluse.robustness.problem import EscapeProblem  # noqa: E402
+from maniskill_tooluse.tasks.spec import load_task  # noqa: E402
+
+TASKS = ("TapePulling", "FishScooping", "ScissorsHanging")
+FLOOR = {"mee": 1e-3, "pcc": 5e-4}   # J, m
+
+
+def machine() -> str:
+    try:
+        load = "load %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:
+        load = "load ?"
+    return f"{platform.node()} {platform.machine()} {os.cpu_count()} CPUs, {load} (shared machine)"
+
+
+def scalar(metric: str, lab) -> float:
+    """The compared value: Q_mee (J, inf if caged) or ε_min (m) of the best escape."""
+    return lab.value if metric == "mee" else lab.bottleneck
+
+
+def run_one(problem, cfg, metric, seed, i, params, search_seed=None):
+    rng = np.random.default_rng([seed, i])
+    _, start = sample_start(problem, rng, cfg.max_draws)
+    if search_seed is not None:
+        rng = np.random.default_rng([seed, i, search_seed])
+    if metric == "mee":
+        return label_mee(problem, start, params, rng)
+    return label_pcc(problem, start, params, rng, cfg.pcc_tol)
+
+
+def pct(x, q):
+    return float(np.percentile(x, q)) if len(x) else float("nan")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--tasks", nargs="*", default=list(TASKS))
+    ap.add_argument("--tools", nargs="*", default=None, help="default: each task's first tool")
+    ap.add_argument("--all-tools", action="store_true")
+    ap.add_argument("--metrics", nargs="*", default=["mee", "pcc"])
+    ap.add_argument("--n", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--mult", type=float, default=10.0)
+    ap.add_argument("--bitstar", type=int, default=0, help="configurations also labelled with BIT*")
+    ap.add_argument("--bitstar-seconds", type=float, default=3.0)
+    ap.add_argument("--verbose", action="store_true", help="one line per configuration")
+    a = ap.parse_args()
+    print(f"# machine: {machine()}")
+    print(f"# n={a.n} seed={a.seed} long run = {a.mult:g}x max_evals and max_nodes")
+    header = (f"{'task':16s} {'tool':14s} {'metric':4s} {'med s':>6s} {'p75 s':>6s} {'p90 s':>6s} "
+              f"{'med 10x s':>9s} {'relerr med':>10s} {'p75':>6s} {'caged agree':>11s} {'caged':>6s} "
+              f"{'10x lower':>9s} {'evals med':>9s}")
+    rows = []
+    for task in a.tasks:
+        spec = load_task(task)
+        tools = spec.tools if a.all_tools else (a.tools or [spec.tools[0]])
+        cfg = load_label_config(spec.name)
+        for tool in tools:
+            if tool not in spec.tools:
+                continue
+            problem = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
+            for metric in a.metrics:
+                base = cfg.search
+                long = dataclasses.replace(base, max_evals=int(base.max_evals * a.mult),
+                                           max_nodes=int(base.max_nodes * a.mult), time_budget=base.time_budget * a.mult)
+                secs, secs10, err, agree, caged, lower, evals = [], [], [], [], [], [], []
+                for i in range(a.n):
+                    lab = run_one(problem, cfg, metric, a.seed, i, base)
+                    ref = run_one(problem, cfg, metric, a.seed, i, long, search_seed=1)
+                    q, q10 = scalar(metric, lab), scalar(metric, ref)
+                    secs.append(lab.seconds)
+                    secs10.append(ref.seconds)
+                    evals.append(lab.evals)
+                    agree.append(lab.caged == ref.caged)
+                    caged.append(lab.caged)
+                    if np.isfinite(q) and np.isfinite(q10):
+                        err.append(abs(q - q10) / max(abs(q10), FLOOR[metric]))
+                        lower.append(q10 < q - 1e-12 if metric == "mee" else q10 > q + 1e-12)
+                    if a.verbose:
+                        print(f"  {task} {tool} {metric} #{i}: Q={q:.6g} ({lab.seconds:.2f} s, {lab.evals} evals, "
+                              f"caged={lab.caged})  Q10={q10:.6g} ({ref.seconds:.2f} s, caged={ref.caged})", flush=True)
+                row = (f"{task:16s} {tool:14s} {metric:4s} {np.median(secs):6.2f} {pct(secs, 75):6.2f} {pct(secs, 90):6.2f} "
+                       f"{np.median(secs10):9.2f} {pct(err, 50):10.4f} {pct(err, 75):6.4f} {np.mean(agree):11.2f} "
+                       f"{np.mean(caged):6.2f} {np.mean(lower) if lower else float('nan'):9.2f} {np.median(evals):9.0f}")
+                rows.append(row)
+                print(header + "\n" + row, flush=True)
+                if metric == "mee" and a.bitstar:
+                    for i in range(min(a.bitstar, a.n)):
+                        rng = np.random.default_rng([a.seed, i])
+                        _, start = sample_start(problem, rng, cfg.max_draws)
+                        p = dataclasses.replace(base, time_budget=a.bitstar_seconds)
+                        t0 = time.perf_counter()
+                        bl = label_mee(problem, start, p, rng, method="bitstar")
+                        ref = run_one(problem, cfg, "mee", a.seed, i, long, search_seed=1)
+                        print(f"  bitstar {task} {tool} #{i}: Q_bit={bl.value:.6g} caged={bl.caged} "
+                              f"({time.perf_counter() - t0:.1f} s)  Q10={ref.value:.6g} caged={ref.caged}", flush=True)
+    print("\n# summary")
+    print(header)
+    print("\n".join(rows))
+
+
+if __name__ == "__main__":
+    main()

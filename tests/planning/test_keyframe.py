@@ -1,0 +1,67 @@
+"""Keyframe CMA-ES on a synthetic problem with a known best tool and optimum."""
+import numpy as np
+import pytest
+
+from maniskill_tooluse.planning.keyframe import KeyframeOptimizer, KeyframeSpace
+
+
+class FakeSpec:
+    """Two tool variables, no object variables (the object is pinned)."""
+
+    class tool_space:
+        variables = [type("V", (), {"name": "x", "low": -1.0, "high": 1.0}),
+                     type("V", (), {"name": "y", "low": -1.0, "high": 1.0})]
+
+    class object_space:
+        bounds = []
+        nominal = np.eye(4)
+
+
+class FakeSpace:
+    joint_bounds = np.zeros((0, 2))
+
+
+TOOLS = ["a", "b", "c"]
+# Tool b has the highest peak (1.0 at (0.3, -0.4)); a and c peak lower elsewhere. The disc
+# x² + y² <= 0.6² is infeasible except... a reach-like constraint: x >= -0.5.
+PEAKS = {0: (0.6, (-0.7, 0.7)), 1: (1.0, (0.3, -0.4)), 2: (0.8, (0.8, 0.8))}
+
+
+def score(idx, tv, obj):
+    s = np.zeros(len(idx))
+    for i, (h, c) in PEAKS.items():
+        m = idx == i
+        s[m] = h * np.exp(-np.sum((tv[m] - c) ** 2, axis=1) / 0.1)
+    violation = np.maximum(0.0, -0.5 - tv[:, 0])   # x must be >= -0.5: tool a's peak lies beyond it
+    return s, violation
+
+
+def run(seed):
+    space = KeyframeSpace(FakeSpec, TOOLS, FakeSpace, {t: np.eye(4) for t in TOOLS}, object_state=np.zeros(3))
+    return KeyframeOptimizer(space, score, popsize=100, sigma0=0.3, seed=seed).run(15, polish=5)
+
+
+def test_finds_the_best_tool_and_its_optimum_in_19_of_20_runs():
+    hits = 0
+    for seed in range(20):
+        r = run(seed)
+        if r.tool == "b" and np.allclose(r.tool_values, [0.3, -0.4], atol=0.03) and r.feasible:
+            hits += 1
+    assert hits >= 19
+
+
+def test_reports_every_tool_and_respects_the_constraint():
+    r = run(0)
+    assert set(r.per_tool) == set(TOOLS)
+    assert all(b.evaluations > 0 for b in r.per_tool.values())
+    assert r.per_tool["b"].value == pytest.approx(1.0, abs=0.01)
+    # Tool a's best feasible configuration sits on the constraint x = -0.5, not at its peak.
+    a = r.per_tool["a"]
+    assert a.feasible and a.tool_values[0] >= -0.5 - 1e-9
+    assert a.value < 0.6 * np.exp(-0.04 / 0.1) + 1e-6
+    assert r.history == sorted(r.history)  # best so far never decreases
+
+
+def test_tool_selector_splits_its_range_evenly():
+    space = KeyframeSpace(FakeSpec, TOOLS, FakeSpace, {t: np.eye(4) for t in TOOLS}, object_state=np.zeros(3))
+    np.testing.assert_array_equal(space.tool_index(np.array([0.0, 0.33, 0.34, 0.66, 0.67, 1.0])), [0, 0, 1, 1, 2, 2])
