@@ -10,7 +10,7 @@ search:
   patience: 3               # rounds without improvement before stopping
   min_rounds: 2
   tol_rel: 0.005            # improvement that counts, relative to the escape energy
-  max_evals: 150000         # cost evaluations per label (the budget)
+  max_evals: 150000         # cost evaluations per label (collision queries, incl. margin queries on edges)
   max_nodes: 30000
   time_cap: 120 s           # safety cap only; never reached with the budgets above
 
@@ -27,3 +27,6 @@ tasks:
     resolution: 4 mm
   ScissorsHanging:
     resolution: 2 mm
+    # Threaded rings need ~100-190 k evaluations before the first escape (bench/labels.py); the
+    # default 150 k would label some of them caged. Easy starts stop early by patience either way.
+    max_evals: 300000

@@ -24,6 +24,14 @@ def config_dir() -> Path:
     return Path(os.environ.get("TOOLUSE_CONFIG_DIR", REPO_ROOT / "configs"))
 
 
+def cache_dir() -> Path:
+    """Where derived files go (hull OBJs, CoACD decompositions, derived URDFs, numba's cache): outside
+    the source tree, ``$TOOLUSE_CACHE_DIR`` or ``~/.cache/maniskill_tooluse``."""
+    d = Path(os.environ.get("TOOLUSE_CACHE_DIR", Path.home() / ".cache" / "maniskill_tooluse"))
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
 class ConfigError(ValueError):
     """A config file is missing, malformed, or has a wrong/missing/unknown key."""
 

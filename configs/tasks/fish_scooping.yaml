@@ -59,3 +59,30 @@ goal:
   lift_height: 8 cm        # success: the fish's centre of mass at least this high above the table,
                            # touching the tool and not the table
   target_com: [0.30, 0.0, 0.12]   # the planner's goal position of the fish's centre of mass
+
+# Planner (paper §V; budgets from §VI-C). Distances in metres, times in seconds.
+planner:
+  keyframe:
+    object: free           # the fish's configuration in the tool at the keyframe is optimized too
+    anchor: {axes: [x, y], tolerance: 3 cm}   # ... where it lies: scooped against the block, not elsewhere
+    iterations: 20
+    popsize: 100
+    sigma0: 0.3
+    polish: 5
+    margin: 1 mm
+  trajectory:
+    start: behind_object   # the blade's leading edge `gap` behind the fish's tail, on the table
+    start_offset: {gap: 1 cm, z: 2 mm, pitch: 3 deg}
+    keyframe_phase: 0.5    # T_k: scooped into the keyframe halfway, then lifted
+    free_end: true
+    goal: {kind: com, target: [0.30, 0.0, 0.12]}   # s_obj^G: the fish's centre of mass, lifted
+    n_via: 5
+    popsize: 100
+    iterations: 50
+    steps: 100
+    sigma0: 0.5
+    v_max: [0.30, 0.20, 1.0]       # x m/s, z m/s, pitch rad/s
+    a_max: [1.0, 1.0, 3.0]
+    beta: 0.002
+    weights: {goal: 1.0, key_tool: 1.0, key_obj: 1.0}
+    rollout_sim_freq: 250 Hz

@@ -52,3 +52,28 @@ goal:
   y_max: 0.30 m
   target: [0.40, 0.0]      # the planner's goal position s_obj^G of the roll centre (x, y)
   flat_tolerance: 1 cm     # centre height within this of its resting height, axis within 10 deg of vertical
+
+# Planner (paper §V; budgets from §VI-C). Distances in metres, times in seconds.
+planner:
+  keyframe:
+    object: fixed          # the roll lies where it is while the tool hooks it (phase i of the paper)
+    iterations: 20
+    popsize: 100
+    sigma0: 0.3
+    polish: 5              # extra iterations refining the winning tool (0 = the paper's search only)
+    margin: 1 mm           # clearance the keyframe keeps from the roll and the fixtures
+  trajectory:
+    start: keyframe        # T_k = 0: the pull starts at the keyframe
+    keyframe_phase: 0.0
+    free_end: true
+    goal: {kind: root_xy, target: [0.40, 0.0]}     # s_obj^G: the roll centre
+    n_via: 5
+    popsize: 100
+    iterations: 50
+    steps: 100
+    sigma0: 0.5
+    v_max: [0.30, 0.30, 0.8]       # per tool variable (x m/s, y m/s, yaw rad/s)
+    a_max: [1.0, 1.0, 3.0]
+    beta: 0.002                    # β' of Eq. 4 (per step and joule of Q̊)
+    weights: {goal: 1.0, key_tool: 1.0, key_obj: 1.0}
+    rollout_sim_freq: 200 Hz       # physics rate of the planner's rollouts (execution runs at sim_freq)

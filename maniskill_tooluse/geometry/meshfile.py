@@ -24,7 +24,7 @@ import numpy as np
 
 from .pieces import Piece
 from .registry import Build, BuildContext, register_builder, single_link
-from .sapien_shapes import cache_dir
+from ..config import cache_dir
 
 MESH_SUFFIXES = (".obj", ".stl", ".glb", ".gltf", ".ply", ".off")
 DEFAULT_THRESHOLD = 0.05  # CoACD's concavity threshold: lower = more, smaller parts

@@ -14,14 +14,9 @@ from pathlib import Path
 import numpy as np
 import sapien
 
+from ..config import cache_dir
 from .pieces import Link, Piece
 from .transforms import matrix_to_quat
-
-
-def cache_dir() -> Path:
-    d = Path(os.environ.get("TOOLUSE_CACHE_DIR", Path.home() / ".cache" / "maniskill_tooluse"))
-    d.mkdir(parents=True, exist_ok=True)
-    return d
 
 
 def to_sapien_pose(t: np.ndarray) -> sapien.Pose:

@@ -88,6 +88,7 @@ class ToolBest:
     obj_state: np.ndarray | None = None
     feasible: bool = False
     evaluations: int = 0
+    first_feasible: int = -1      # evaluation count at which the tool's first feasible candidate came
 
 
 @dataclass
@@ -147,6 +148,9 @@ class KeyframeOptimizer:
             if better:
                 best.value = float(score[j]) if feasible[j] else float(-cost[j])
                 best.tool_values, best.obj_state, best.feasible = tv[j].copy(), obj[j].copy(), bool(feasible[j])
+                if feasible[j] and best.first_feasible < 0:
+                    first = sel[feasible[sel]].min()
+                    best.first_feasible = self.evaluations - len(u) + int(first)
         return cost
 
     def tell(self, costs: np.ndarray) -> None:
@@ -158,7 +162,9 @@ class KeyframeOptimizer:
         items = list(self.per_tool.items())
         feas = [(t, b) for t, b in items if b.feasible]
         pool = feas if feas else items
-        tool, best = max(pool, key=lambda tb: tb[1].value)
+        # Ties (e.g. NoRob, where every feasible configuration scores 0) go to the tool found feasible
+        # first, which is as random as the search itself.
+        tool, best = max(pool, key=lambda tb: (tb[1].value, -tb[1].first_feasible))
         i = self.space.tools.index(tool)
         return KeyframeResult(tool, i, best.tool_values, best.obj_state, best.value, best.feasible,
                               self.per_tool, self.history, self.evaluations)

@@ -104,10 +104,13 @@ class VPSTO:
     q0, qT: start/end positions (d,); qd0, qdT: start/end velocities (d,), default rest;
     v_max, a_max: per-dof limits (scalars or (d,)); n_via: N (segments = interior via-points + 1);
     n_eval: phases where limits are enforced and trajectories returned; pop_size, sigma0: CMA-ES.
+    ``free_end=True`` makes q_T a via-point too (optimized, CMA-ES mean at ``qT``), as in VP-STO when
+    the goal is a cost rather than a fixed configuration.
     """
 
     def __init__(self, q0, qT, *, v_max, a_max, n_via: int = 5, qd0=None, qdT=None, n_eval: int = 100,
-                 pop_size: int = 100, sigma0: float = 1.0, seed: int = 0, via_mean=None, active: bool = True):
+                 pop_size: int = 100, sigma0: float = 1.0, seed: int = 0, via_mean=None, active: bool = True,
+                 free_end: bool = False):
         self.q0, self.qT = np.atleast_1d(np.asarray(q0, float)), np.atleast_1d(np.asarray(qT, float))
         self.d = len(self.q0)
         if self.qT.shape != self.q0.shape:
@@ -123,17 +126,25 @@ class VPSTO:
         self.n = n_via
         self.phase = np.linspace(0.0, 1.0, n_eval)
         self.P, self.dP, self.ddP = spline_basis(self.n, self.phase)
-        self.n_inner = self.n - 1
+        self.free_end = bool(free_end)
+        self.n_inner = self.n - 1 + int(self.free_end)   # optimized rows: interior via-points (+ q_T)
         # Minimum-acceleration via-points for the boundary conditions (with a unit duration for the
         # end-derivative terms; exact for rest-to-rest), and the whitening of the via-point block.
-        inner = slice(1, self.n)
+        inner = slice(1, 1 + self.n_inner)
         G = acceleration_gram(self.n)
         self._G = G
         if self.n_inner:
             fixed = self._fixed_params(1.0)
             Gi = G[inner, inner]
-            rhs = -(G[inner, :] @ fixed)  # (n_inner, d)
-            self.mu = np.linalg.solve(Gi, rhs) if via_mean is None else np.asarray(via_mean, float).reshape(self.n_inner, self.d)
+            if self.free_end:
+                # The end is a variable: the mean keeps it at qT and puts the interior points on the
+                # minimum-acceleration spline to it.
+                gi = G[1:self.n, 1:self.n]
+                mu_in = np.linalg.solve(gi, -(G[1:self.n, :] @ fixed)) if self.n > 1 else np.zeros((0, self.d))
+                mu = np.concatenate([mu_in, self.qT[None]])
+            else:
+                mu = np.linalg.solve(Gi, -(G[inner, :] @ fixed))  # (n_inner, d)
+            self.mu = mu if via_mean is None else np.asarray(via_mean, float).reshape(self.n_inner, self.d)
             self.L = np.linalg.cholesky(np.linalg.inv(Gi))
             x0 = np.zeros(self.n_inner * self.d)
             opts = {"popsize": pop_size, "seed": int(seed) + 1, "verbose": -9, "CMA_active": active}
@@ -164,7 +175,7 @@ class VPSTO:
         via = via.reshape(len(via), self.n_inner, self.d)
         p = len(via)
         w = np.broadcast_to(self._fixed_params(0.0), (p, self.n + 3, self.d)).copy()
-        w[:, 1:self.n] = via
+        w[:, 1:1 + self.n_inner] = via
         # Split the phase derivatives into the via/end-position part (a, c) and the end-velocity
         # part (b, e): q' = a + T b, q'' = c + T e, so q̇ = a u + b, q̈ = c u² + e u with u = 1/T.
         a = np.einsum("ej,pjd->ped", self.dP, w)

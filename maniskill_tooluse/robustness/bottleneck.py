@@ -23,6 +23,7 @@ cage label q_c = 1 (no path within the budget, not a proof).
 """
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import time
 from dataclasses import dataclass, field
@@ -75,6 +76,7 @@ class SearchParams:
     explore: str = "frontier"         # no-path exploration: "frontier" (coverage cells) or "rrt"
     angular_boost: float = 3.0        # rotation/joint step multiplier in local samples (see sample_near)
     explore_below: float = 0.0        # extra share of round_samples exploring below the incumbent
+    restarts: int = 1                 # independent searches sharing the budget; the best answer wins
 
 
 @dataclass
@@ -618,6 +620,37 @@ class BottleneckSearch:
         return self.space.interpolate(self.states[near], targets, t)
 
     def run(self) -> SearchResult:
+        """The search; with ``restarts`` > 1, that many independent searches (fresh roadmaps, the
+        same generator continued, each with an equal share of ``max_evals`` and ``max_nodes``) and
+        the best of their answers — each a checked path, so the minimum is still an upper bound. A
+        search whose escape never rises above the start (nothing can be lower) ends the restarts."""
+        p = self.p
+        if p.restarts <= 1:
+            return self._run_once()
+        t0 = time.perf_counter()
+        share = dataclasses.replace(p, restarts=1, max_evals=max(p.max_evals // p.restarts, 1),
+                                    max_nodes=max(p.max_nodes // p.restarts, 1))
+        best, evals, edges, history, rounds = None, 0, 0, [], 0
+        for r in range(p.restarts):
+            sub = self if r == 0 else BottleneckSearch(self.space, self.field, self.escaped_fn, self.box,
+                                                       self.states[0], share, self.rng)
+            sub.p = share
+            res = sub._run_once()
+            evals += res.cost_evals
+            edges += res.edges_checked
+            rounds += res.rounds
+            history += [(h[0] + (time.perf_counter() - t0 - res.seconds), h[1], h[2] + evals - res.cost_evals)
+                        for h in res.history]
+            if best is None or (res.escaped and (not best.escaped or res.bottleneck < best.bottleneck)):
+                best = res
+            if best.escaped and best.bottleneck <= best.start_cost + p.tol_abs:
+                break
+            if time.perf_counter() - t0 >= p.time_budget:
+                break
+        return dataclasses.replace(best, seconds=time.perf_counter() - t0, cost_evals=evals, edges_checked=edges,
+                                   rounds=rounds, history=history)
+
+    def _run_once(self) -> SearchResult:
         p, t0 = self.p, time.perf_counter()
         r = getattr(self.space, "radius", 0.05)
         scales = np.array([2 * p.resolution, 0.1 * r, 0.3 * r, r])

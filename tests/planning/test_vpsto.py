@@ -64,3 +64,13 @@ def test_minimum_acceleration_mean_is_the_cubic_for_rest_to_rest():
     v = VPSTO([0.0], [1.0], v_max=1.0, a_max=1.0, n_via=5, n_eval=301)
     s = np.arange(1, 5) / 5
     np.testing.assert_allclose(v.mu[:, 0], 3 * s**2 - 2 * s**3, atol=1e-6)
+
+
+def test_free_end_point_is_optimized_toward_a_goal_cost():
+    target = np.array([0.7, -0.2])
+    v = VPSTO([0.0, 0.0], [0.3, 0.3], v_max=1.0, a_max=2.0, n_via=3, free_end=True, n_eval=60, pop_size=24,
+              sigma0=0.5, seed=0)
+    best, hist = v.optimize(lambda t: np.linalg.norm(t.q[:, -1] - target, axis=1) + 0.01 * t.T, 80)
+    np.testing.assert_allclose(best.q[0, -1], target, atol=0.01)
+    np.testing.assert_allclose(best.q[0, 0], [0.0, 0.0], atol=1e-12)  # the start stays fixed
+    assert hist[-1] <= hist[0]

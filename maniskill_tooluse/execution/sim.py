@@ -1,0 +1,362 @@
+"""The simulator backend of the executor: a :class:`~maniskill_tooluse.tasks.base.ToolUseEnv` (PhysX CPU).
+
+``SimExecutor(task, tool, control="robot"|"direct")`` follows a :class:`~.trajectory.TimedTrajectory` at
+the env's control frequency (100 Hz for the three tasks), one control step per trajectory period:
+
+* ``control="robot"``: the robot's ``pd_joint_pos`` controller drives. Before moving, every sample is
+  turned into arm joint targets by IK (the same kinematics as :class:`~.reach.ReachChecker`, warm-started
+  from the previous sample): Panda tasks command the tool frame, the hand target being
+  ``tool pose · grasp`` with the grasp the env chose when it placed the tool; ScissorsHanging commands
+  the xArm7's suction TCP. A sample out of reach (error above the env's IK tolerance), a joint-speed
+  limit that the path would exceed, or a start pose away from the robot's present one stops execution
+  before anything moves, with the reason. Suction events switch the xArm7's suction through the
+  action's last dimension.
+* ``control="direct"``: the kinematic tool (Panda tasks) or the free suction cup (ScissorsHanging) is
+  driven to each sample through the env's direct targets (``set_driven_pose_target``), interpolated
+  over the physics substeps; suction events switch the free cup's suction.
+
+Stepping goes through ``env.step_physics`` (no observations or rewards), so disturbances applied in
+``on_step`` with ``env.apply_object_force(force, point, executor.dt)`` act during the next period. The
+result reports, per sample, the commanded and achieved pose of the commanded frame, the arm joints, the
+suction and the object's root pose and joints, and at the end the task's ``evaluate()``.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..tasks.sim_build import pose_matrix
+from ..tasks.spec import load_task
+from .base import ExecutionResult, Executor, StepCallback
+from .reach import DEFAULT_TOLERANCE, ReachChecker, rotation_angle
+from .trajectory import TimedTrajectory
+
+CONTROLS = ("robot", "direct")
+
+
+def _fmt_pose(t: np.ndarray) -> str:
+    return "(" + ", ".join(f"{x:.3f}" for x in t[:3, 3]) + ") m"
+
+
+def _err(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    return float(np.linalg.norm(a[:3, 3] - b[:3, 3])), float(rotation_angle(a[:3, :3], b[:3, :3]))
+
+
+class SimExecutor(Executor):
+    """Executor on a ToolUseEnv (see the module docstring).
+
+    ``task``: task name (``TapePulling``, ``TapePulling-v1``, …); ``tool``: one of its tools (default:
+    the task's default); ``seed``: the reset seed at :meth:`connect`; ``control``: ``"robot"`` or
+    ``"direct"`` (default: ``"robot"``, or the given env's); ``env``: an existing env (or gym wrapper) of
+    this task to use instead of making one (it is neither reset at connect nor closed at close; in robot
+    mode it must use ``control_mode="pd_joint_pos"``). ``start_tolerance`` (m, rad): how far the
+    trajectory's first pose may be from the commanded frame's present pose; ``ik_tolerance`` (m, rad):
+    the reach tolerance (default the env's); ``tracking_tolerance`` (m, rad) or None: stop when the
+    achieved pose strays farther from the commanded one; ``speed_margin``: fraction of the URDF joint
+    speed limits a path may use; ``env_kwargs``: extra ``gym.make`` arguments.
+    """
+
+    def __init__(self, task: str, tool: str | None = None, *, seed: int = 0, control: str | None = None,
+                 env=None, start_tolerance=(5e-3, 0.05), ik_tolerance=None, tracking_tolerance=None,
+                 speed_margin: float = 1.0, env_kwargs: dict | None = None):
+        self.spec = load_task(task)
+        self.tool = self.spec.check_tool(self.spec.default_tool if tool is None else tool)
+        if control is None:
+            control = getattr(getattr(env, "unwrapped", None), "tool_control", "robot")
+        if control not in CONTROLS:
+            raise ValueError(f"control {control!r} unknown; allowed: {', '.join(CONTROLS)}")
+        self.control = control
+        self.seed = seed
+        self.frame = "tool" if self.spec.tool_space.names else "tcp"
+        self.has_suction = self.spec.robot == "xarm7_suction"
+        self.dt = 1.0 / float(self.spec.control_freq)
+        self.start_tolerance = tuple(float(x) for x in start_tolerance)
+        self.tracking_tolerance = None if tracking_tolerance is None else tuple(float(x) for x in tracking_tolerance)
+        self.speed_margin = float(speed_margin)
+        self._given_env = env
+        self._env_kwargs = dict(env_kwargs or {})
+        self._ik_tolerance = ik_tolerance
+        self._env = None
+        self._gym_env = None
+        self._stop_reason: str | None = None
+        self._suction = False
+        self._time = 0.0
+        self.reach: ReachChecker | None = None
+
+    # ------------------------------------------------------------------------------------------ #
+    # Connection
+    # ------------------------------------------------------------------------------------------ #
+    @property
+    def is_connected(self) -> bool:
+        return self._env is not None
+
+    @property
+    def env(self):
+        """The ToolUseEnv (unwrapped) being driven."""
+        self._require_connected()
+        return self._env
+
+    def connect(self) -> None:
+        if self.is_connected:
+            return
+        if self._given_env is not None:
+            env = self._given_env.unwrapped
+            if getattr(env, "task_spec", None) is None or env.task_spec.name != self.spec.name:
+                raise ValueError(f"the given env is not a {self.spec.name} env")
+            if env.tool_control != self.control:
+                raise ValueError(f"the given env uses tool_control={env.tool_control!r}, this executor "
+                                 f"control={self.control!r}")
+            if env.tool_name != self.tool:
+                raise ValueError(f"the given env holds tool {env.tool_name!r}, this executor {self.tool!r}")
+            self._gym_env, self._env = None, env
+        else:
+            import gymnasium as gym
+
+            from ..tasks import envs  # noqa: F401  (registers the envs with ManiSkill)
+
+            kw = dict(tool=self.tool, tool_control=self.control, sim_backend="physx_cpu", render_backend="none")
+            if self.control == "robot":
+                kw["control_mode"] = "pd_joint_pos"
+            kw.update(self._env_kwargs)
+            self._gym_env = gym.make(self.spec.env_id, **kw)
+            self._env = self._gym_env.unwrapped
+            self._env.reset(seed=self.seed)
+        if self.control == "robot" and self._env.agent.control_mode != "pd_joint_pos":
+            mode = self._env.agent.control_mode
+            self._env = None
+            raise ValueError(f"robot control needs the env's control_mode='pd_joint_pos', it has {mode!r}")
+        self._after_reset()
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> dict:
+        """Simulator only: reset the env (``env.reset(seed, options)``) and return :meth:`read_state`."""
+        self._require_connected()
+        self._env.reset(seed=seed, options=options)
+        self._after_reset()
+        return self.read_state()
+
+    def _after_reset(self) -> None:
+        env = self._env
+        self._time = 0.0
+        self._stop_reason = None
+        self._suction = bool(self.has_suction and self._suction_obj().on)
+        if self.control != "robot":
+            return
+        if self.reach is None:
+            tol = self._ik_tolerance if self._ik_tolerance is not None else getattr(env, "ik_tolerance", DEFAULT_TOLERANCE)
+            self.reach = ReachChecker(self.spec, self.tool, tolerance=tol)
+        robot = env.agent.robot._objs[0]
+        self.reach.set_root_pose(pose_matrix(robot.get_root_pose()))
+        names = [j.name for j in robot.get_active_joints()]
+        self._arm_index = np.array([next(i for i, n in enumerate(names) if n == a or n.endswith("_" + a))
+                                    for a in self.reach.kin.arm_names])
+        # the grasp the env holds the tool with (it picks one of the two equivalent ones at placement)
+        self._grasp = 0
+        if self.frame == "tool":
+            held = np.asarray(env._grasp, dtype=float)
+            d = [np.abs(g - held).max() for g in self.reach.grasps]
+            self._grasp = int(np.argmin(d))
+            if d[self._grasp] > 1e-6:
+                raise RuntimeError(f"{self.spec.name}: the env's grasp frame matches neither of the tool's grasps")
+
+    def close(self) -> None:
+        if self._gym_env is not None:
+            self._gym_env.close()
+        self._gym_env = None
+        self._env = None
+
+    # ------------------------------------------------------------------------------------------ #
+    # State and suction
+    # ------------------------------------------------------------------------------------------ #
+    def _suction_obj(self):
+        return self._env.suction
+
+    def _measured_pose(self) -> np.ndarray:
+        env = self._env
+        if self.frame == "tool":
+            return env.tool_pose()
+        if self.control == "direct":
+            return env.cup.root_pose()
+        return pose_matrix(env.agent.tcp._objs[0].entity_pose)
+
+    def _arm_joints(self) -> np.ndarray | None:
+        if self.control != "robot":
+            return None
+        q = self._env.agent.robot.get_qpos()
+        q = np.asarray(q.cpu().numpy() if hasattr(q, "cpu") else q, dtype=float).reshape(-1)
+        return q[self._arm_index]
+
+    def read_state(self) -> dict:
+        """``time`` (s since connect/reset), ``frame``, ``pose`` (4x4 world, measured), ``joints`` (arm,
+        rad; None in direct mode), ``suction``/``holding`` (None without suction), ``tool_pose`` (4x4),
+        ``object_pose`` (4x4 root link), ``object_joints`` (dof,) rad."""
+        self._require_connected()
+        env = self._env
+        root, joints = env.object_state()
+        suction = holding = None
+        if self.has_suction:
+            s = self._suction_obj()
+            suction, holding = bool(s.on), bool(s.holding)
+        return dict(time=self._time, frame=self.frame, pose=self._measured_pose(), joints=self._arm_joints(),
+                    suction=suction, holding=holding, tool_pose=env.tool_pose(), object_pose=root,
+                    object_joints=np.asarray(joints, dtype=float))
+
+    def set_suction(self, on: bool) -> None:
+        self._require_connected()
+        if not self.has_suction:
+            raise ValueError(f"{self.spec.name}: the {self.spec.robot} has no suction")
+        self._suction = bool(on)
+        if self.control == "direct":
+            self._env.cup_suction.command(self._suction)
+        else:
+            self._env.agent.suction.command(self._suction)
+
+    def stop(self, reason: str = "stop requested") -> None:
+        # execution is synchronous: the loop ends after the current sample; the PD targets (or the
+        # kinematic target) stay where they are, so the robot holds its pose.
+        self._stop_reason = str(reason) or "stop requested"
+
+    # ------------------------------------------------------------------------------------------ #
+    # Execution
+    # ------------------------------------------------------------------------------------------ #
+    def plan_joints(self, traj: TimedTrajectory) -> tuple[np.ndarray | None, str]:
+        """Robot mode: arm joint targets (N, n) for the trajectory's samples, and "" or the reason it
+        cannot be followed (start mismatch, a pose out of reach, a joint-speed limit). IK is warm-started
+        from the previous sample (the first from the present joints), so the path stays on one branch;
+        given ``traj.joints`` are checked by forward kinematics instead."""
+        kin, reach, g = self.reach.kin, self.reach, self._grasp
+        tp, tr = reach.tolerance
+        q_prev = self._arm_joints()
+        out = np.zeros((len(traj), kin.n))
+        inv_root = np.linalg.inv(reach.root_pose)
+        vmax = kin.max_velocity * self.speed_margin
+        for k in range(len(traj)):
+            target = inv_root @ traj.poses[k] @ reach.grasps[g]
+            if traj.joints is not None:
+                q = np.asarray(traj.joints[k], dtype=float)
+                if q.shape != (kin.n,):
+                    raise ValueError(f"trajectory joints have {q.shape} entries per sample, the arm has {kin.n}")
+                dp, dr = _err(kin.fk(q), target)
+                if dp > tp or dr > tr:
+                    return None, (f"joints: sample {k} (t = {traj.times[k]:.2f} s) puts the {self.frame} "
+                                  f"{dp * 1e3:.1f} mm / {dr:.3f} rad away from its pose")
+            else:
+                q, dp, dr = kin.ik_one(target, q_prev)
+                if dp > tp or dr > tr:
+                    # the warm start may sit on a poor branch: the checker's seeds as well
+                    q2, _, dp2, dr2, _ = reach.solve(traj.poses[k][None], seeds=q_prev[None], grasp=g)
+                    if dp2 + 0.1 * dr2 < dp + 0.1 * dr:
+                        q, dp, dr = q2[0], float(dp2[0]), float(dr2[0])
+                if dp > tp or dr > tr:
+                    return None, (f"unreachable: sample {k} (t = {traj.times[k]:.2f} s), {self.frame} at "
+                                  f"{_fmt_pose(traj.poses[k])}: IK misses by {dp * 1e3:.1f} mm / {dr:.3f} rad "
+                                  f"(tolerance {tp * 1e3:.1f} mm / {tr:.3f} rad)")
+            if k > 0:
+                speed = np.abs(q - q_prev) / (traj.times[k] - traj.times[k - 1])
+                j = int(np.argmax(speed / vmax))
+                if speed[j] > vmax[j]:
+                    return None, (f"joint speed: {kin.arm_names[j]} would turn at {speed[j]:.2f} rad/s between "
+                                  f"samples {k - 1} and {k} (limit {vmax[j]:.2f} rad/s)")
+            out[k] = q
+            q_prev = q
+        return out, ""
+
+    def _step_action(self, q: np.ndarray) -> np.ndarray:
+        if self.spec.robot == "panda":
+            extra = [1.0]  # gripper open, as at rest (the held tool is attached kinematically)
+        else:
+            extra = [1.0 if self._suction else -1.0]
+        return np.concatenate([q, extra]).astype(np.float32)
+
+    def execute(self, traj: TimedTrajectory, on_step: StepCallback | None = None) -> ExecutionResult:
+        self._require_connected()
+        traj = self.check_trajectory(traj)
+        env = self._env
+        self._stop_reason = None
+        t_wall = time.perf_counter()
+        n = len(traj)
+        times, commanded, achieved, joints, suction, obj_poses, obj_joints = [], [], [], [], [], [], []
+        info: dict = dict(control=self.control, events=[], dt=self.dt)
+
+        def record(k, state):
+            times.append(traj.times[k])
+            commanded.append(traj.poses[k])
+            achieved.append(state["pose"])
+            joints.append(state["joints"])
+            suction.append(state["suction"])
+            obj_poses.append(state["object_pose"])
+            obj_joints.append(state["object_joints"])
+
+        reason = ""
+        now = self._measured_pose()
+        dp, dr = _err(now, traj.poses[0])
+        if dp > self.start_tolerance[0] or dr > self.start_tolerance[1]:
+            reason = (f"start: the trajectory starts {dp * 1e3:.1f} mm / {dr:.3f} rad from the {self.frame}'s "
+                      f"present pose {_fmt_pose(now)} (tolerance {self.start_tolerance[0] * 1e3:.1f} mm / "
+                      f"{self.start_tolerance[1]:.3f} rad)")
+        q_plan = None
+        if not reason and self.control == "robot":
+            t_ik = time.perf_counter()
+            q_plan, reason = self.plan_joints(traj)
+            info["ik_seconds"] = time.perf_counter() - t_ik
+        if reason:
+            state = self.read_state()
+            record(0, state)
+            return self._result(times, commanded, achieved, joints, suction, obj_poses, obj_joints, info,
+                                True, reason, t_wall, evaluate=False)
+
+        events = list(traj.events)
+        ei = 0
+        stopped = False
+        for k in range(n):
+            while ei < len(events) and events[ei][0] <= traj.times[k] + 1e-9:
+                name = events[ei][1]
+                self.set_suction(name == "suction_on")
+                info["events"].append((k, float(traj.times[k]), name))
+                ei += 1
+            state = self.read_state()
+            record(k, state)
+            if not np.isfinite(state["pose"]).all() or not np.isfinite(state["object_pose"]).all():
+                reason, stopped = f"simulation diverged at sample {k} (t = {traj.times[k]:.2f} s)", True
+                break
+            if self.tracking_tolerance is not None:
+                dp, dr = _err(state["pose"], traj.poses[k])
+                if dp > self.tracking_tolerance[0] or dr > self.tracking_tolerance[1]:
+                    reason = (f"tracking: at sample {k} (t = {traj.times[k]:.2f} s) the {self.frame} is "
+                              f"{dp * 1e3:.1f} mm / {dr:.3f} rad from its commanded pose")
+                    stopped = True
+                    break
+            if on_step is not None:
+                state.update(step=k, time=float(traj.times[k]), commanded=traj.poses[k])
+                r = on_step(k, state)
+                if isinstance(r, str) and r:
+                    self.stop(r)
+            if self._stop_reason:
+                reason, stopped = self._stop_reason, k < n - 1
+                break
+            if k == n - 1:
+                break
+            if self.control == "direct":
+                env.set_driven_pose_target(traj.poses[k + 1])
+                env.step_physics()
+            else:
+                env.step_fast(self._step_action(q_plan[k + 1]))
+            self._time += self.dt
+        info["steps_per_second"] = (len(times) - 1) / max(time.perf_counter() - t_wall, 1e-9)
+        return self._result(times, commanded, achieved, joints, suction, obj_poses, obj_joints, info,
+                            stopped, reason if stopped else "", t_wall)
+
+    def _result(self, times, commanded, achieved, joints, suction, obj_poses, obj_joints, info, stopped,
+                reason, t_wall, evaluate=True) -> ExecutionResult:
+        success = None
+        if evaluate:
+            ev = {k: (v.item() if hasattr(v, "item") else v) for k, v in self._env.evaluate().items()}
+            info["evaluation"] = ev
+            success = bool(ev.get("success", False))
+        info["wall_seconds"] = time.perf_counter() - t_wall
+        return ExecutionResult(
+            times=np.asarray(times, dtype=float), commanded=np.asarray(commanded), achieved=np.asarray(achieved),
+            frame=self.frame, joints=None if joints[0] is None else np.asarray(joints),
+            suction=None if suction[0] is None else np.asarray(suction, dtype=bool),
+            object_poses=np.asarray(obj_poses), object_joints=np.asarray(obj_joints), success=success, info=info,
+            stopped=stopped, reason=reason)

@@ -1,0 +1,277 @@
+"""The planner of the paper, end to end for one scene: keyframe optimization over all candidate tools
+(Eq. 3), then trajectory optimization through the keyframe with the chosen tool (Eq. 4).
+
+The scene is the task's environment reset with ``seed`` (the object's start pose comes from it). The
+method decides the robustness term: ``mee`` (ours), ``pcc`` (partial caging clearance) or ``norob``
+(β = 0 and no robustness in keyframe selection: any feasible keyframe). Budgets come from the task's
+``planner`` section and may be scaled down for tests.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import ConfigNode
+from ..geometry.registry import load_object, load_tool
+from ..robustness.cspace import ObjectCSpace
+from ..tasks.spec import load_task
+from .keyframe import KeyframeOptimizer, KeyframeResult, KeyframeSpace
+from .objective import METHODS, Anchor, KeyframeObjective
+from .trajectory import TrajectoryOptimizer, TrajectoryPlan, TrajectorySetup
+
+
+@dataclass
+class KeyframeConfig:
+    object: str
+    iterations: int
+    popsize: int
+    sigma0: float
+    polish: int
+    margin: float
+    anchor_axes: tuple = ()
+    anchor_tolerance: float = 0.0
+
+
+@dataclass
+class TrajectoryConfig:
+    start: str
+    keyframe_phase: float
+    free_end: bool
+    goal_kind: str
+    goal_target: np.ndarray
+    n_via: int
+    popsize: int
+    iterations: int
+    steps: int
+    sigma0: float
+    v_max: np.ndarray
+    a_max: np.ndarray
+    beta: float
+    weights: dict
+    rollout_sim_freq: float
+    start_offset: dict = field(default_factory=dict)   # behind_object: gap (m), z (m), pitch (rad)
+
+
+GOAL_KINDS = ("root_xy", "com")
+START_KINDS = ("keyframe", "behind_object")
+
+
+def load_planner_config(spec) -> tuple[KeyframeConfig, TrajectoryConfig]:
+    node = spec.section("planner")
+    k = node.node("keyframe")
+    anchor = k.node("anchor", optional=True)
+    axes, tol = (), 0.0
+    if anchor is not None:
+        names = anchor.req("axes", "strs", choices=("x", "y", "z"))
+        axes = tuple("xyz".index(a) for a in names)
+        tol = anchor.req("tolerance", float, min=0)
+        anchor.done()
+    kc = KeyframeConfig(object=k.req("object", str, choices=("fixed", "free")), iterations=k.req("iterations", int, min=1),
+                        popsize=k.req("popsize", int, min=4), sigma0=k.req("sigma0", float, min=1e-6),
+                        polish=k.opt("polish", 0, int, min=0), margin=k.opt("margin", 1e-3, float, min=0),
+                        anchor_axes=axes, anchor_tolerance=tol)
+    k.done()
+    t = node.node("trajectory")
+    goal = t.node("goal")
+    kind = goal.req("kind", str, choices=GOAL_KINDS)
+    target = np.array(goal.req("target", "vec", length=2 if kind == "root_xy" else 3))
+    goal.done()
+    n_var = len(spec.tool_space.variables)
+    start = t.req("start", str, choices=START_KINDS)
+    offset = {}
+    if start == "behind_object":
+        off = t.node("start_offset")
+        offset = {"gap": off.req("gap", float, min=0), "z": off.opt("z", 0.0, float), "pitch": off.opt("pitch", 0.0, float)}
+        off.done()
+    w = t.node("weights")
+    weights = {n: w.opt(n, 1.0, float, min=0) for n in ("goal", "key_tool", "key_obj")}
+    w.done()
+    tc = TrajectoryConfig(
+        start=start, keyframe_phase=t.req("keyframe_phase", float, min=0, max=1), free_end=t.req("free_end", bool),
+        goal_kind=kind, goal_target=target, n_via=t.req("n_via", int, min=1), popsize=t.req("popsize", int, min=4),
+        iterations=t.req("iterations", int, min=1), steps=t.req("steps", int, min=2), sigma0=t.req("sigma0", float, min=1e-6),
+        v_max=np.array(t.req("v_max", "vec", length=n_var, min=1e-6)), a_max=np.array(t.req("a_max", "vec", length=n_var, min=1e-6)),
+        beta=t.req("beta", float, min=0), weights=weights, rollout_sim_freq=t.req("rollout_sim_freq", float, min=10),
+        start_offset=offset)
+    t.done()
+    node.done()
+    return kc, tc
+
+
+@dataclass
+class Plan:
+    task: str
+    method: str
+    seed: int
+    tool: str
+    keyframe: KeyframeResult
+    trajectory: TrajectoryPlan | None
+    start_state: dict
+    timings: dict = field(default_factory=dict)   # seconds per stage
+
+    @property
+    def tool_values(self) -> dict:
+        """Best keyframe value found for every tool (the tool-selection report)."""
+        return {t: b.value for t, b in self.keyframe.per_tool.items()}
+
+
+def goal_distance(kind: str, target: np.ndarray, obj_body):
+    if kind == "root_xy":
+        return lambda roots, joints: np.linalg.norm(roots[:, :2, 3] - target, axis=1)
+
+    def com_distance(roots, joints):
+        lp = obj_body.fk(roots, joints if obj_body.dof else None)
+        return np.linalg.norm(obj_body.com(lp) - target, axis=1)
+    return com_distance
+
+
+class Planner:
+    def __init__(self, task: str, method: str = "mee", *, tools: list[str] | None = None, seed: int = 0,
+                 workers: int = 1, progress: bool = False, budget_scale: float = 1.0, models: dict | None = None,
+                 reach: dict | None = None, use_reach: bool = True):
+        self.spec = load_task(task)
+        if method not in METHODS:
+            raise ValueError(f"unknown method {method!r}; allowed: {', '.join(METHODS)}")
+        self.method, self.seed, self.workers, self.progress = method, seed, workers, progress
+        self.tools = [self.spec.check_tool(t) for t in (tools or self.spec.tools)]
+        self.kc, self.tc = load_planner_config(self.spec)
+        if budget_scale != 1.0:
+            for c, names in ((self.kc, ("iterations", "popsize")), (self.tc, ("iterations", "popsize"))):
+                for n in names:
+                    setattr(c, n, max(4 if n == "popsize" else 1, int(round(getattr(c, n) * budget_scale))))
+        self.obj_body = load_object(self.spec.object)
+        os_ = self.spec.object_space
+        self.space = ObjectCSpace(self.obj_body, os_.base, os_.z, os_.joint_bounds)
+        self.tool_bodies = {t: load_tool(t) for t in self.tools}
+        self._models = models
+        self._reach = reach
+        self.use_reach = use_reach
+
+    # --- pieces -------------------------------------------------------------------------------
+    def models(self) -> dict | None:
+        if self.method == "norob":
+            return None
+        if self._models is None:
+            from ..metric.query import RobustnessModel
+
+            self._models = {t: RobustnessModel.for_pair(self.spec.name, t, self.method) for t in self.tools}
+        return self._models
+
+    def reach(self) -> dict:
+        if not self.use_reach:
+            return {}
+        if self._reach is None:
+            from ..execution.reach import ReachChecker
+
+            checkers = {t: ReachChecker(self.spec.name, t) for t in self.tools}
+            self._reach = {t: (lambda tv, obj, c=c: c(tv)[1]) for t, c in checkers.items()}
+        return self._reach
+
+    def scene(self, tool: str):
+        from .rollout import make_direct_env
+
+        return make_direct_env(self.spec.name, tool, self.seed)
+
+    # --- stages -------------------------------------------------------------------------------
+    def keyframe(self, env) -> KeyframeResult:
+        root, joints = env.object_state()
+        obj_state = self.space.from_pose(root, joints if self.space.dof else None)
+        fixed = obj_state if self.kc.object == "fixed" else None
+        space = KeyframeSpace(self.spec, self.tools, self.space,
+                              {t: b.info["frames"]["work"] for t, b in self.tool_bodies.items()}, fixed,
+                              joint_bounds=self._keyframe_joint_bounds())
+        anchor = None
+        if self.kc.anchor_axes:
+            anchor = Anchor(self.kc.anchor_axes, root[:3, 3].copy(), self.kc.anchor_tolerance)
+        objective = KeyframeObjective(self.spec, self.tools, self.method, self.space, self.obj_body,
+                                      self.tool_bodies, env.fixture_bodies(), self.models(), self.reach(),
+                                      self.kc.margin, anchor, support=fixed is not None)
+        opt = KeyframeOptimizer(space, objective, popsize=self.kc.popsize, sigma0=self.kc.sigma0, seed=self.seed)
+        return opt.run(self.kc.iterations, progress=self.progress, polish=self.kc.polish)
+
+    def _keyframe_joint_bounds(self):
+        js = self.spec.object_space.joint_sample
+        jb = self.space.joint_bounds.copy()
+        if js is not None and len(jb):
+            jb[:, 0], jb[:, 1] = np.maximum(jb[:, 0], js[0]), np.minimum(jb[:, 1], js[1])
+        return jb
+
+    def trajectory_setup(self, env, key: KeyframeResult) -> tuple[TrajectorySetup, dict]:
+        """Place the scene at the trajectory's start and describe the optimization."""
+        tc = self.tc
+        lo = np.array([v.low for v in self.spec.tool_space.variables])
+        hi = np.array([v.high for v in self.spec.tool_space.variables])
+        key_tool = np.asarray(key.tool_values, float)
+        root, joints = env.object_state()
+        if tc.start == "keyframe":
+            q0 = key_tool
+        else:
+            q0 = self._behind_object(key, root, joints)
+        q0 = np.clip(q0, lo, hi)
+        env.set_driven_target(q0, 1)
+        env.step_physics(1)
+        env.set_object_state(root, joints if self.space.dof else None)
+        start = env.get_state_dict()
+        key_obj = None
+        if tc.keyframe_phase > 0 and key.obj_state is not None:
+            key_obj = self.space.root_poses(key.obj_state[None])[0, :3, 3]
+        # CMA-ES mean of a free end: move the tool as far as the object must go.
+        qT = key_tool.copy() if tc.keyframe_phase > 0 else q0.copy()
+        if tc.free_end:
+            names = self.spec.tool_space.names
+            obj_now = root[:3, 3] if tc.goal_kind == "root_xy" else self.obj_body.com(self.space.link_poses(
+                self.space.from_pose(root, joints if self.space.dof else None)[None]))[0]
+            for i, axis in enumerate("xyz"[: len(tc.goal_target)]):
+                if axis in names:
+                    qT[names.index(axis)] += tc.goal_target[i] - obj_now[i]
+            qT = np.clip(qT, lo, hi)
+        setup = TrajectorySetup(
+            q0=q0, qT=qT, free_end=tc.free_end, v_max=tc.v_max, a_max=tc.a_max, scale=np.maximum(hi - lo, 1e-6),
+            goal=goal_distance(tc.goal_kind, tc.goal_target, self.obj_body), keyframe_phase=tc.keyframe_phase,
+            keyframe_tool=key_tool if tc.keyframe_phase > 0 else None, keyframe_obj=key_obj, n_via=tc.n_via,
+            popsize=tc.popsize, iterations=tc.iterations, steps=tc.steps, sigma0=tc.sigma0,
+            beta=0.0 if self.method == "norob" else tc.beta, w_goal=tc.weights["goal"],
+            w_key_tool=tc.weights["key_tool"], w_key_obj=tc.weights["key_obj"], seed=self.seed)
+        return setup, start
+
+    def _behind_object(self, key: KeyframeResult, root, joints) -> np.ndarray:
+        """Tool start on the table with its leading edge (its foremost point low down, tool frame +x)
+        ``gap`` behind the object's rearmost point, at height ``z`` and pitch ``pitch``."""
+        off = self.tc.start_offset
+        names = self.spec.tool_space.names
+        q0 = np.asarray(key.tool_values, float).copy()
+        verts = np.concatenate([p.mesh[0] for _, p in self.tool_bodies[key.tool].pieces])
+        edge = float(verts[verts[:, 2] < 0.02, 0].max())
+        lp = self.space.link_poses(self.space.from_pose(root, joints if self.space.dof else None)[None])[0]
+        obj_pts = np.concatenate([lp[li, :3, :3] @ p.mesh[0].T + lp[li, :3, 3:4] for li, p in self.obj_body.pieces], 1)
+        values = {"x": float(obj_pts[0].min()) - off["gap"] - edge, "y": float(root[1, 3]), "z": off["z"],
+                  "pitch": off["pitch"], "roll": 0.0, "yaw": 0.0}
+        for i, n in enumerate(names):
+            q0[i] = values[n]
+        return q0
+
+    def trajectory(self, env, key: KeyframeResult) -> tuple[TrajectoryPlan, dict]:
+        from .rollout import Rollouts
+
+        setup, start = self.trajectory_setup(env, key)
+        model = None if self.method == "norob" else self.models()[key.tool]
+        robustness = None if model is None else (lambda tv, st: model(tv, st).unified)
+        # Rollouts run in their own (coarser-physics) scene, started from the planning scene's state.
+        with Rollouts(self.spec.name, key.tool, self.seed, self.workers, sim_freq=self.tc.rollout_sim_freq) as ro:
+            opt = TrajectoryOptimizer(setup, ro, start, self.space, robustness)
+            return opt.run(progress=self.progress), start
+
+    def plan(self) -> Plan:
+        t0 = time.perf_counter()
+        env = self.scene(self.tools[0])
+        t1 = time.perf_counter()
+        key = self.keyframe(env)
+        t2 = time.perf_counter()
+        if key.tool != self.tools[0]:
+            env.reset(seed=self.seed, options={"tool": key.tool})
+        traj, start = self.trajectory(env, key)
+        t3 = time.perf_counter()
+        return Plan(self.spec.name, self.method, self.seed, key.tool, key, traj, start,
+                    {"scene": t1 - t0, "keyframe": t2 - t1, "trajectory": t3 - t2})

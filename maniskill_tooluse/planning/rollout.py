@@ -1,0 +1,130 @@
+"""Batched open-loop rollouts: the contact dynamics f of Eq. (4), simulated.
+
+A population of driven-body trajectories (the tool's configuration per step, in direct control) is
+played from one start state in direct-mode environments; the object's state is recorded after every
+step. Scenes are built once per process and reset by restoring the state dict, and the population is
+split over worker processes (each with its own environment, built from the same task, tool and seed).
+"""
+from __future__ import annotations
+
+import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.transforms import matrix_to_quat
+
+
+@dataclass
+class RolloutResult:
+    obj_roots: np.ndarray      # (P, S+1, 4, 4) object root poses, world frame
+    obj_joints: np.ndarray     # (P, S+1, dof) joint angles (radians)
+    driven: np.ndarray         # (P, S+1, k) driven-body configurations actually commanded
+
+
+def make_direct_env(task: str, tool: str, seed: int, sim_freq: float | None = None):
+    """A direct-control environment of the task with ``tool``, reset with ``seed``; ``sim_freq`` (Hz)
+    overrides the physics rate (the planner's rollouts may run coarser than execution)."""
+    import gymnasium as gym
+
+    from ..tasks import envs  # noqa: F401  (registers the environments)
+    from ..tasks.spec import load_task
+
+    spec = load_task(task)
+    kw = {}
+    if sim_freq is not None:
+        f = int(round(sim_freq))
+        kw["sim_config"] = {"sim_freq": f, "control_freq": f}
+    env = gym.make(spec.env_id, tool=tool, tool_control="direct", sim_backend="physx_cpu", render_backend="none",
+                   obs_mode="state", disable_env_checker=True, **kw)
+    env.reset(seed=seed)
+    return env.unwrapped
+
+
+def play(env, start: dict, values: np.ndarray, dt: np.ndarray, extra: np.ndarray | None = None) -> RolloutResult:
+    """Play trajectories (P, S, k) with step durations dt (P,) seconds from the state dict ``start``."""
+    p, s, _ = values.shape
+    dof = env.object_body.dof
+    roots = np.empty((p, s + 1, 4, 4))
+    joints = np.empty((p, s + 1, dof))
+    driven = np.empty((p, s + 1, values.shape[2]))
+    sim_freq = env.sim_freq
+    for i in range(p):
+        env.set_state_dict(start)
+        roots[i, 0], j0 = env.object_state()
+        joints[i, 0] = j0 if dof else 0.0
+        driven[i, 0] = env._direct_values(env._driven_target if env._driven_target is not None else env._driven.root_pose())
+        n = max(1, int(round(float(dt[i]) * sim_freq)))
+        for t in range(s):
+            env.set_driven_target(values[i, t], n)
+            if extra is not None:
+                env._apply_direct_extra(extra[i, t])
+            env.step_physics(n)
+            roots[i, t + 1], jt = env.object_state()
+            joints[i, t + 1] = jt if dof else 0.0
+            driven[i, t + 1] = values[i, t]
+    return RolloutResult(roots, joints, driven)
+
+
+_ENV = None
+
+
+def _init(task, tool, seed, sim_freq):
+    global _ENV
+    import numba
+
+    numba.set_num_threads(1)
+    _ENV = make_direct_env(task, tool, seed, sim_freq)
+
+
+def _play(start, values, dt, extra):
+    return play(_ENV, start, values, dt, extra)
+
+
+class Rollouts:
+    """Rollouts for one task and tool; ``workers`` > 1 spreads a population over processes."""
+
+    def __init__(self, task: str, tool: str, seed: int = 0, workers: int = 1, env=None, sim_freq: float | None = None):
+        self.task, self.tool, self.seed, self.workers = task, tool, seed, max(1, int(workers))
+        self.env = env if env is not None else make_direct_env(task, tool, seed, sim_freq)
+        self.pool = None
+        if self.workers > 1:
+            self.pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"), initializer=_init,
+                                            initargs=(task, tool, seed, sim_freq))
+
+    def run(self, start: dict, values: np.ndarray, dt: np.ndarray, extra: np.ndarray | None = None) -> RolloutResult:
+        values = np.asarray(values, float)
+        dt = np.broadcast_to(np.asarray(dt, float), (len(values),))
+        if self.pool is None or len(values) < 2 * self.workers:
+            return play(self.env, start, values, dt, extra)
+        chunks = np.array_split(np.arange(len(values)), self.workers)
+        futs = [self.pool.submit(_play, start, values[c], dt[c], None if extra is None else extra[c]) for c in chunks]
+        parts = [f.result() for f in futs]
+        return RolloutResult(*(np.concatenate([getattr(r, f) for r in parts]) for f in ("obj_roots", "obj_joints", "driven")))
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.shutdown(cancel_futures=True)
+            self.pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def states_from_poses(space, roots: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """C-space state vectors (..., dim) from root poses (..., 4, 4) and joints (..., dof)."""
+    shape = roots.shape[:-2]
+    r = roots.reshape(-1, 4, 4)
+    if space.base == "se2":
+        root = np.stack([r[:, 0, 3], r[:, 1, 3], np.arctan2(r[:, 1, 0], r[:, 0, 0])], 1)
+    elif space.base == "r3":
+        root = r[:, :3, 3]
+    else:
+        root = np.concatenate([r[:, :3, 3], matrix_to_quat(r[:, :3, :3])], 1)
+    if space.dof:
+        root = np.concatenate([root, joints.reshape(-1, space.dof)], 1)
+    return root.reshape(shape + (root.shape[-1],))
