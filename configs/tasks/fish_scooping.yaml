@@ -86,3 +86,11 @@ planner:
     beta: 0.002
     weights: {goal: 1.0, key_tool: 1.0, key_obj: 1.0}
     rollout_sim_freq: 250 Hz
+
+# Evaluation (paper §VII): at every step a planar (x-y) force of the fish's weight at its centre of mass
+# in a random direction, plus a gravity compensation (upward, at the centre of mass) of 50-75 % of its
+# weight, drawn once per episode.
+disturbance:
+  kind: planar_com
+  magnitude: weight
+  compensation: [0.50, 0.75]

@@ -77,3 +77,11 @@ planner:
     beta: 0.002                    # β' of Eq. 4 (per step and joule of Q̊)
     weights: {goal: 1.0, key_tool: 1.0, key_obj: 1.0}
     rollout_sim_freq: 200 Hz       # physics rate of the planner's rollouts (execution runs at sim_freq)
+
+# Evaluation (paper §VII): at every one of the plan's steps a force of the roll's weight, at one of four
+# points of its outer rim (top, bottom, left, right in the top-down view: +y, -y, -x, +x), pointing
+# radially outward.
+disturbance:
+  kind: rim
+  magnitude: weight        # m g
+  rim_points: 4

@@ -29,7 +29,7 @@ import numpy as np
 from ..tasks.sim_build import pose_matrix
 from ..tasks.spec import load_task
 from .base import ExecutionResult, Executor, StepCallback
-from .reach import DEFAULT_TOLERANCE, ReachChecker, rotation_angle
+from ..tasks.reach import DEFAULT_TOLERANCE, ReachChecker, rotation_angle
 from .trajectory import TimedTrajectory
 
 CONTROLS = ("robot", "direct")
@@ -47,21 +47,24 @@ class SimExecutor(Executor):
     """Executor on a ToolUseEnv (see the module docstring).
 
     ``task``: task name (``TapePulling``, ``TapePulling-v1``, …); ``tool``: one of its tools (default:
-    the task's default); ``seed``: the reset seed at :meth:`connect`; ``control``: ``"robot"`` or
+    the given env's, else the task's default); ``seed``: the reset seed at :meth:`connect`; ``control``: ``"robot"`` or
     ``"direct"`` (default: ``"robot"``, or the given env's); ``env``: an existing env (or gym wrapper) of
     this task to use instead of making one (it is neither reset at connect nor closed at close; in robot
     mode it must use ``control_mode="pd_joint_pos"``). ``start_tolerance`` (m, rad): how far the
     trajectory's first pose may be from the commanded frame's present pose; ``ik_tolerance`` (m, rad):
     the reach tolerance (default the env's); ``tracking_tolerance`` (m, rad) or None: stop when the
     achieved pose strays farther from the commanded one; ``speed_margin``: fraction of the URDF joint
-    speed limits a path may use; ``env_kwargs``: extra ``gym.make`` arguments.
+    speed limits a path may use; ``feedforward``: lead the PD targets by the drive's lag (see
+    :meth:`_joint_targets`); ``env_kwargs``: extra ``gym.make`` arguments.
     """
 
     def __init__(self, task: str, tool: str | None = None, *, seed: int = 0, control: str | None = None,
                  env=None, start_tolerance=(5e-3, 0.05), ik_tolerance=None, tracking_tolerance=None,
-                 speed_margin: float = 1.0, env_kwargs: dict | None = None):
+                 speed_margin: float = 1.0, feedforward: bool = True, env_kwargs: dict | None = None):
         self.spec = load_task(task)
-        self.tool = self.spec.check_tool(self.spec.default_tool if tool is None else tool)
+        if tool is None:
+            tool = getattr(getattr(env, "unwrapped", None), "tool_name", None) or self.spec.default_tool
+        self.tool = self.spec.check_tool(tool)
         if control is None:
             control = getattr(getattr(env, "unwrapped", None), "tool_control", "robot")
         if control not in CONTROLS:
@@ -74,6 +77,7 @@ class SimExecutor(Executor):
         self.start_tolerance = tuple(float(x) for x in start_tolerance)
         self.tracking_tolerance = None if tracking_tolerance is None else tuple(float(x) for x in tracking_tolerance)
         self.speed_margin = float(speed_margin)
+        self.feedforward = bool(feedforward)
         self._given_env = env
         self._env_kwargs = dict(env_kwargs or {})
         self._ik_tolerance = ik_tolerance
@@ -124,7 +128,7 @@ class SimExecutor(Executor):
             self._env.reset(seed=self.seed)
         if self.control == "robot" and self._env.agent.control_mode != "pd_joint_pos":
             mode = self._env.agent.control_mode
-            self._env = None
+            self.close()
             raise ValueError(f"robot control needs the env's control_mode='pd_joint_pos', it has {mode!r}")
         self._after_reset()
 
@@ -140,10 +144,14 @@ class SimExecutor(Executor):
         self._time = 0.0
         self._stop_reason = None
         self._suction = bool(self.has_suction and self._suction_obj().on)
+        if env.tool_name != self.tool:  # reset(options={"tool": …}) switched tools
+            self.tool, self.reach = env.tool_name, None
         if self.control != "robot":
             return
         if self.reach is None:
-            tol = self._ik_tolerance if self._ik_tolerance is not None else getattr(env, "ik_tolerance", DEFAULT_TOLERANCE)
+            tol = self._ik_tolerance
+            if tol is None:
+                tol = getattr(env, "ik_tolerance", DEFAULT_TOLERANCE)
             self.reach = ReachChecker(self.spec, self.tool, tolerance=tol)
         robot = env.agent.robot._objs[0]
         self.reach.set_root_pose(pose_matrix(robot.get_root_pose()))
@@ -231,35 +239,65 @@ class SimExecutor(Executor):
         inv_root = np.linalg.inv(reach.root_pose)
         vmax = kin.max_velocity * self.speed_margin
         for k in range(len(traj)):
-            target = inv_root @ traj.poses[k] @ reach.grasps[g]
+            target = inv_root @ traj.poses[k]  # the commanded frame, in the robot's root frame
+            tip = reach.tips[g]
             if traj.joints is not None:
                 q = np.asarray(traj.joints[k], dtype=float)
                 if q.shape != (kin.n,):
                     raise ValueError(f"trajectory joints have {q.shape} entries per sample, the arm has {kin.n}")
-                dp, dr = _err(kin.fk(q), target)
+                dp, dr = _err(kin.fk(q) @ tip, target)
                 if dp > tp or dr > tr:
                     return None, (f"joints: sample {k} (t = {traj.times[k]:.2f} s) puts the {self.frame} "
                                   f"{dp * 1e3:.1f} mm / {dr:.3f} rad away from its pose")
             else:
-                q, dp, dr = kin.ik_one(target, q_prev)
+                q, dp, dr = kin.ik_one(target, q_prev, tip)
                 if dp > tp or dr > tr:
                     # the warm start may sit on a poor branch: the checker's seeds as well
                     q2, _, dp2, dr2, _ = reach.solve(traj.poses[k][None], seeds=q_prev[None], grasp=g)
-                    if dp2 + 0.1 * dr2 < dp + 0.1 * dr:
+                    if dp2[0] + 0.1 * dr2[0] < dp + 0.1 * dr:
                         q, dp, dr = q2[0], float(dp2[0]), float(dr2[0])
                 if dp > tp or dr > tr:
                     return None, (f"unreachable: sample {k} (t = {traj.times[k]:.2f} s), {self.frame} at "
                                   f"{_fmt_pose(traj.poses[k])}: IK misses by {dp * 1e3:.1f} mm / {dr:.3f} rad "
                                   f"(tolerance {tp * 1e3:.1f} mm / {tr:.3f} rad)")
-            if k > 0:
-                speed = np.abs(q - q_prev) / (traj.times[k] - traj.times[k - 1])
-                j = int(np.argmax(speed / vmax))
-                if speed[j] > vmax[j]:
-                    return None, (f"joint speed: {kin.arm_names[j]} would turn at {speed[j]:.2f} rad/s between "
-                                  f"samples {k - 1} and {k} (limit {vmax[j]:.2f} rad/s)")
             out[k] = q
             q_prev = q
+        # speeds only once every sample is known reachable: near the reach boundary the joints speed up
+        # before IK fails, and "out of reach" is the more useful reason
+        if len(traj) > 1:
+            speed = np.abs(np.diff(out, axis=0)) / np.diff(traj.times)[:, None]
+            over = speed / vmax
+            k, j = np.unravel_index(int(np.argmax(over)), over.shape)
+            if over[k, j] > 1.0:
+                return None, (f"joint speed: {kin.arm_names[j]} would turn at {speed[k, j]:.2f} rad/s between "
+                              f"samples {k} and {k + 1} (t = {traj.times[k]:.2f} s; limit {vmax[j]:.2f} rad/s)")
         return out, ""
+
+    def _joint_targets(self, q_plan: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """PD position targets for the planned joints (feed-forward). With only a position target the
+        joint drive (torque = kp·(q* − q) − kd·q̇, gravity balanced by ManiSkill) lags a moving target by
+        (kd/kp)·q̇ (≈ 0.1 s for both arms: 1 cm at 10 cm/s) and, while accelerating, by kp⁻¹·M(q)·q̈ (M
+        the arm's mass matrix from the Pinocchio model); the targets lead the plan by both, within the
+        joint limits."""
+        if not self.feedforward or len(q_plan) < 3:
+            return q_plan
+        kin = self.reach.kin
+        ctrl = self._env.agent.controller
+        # a combined controller (Panda: arm + gripper) or the arm's own (xArm7: suction is not a joint)
+        cfg = (ctrl.controllers["arm"] if hasattr(ctrl, "controllers") else ctrl).config
+        kp = float(np.mean(np.atleast_1d(cfg.stiffness)))
+        kd = float(np.mean(np.atleast_1d(cfg.damping)))
+        qd = np.gradient(q_plan, times, axis=0)
+        qdd = np.gradient(qd, times, axis=0)
+        qd[-1] = 0.0  # the plan ends at rest: hold the last sample
+        qdd[-1] = 0.0
+        out = q_plan + (kd / kp) * qd
+        arm = kin.arm_index
+        for k in range(len(q_plan)):
+            if np.any(qdd[k]):
+                m = kin.model.compute_generalized_mass_matrix(kin.full_qpos(q_plan[k]))[np.ix_(arm, arm)]
+                out[k] += m @ qdd[k] / kp
+        return np.clip(out, kin.lower, kin.upper)
 
     def _step_action(self, q: np.ndarray) -> np.ndarray:
         if self.spec.robot == "panda":
@@ -299,6 +337,8 @@ class SimExecutor(Executor):
             t_ik = time.perf_counter()
             q_plan, reason = self.plan_joints(traj)
             info["ik_seconds"] = time.perf_counter() - t_ik
+            if not reason:
+                q_plan = self._joint_targets(q_plan, traj.times)
         if reason:
             state = self.read_state()
             record(0, state)

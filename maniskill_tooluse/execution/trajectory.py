@@ -79,7 +79,8 @@ class TimedTrajectory:
         if t.ndim != 1 or len(t) < 1:
             raise ValueError(f"TimedTrajectory.times must have shape (T,) with T >= 1, got {t.shape}")
         if not np.isfinite(t).all():
-            raise ValueError(f"TimedTrajectory.times has non-finite values at {np.flatnonzero(~np.isfinite(t)).tolist()}")
+            bad = np.flatnonzero(~np.isfinite(t)).tolist()
+            raise ValueError(f"TimedTrajectory.times has non-finite values at {bad}")
         if abs(t[0]) > 1e-9:
             raise ValueError(f"TimedTrajectory.times must start at 0 s, starts at {t[0]:g} s")
         bad = np.flatnonzero(np.diff(t) <= 0)
@@ -168,6 +169,30 @@ class TimedTrajectory:
 
     # ------------------------------------------------------------------------------------------ #
     @classmethod
+    def through_keyframes(cls, poses, durations, dt: float = 0.01, frame: str = "tool", events=()) -> "TimedTrajectory":
+        """Rest-to-rest motion through keyframe poses (K, 4, 4), segment i taking ``durations[i]`` s
+        (rounded to whole ``dt``): along each segment the fraction s = 3u² − 2u³ of elapsed time u
+        (zero velocity at every keyframe), position linear in s, rotation slerp in s; sampled every ``dt``.
+        For scripted motions and tests; the planner's trajectories come from VP-STO."""
+        poses = np.asarray(poses, dtype=float)
+        durations = np.asarray(durations, dtype=float).reshape(-1)
+        if poses.ndim != 3 or poses.shape[1:] != (4, 4) or len(poses) < 2:
+            raise ValueError(f"through_keyframes: poses must have shape (K >= 2, 4, 4), got {poses.shape}")
+        if len(durations) != len(poses) - 1 or not (durations > 0).all():
+            raise ValueError(f"through_keyframes: need {len(poses) - 1} positive durations, got {durations.tolist()}")
+        times, out = [0.0], [poses[0]]
+        t0 = 0.0
+        for i, d in enumerate(durations):
+            n = max(1, int(round(d / dt)))
+            u = np.arange(1, n + 1) / n
+            s = u * u * (3.0 - 2.0 * u)
+            seg = cls(np.array([0.0, 1.0]), poses[i:i + 2], frame)
+            out.extend(seg.sample(s)[0])
+            times.extend(t0 + np.arange(1, n + 1) * dt)
+            t0 += n * dt
+        return cls(np.array(times), np.array(out), frame, None, list(events))
+
+    @classmethod
     def from_tool_values(cls, spec, times, values, events=(), joints=None) -> "TimedTrajectory":
         """A ``"tool"`` trajectory from the task's tool-space variables ``values`` (T, k) (metres/radians,
         order of ``spec.tool_space.names``) at ``times`` (T,) s, through ``spec.tool_space.pose``."""
@@ -181,6 +206,7 @@ class TimedTrajectory:
         if values.ndim != 2 or values.shape[1] != len(names):
             raise ValueError(f"{spec.name}: tool values must have shape (T, {len(names)}) "
                              f"({', '.join(names)}), got {values.shape}")
-        if len(np.asarray(times).reshape(-1)) != len(values):
-            raise ValueError(f"{spec.name}: {len(values)} tool configurations but {len(np.asarray(times).reshape(-1))} times")
+        n_times = len(np.asarray(times).reshape(-1))
+        if n_times != len(values):
+            raise ValueError(f"{spec.name}: {len(values)} tool configurations but {n_times} times")
         return cls(times, spec.tool_space.pose(values), "tool", joints, list(events))

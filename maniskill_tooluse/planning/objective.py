@@ -7,7 +7,7 @@ method, and the violation of its constraints.
   penetrate the scene's fixtures (table, block, wall) by more than ``contact_tolerance`` — resting on
   the table is allowed — with the same convex pieces and checker as the labels;
 * c ≤ 0: the robot must reach the pose it has to hold (a ``reach`` callable per tool returning a
-  violation ≥ 0, e.g. :class:`maniskill_tooluse.execution.reach.ReachChecker`);
+  violation ≥ 0, e.g. :class:`maniskill_tooluse.tasks.reach.ReachChecker`);
 * anchor: optionally the object's root must stay within ``tolerance`` of where it lies along some
   world axes (FishScooping: the fish is scooped where it lies against the block);
 * support: with the object pinned where it lies, its offset from the tool's work frame must lie in the

@@ -163,7 +163,7 @@ class Planner:
         if not self.use_reach:
             return {}
         if self._reach is None:
-            from ..execution.reach import ReachChecker
+            from ..tasks.reach import ReachChecker
 
             checkers = {t: ReachChecker(self.spec.name, t) for t in self.tools}
             self._reach = {t: (lambda tv, obj, c=c: c(tv)[1]) for t, c in checkers.items()}

@@ -6,12 +6,17 @@ minus the clearance. Parts are composed at the call site (as in OMPL): a C-space
 interpolation, sampling), a cost field (``inf`` where the configuration is invalid, i.e. in
 collision), an escaped predicate and sampling bounds; the search never knows which problem it solves.
 
-Algorithm. Each round samples configurations, keeps the valid ones as roadmap nodes, joins every node
-to its k nearest neighbours, and runs a minimax Dijkstra from the start: nodes are finalized in order
-of the smallest bottleneck at which they are reachable, an edge is checked (collision and energy at
-``resolution`` spacing, so neither an obstacle nor an energy peak between its ends is missed) only when
-it could improve a node. The first escaped node finalized gives the round's answer, which is exact on
-that graph and, being a checked path, an upper bound on the true value. Later rounds resample below the
+Algorithm. Each round samples configurations, keeps the valid ones as roadmap nodes and joins every
+node to its k nearest neighbours. Until an escape is connected, a round only grows the set of nodes
+connected to the start (a flood that checks, per unreached neighbour, one edge at a time: about one
+check per node). Once an escaped node is connected, a lazy minimax Dijkstra from the start finalizes
+nodes in order of the smallest bottleneck at which they are reachable and checks an edge only when it
+reaches the front of the queue (edges into nodes already reached are never checked). An edge check
+covers collision and energy at ``resolution`` spacing, so neither an obstacle nor an energy peak between
+its ends is missed; for MEE the energy part is cheap and the collision part is certified by margin
+queries where there is room (see ``_check_edges_certified``). The first escaped node finalized gives
+the round's answer, which is exact on that graph and, being a checked path, an upper bound on the true
+value. Later rounds resample below the
 current bottleneck (configurations whose cost cannot beat it are rejected before any collision check
 when the cost has a cheap lower bound) and around the path's highest nodes, which lowers the bottleneck
 as the roadmap densifies where it matters. The search stops at its time budget, at ``max_nodes`` or ``max_evals``, or

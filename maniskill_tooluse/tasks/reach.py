@@ -3,18 +3,21 @@ suction TCP (xArm7) where a tool configuration needs it, within its joint limits
 
 :class:`ArmKinematics` holds one robot's kinematics, built once per process from a bare PhysX scene (no
 render device, no ManiSkill env): SAPIEN's Pinocchio model (``create_pinocchio_model``) and the same
-joint chain as numpy arrays for batched forward kinematics. Inverse kinematics comes in two forms:
+joint chain read from the articulation as constant transforms (checked against Pinocchio's forward
+kinematics in the tests). Inverse kinematics comes in two forms:
 
-* :meth:`ArmKinematics.ik_batch`: a damped least-squares (Levenberg–Marquardt) solver over a whole
-  batch of targets × seeds at once, respecting the joint limits inside every iteration (joints at a
-  limit that the step would push further are frozen, the rest re-solved). Its residual is the local
+* :meth:`ArmKinematics.ik_batch`: a damped least-squares (Levenberg–Marquardt) solver, compiled with
+  numba, over a whole batch of targets × seeds in one call, respecting the joint limits inside every
+  iteration (joints at a limit that the step would push further are frozen). Its residual is the local
   least-squares miss ``‖Δp‖² + (0.1 m/rad · ‖Δθ‖)²``, so the violation it gives varies smoothly with
   the target — what CMA-ES needs from a penalty. This is what :class:`ReachChecker` uses.
 * :meth:`ArmKinematics.ik_one`: Pinocchio's CLIK (``compute_inverse_kinematics``) for one target from one
   seed, clipped to the limits. Fast when warm-started from a nearby solution: the executor follows a
   path with it, and the checker asks it for a second opinion before calling a target unreachable.
 
-Every solution is judged by forward kinematics of the clipped joints, never by a solver's own flag.
+Every solution is judged by forward kinematics of the clipped joints, never by a solver's own flag, and
+at the commanded frame itself (the tool frame, 0.75 m from the hand for the umbrella, where a hand
+orientation error of 0.01 rad moves the tool by 7.5 mm), not at the hand.
 :class:`ReachChecker` maps tool configurations or commanded-frame poses to IK targets (Panda: hand =
 tool pose · grasp, and the grasp turned 180° about its approach axis, which a parallel gripper cannot
 tell apart; xArm7: the TCP pose itself) and returns feasibility, a continuous violation and the joints.
@@ -37,13 +40,14 @@ import numpy as np
 import sapien
 from numba import njit
 
-# numba's on-disk kernel cache: ours unless the user chose one (as in robustness.collision)
+from ..geometry.transforms import invert, make_pose
+from .spec import TaskSpec, load_task
+
+# numba's on-disk kernel cache: ours unless the user chose one (as in robustness.collision). The first
+# process on a machine compiles the IK kernel (≈ 5–15 s); later ones load it in well under a second.
 if not numba.config.CACHE_DIR:
     numba.config.CACHE_DIR = os.environ.get(
         "NUMBA_CACHE_DIR", str(Path.home() / ".cache" / "maniskill_tooluse" / "numba"))
-
-from ..geometry.transforms import invert, make_pose
-from ..tasks.spec import TaskSpec, load_task
 
 DEFAULT_TOLERANCE = (5e-3, 0.05)
 """(metres, radians): the largest position / orientation error of an IK solution that counts as reached
@@ -78,24 +82,6 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
     # one pair, without einsum's overhead (the executor calls this every step)
     c = (float(np.dot(a.reshape(-1), b.reshape(-1))) - 1.0) / 2.0
     return float(np.arccos(min(1.0, max(-1.0, c))))
-
-
-def rotation_vector(r: np.ndarray) -> np.ndarray:
-    """Rotation vectors (..., 3) (axis · angle, rad) of rotation matrices (..., 3, 3)."""
-    v = 0.5 * np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1)
-    s = np.linalg.norm(v, axis=-1)
-    c = 0.5 * (np.trace(r, axis1=-2, axis2=-1) - 1.0)
-    th = np.arctan2(s, c)
-    scale = np.where(s > 1e-9, th / np.where(s > 1e-9, s, 1.0), 1.0)
-    out = v * scale[..., None]
-    # near 180° the skew part vanishes: take the axis from R + I (any of its non-zero columns)
-    flip = th > np.pi - 1e-3
-    if np.any(flip):
-        rf = r[flip] + np.eye(3)
-        col = np.argmax(np.linalg.norm(rf, axis=-2), axis=-1)
-        ax = rf[np.arange(len(rf)), :, col]
-        out[flip] = ax / np.linalg.norm(ax, axis=-1, keepdims=True) * th[flip][:, None]
-    return out
 
 
 def _agent_class(uid: str):
@@ -210,31 +196,42 @@ class ArmKinematics:
         return t, np.concatenate([jp, a], axis=1)
 
     # --- inverse kinematics -------------------------------------------------------------------
-    def ik_one(self, target: np.ndarray, seed: np.ndarray, max_iterations: int = 50) -> tuple[np.ndarray, float, float]:
-        """Pinocchio CLIK for the link at ``target`` (4x4) from arm joints ``seed``: (q clipped to the
-        limits, position error m, orientation error rad of the clipped q by forward kinematics)."""
+    def ik_one(self, target: np.ndarray, seed: np.ndarray, tip: np.ndarray | None = None,
+               max_iterations: int = 50) -> tuple[np.ndarray, float, float]:
+        """Pinocchio CLIK placing the frame ``link · tip`` (``tip`` 4x4 in the IK link's frame, default
+        identity) at ``target`` (4x4) from arm joints ``seed``: (q clipped to the limits, position error
+        m, orientation error rad of that frame for the clipped q, by forward kinematics)."""
+        link_target = target if tip is None else target @ invert(tip)
         q, _, _ = self.model.compute_inverse_kinematics(
-            self.link_index, sapien.Pose(np.asarray(target, dtype=np.float32)), initial_qpos=self.full_qpos(seed),
-            active_qmask=self.mask, max_iterations=int(max_iterations), dt=1.0, damp=1e-3)
+            self.link_index, sapien.Pose(np.asarray(link_target, dtype=np.float32)),
+            initial_qpos=self.full_qpos(seed), active_qmask=self.mask, max_iterations=int(max_iterations),
+            dt=1.0, damp=1e-3)
         q = np.clip(np.asarray(q, dtype=float)[self.arm_index], self.lower, self.upper)
-        got = self.fk(q)
+        got = self.fk(q) if tip is None else self.fk(q) @ tip
         return q, float(np.linalg.norm(got[:3, 3] - target[:3, 3])), _angle(got[:3, :3], target[:3, :3])
 
-    def ik_batch(self, targets: np.ndarray, seeds: np.ndarray, iterations: int = 40,
-                 tolerance=DEFAULT_TOLERANCE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Limit-respecting Levenberg–Marquardt IK for targets (N, 4, 4) from seeds (N, n): returns
-        (q (N, n), position error (N,) m, orientation error (N,) rad), by forward kinematics.
+    def ik_batch(self, targets: np.ndarray, seeds: np.ndarray, tips: np.ndarray | None = None,
+                 iterations: int = 40) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Limit-respecting Levenberg–Marquardt IK placing the frames ``link · tips[i]`` (``tips`` (N, 4,
+        4) in the IK link's frame, default identity) at targets (N, 4, 4), from seeds (N, n): returns
+        (q (N, n), position error (N,) m, orientation error (N,) rad) of those frames, by forward
+        kinematics.
 
         Cost ``‖Δp‖² + (0.1 m/rad · ‖Δθ‖)²``; joints at a limit that a step would push further are
-        frozen for that step. A problem stops once within half the ``tolerance`` or once its cost has
-        stopped falling (three steps gaining < 0.1 %): a miss's residual is then the local
+        frozen for that step. A problem stops once its error is below 0.1 mm (and 1 mrad) or once its
+        cost has stopped falling (three steps gaining < 0.1 %): a miss's residual is then the local
         least-squares distance, which is what the violation measures."""
-        targets = np.ascontiguousarray(targets, dtype=float)
-        seeds = np.ascontiguousarray(seeds, dtype=float)
-        if targets.ndim != 3 or targets.shape[1:] != (4, 4) or seeds.shape != (len(targets), self.n):
-            raise ValueError(f"ik_batch: targets (N, 4, 4) and seeds (N, {self.n}), got {targets.shape} and {seeds.shape}")
-        return _lm_batch(self.chain_first, self.chain_steps, self.lower, self.upper, targets, seeds,
-                         int(iterations), float(tolerance[0]), ORIENTATION_WEIGHT)
+        # fresh writeable C arrays: numba compiles (and caches) one kernel per array type, and a
+        # read-only broadcast view would be another type
+        targets = np.array(targets, dtype=float, order="C")
+        seeds = np.array(seeds, dtype=float, order="C")
+        tips = np.array(np.broadcast_to(np.eye(4), targets.shape) if tips is None else tips, dtype=float, order="C")
+        if (targets.ndim != 3 or targets.shape[1:] != (4, 4) or seeds.shape != (len(targets), self.n)
+                or tips.shape != targets.shape):
+            raise ValueError(f"ik_batch: targets and tips (N, 4, 4), seeds (N, {self.n}); got {targets.shape}, "
+                             f"{tips.shape} and {seeds.shape}")
+        return _lm_batch(self.chain_first, self.chain_steps, tips, self.lower, self.upper, targets, seeds,
+                         int(iterations), ORIENTATION_WEIGHT)
 
     def seeds_for(self, targets: np.ndarray) -> np.ndarray:
         """IK seeds (N, S, n) for targets (N, 4, 4): the rest pose and the extra seeds, each with joint 1
@@ -254,8 +251,9 @@ class ArmKinematics:
 # Batched LM kernel (numba): one problem at a time, chain = first · Π_k Rx(q_k) · steps[k]
 # ------------------------------------------------------------------------------------------------
 @njit(cache=True)
-def _fk_jac(first, steps, q, t, jac):
-    """Link pose t (4, 4) and geometric Jacobian jac (6, n) (rows: linear, angular) at joints q."""
+def _fk_jac(first, steps, tip, q, t, jac):
+    """Pose t (4, 4) of the frame link · tip and its geometric Jacobian jac (6, n) (rows: linear,
+    angular) at joints q."""
     n = len(q)
     t[:, :] = first
     tmp = np.empty((4, 4))
@@ -275,8 +273,13 @@ def _fk_jac(first, steps, q, t, jac):
             t[i, 2] = -s * y + c * z
         for i in range(4):
             for j in range(4):
-                tmp[i, j] = t[i, 0] * steps[k, 0, j] + t[i, 1] * steps[k, 1, j] + t[i, 2] * steps[k, 2, j] + t[i, 3] * steps[k, 3, j]
+                tmp[i, j] = (t[i, 0] * steps[k, 0, j] + t[i, 1] * steps[k, 1, j] + t[i, 2] * steps[k, 2, j]
+                             + t[i, 3] * steps[k, 3, j])
         t[:, :] = tmp
+    for i in range(4):
+        for j in range(4):
+            tmp[i, j] = t[i, 0] * tip[0, j] + t[i, 1] * tip[1, j] + t[i, 2] * tip[2, j] + t[i, 3] * tip[3, j]
+    t[:, :] = tmp
     for k in range(n):
         rx = t[0, 3] - jac[0, k]
         ry = t[1, 3] - jac[1, k]
@@ -354,7 +357,7 @@ def _solve_spd(h, g, out):
 
 
 @njit(cache=True)
-def _lm_batch(first, steps, lower, upper, targets, seeds, iterations, tol_p, w):
+def _lm_batch(first, steps, tips, lower, upper, targets, seeds, iterations, w):
     nb, n = seeds.shape
     q_out = np.empty((nb, n))
     dp_out = np.empty(nb)
@@ -371,12 +374,12 @@ def _lm_batch(first, steps, lower, upper, targets, seeds, iterations, tol_p, w):
     q = np.empty(n)
     q2 = np.empty(n)
     frozen = np.zeros(n, dtype=np.bool_)
-    done = (0.5 * tol_p) ** 2
+    done = 1e-8  # ‖Δp‖² + (w ‖Δθ‖)²: 0.1 mm and (w = 0.1) 1 mrad
     for b in range(nb):
         for k in range(n):
             q[k] = min(max(seeds[b, k], lower[k]), upper[k])
         tg = targets[b]
-        _fk_jac(first, steps, q, t, jac)
+        _fk_jac(first, steps, tips[b], q, t, jac)
         cost = _residual(tg, t, w, e)
         lam = 1e-3
         stall = 0
@@ -398,13 +401,16 @@ def _lm_batch(first, steps, lower, upper, targets, seeds, iterations, tol_p, w):
                             h[i, j] = 0.0
                         else:
                             h[i, j] = (jac[0, i] * jac[0, j] + jac[1, i] * jac[1, j] + jac[2, i] * jac[2, j]
-                                       + w * w * (jac[3, i] * jac[3, j] + jac[4, i] * jac[4, j] + jac[5, i] * jac[5, j]))
+                                       + w * w * (jac[3, i] * jac[3, j] + jac[4, i] * jac[4, j]
+                                                  + jac[5, i] * jac[5, j]))
                     h[i, i] += lam if not frozen[i] else 1.0
                 _solve_spd(h, g, dq)
                 # joints at a limit that the step pushes further out: freeze them and solve again
                 again = False
                 for k in range(n):
-                    if not frozen[k] and ((q[k] <= lower[k] + 1e-9 and dq[k] < 0.0) or (q[k] >= upper[k] - 1e-9 and dq[k] > 0.0)):
+                    at_low = q[k] <= lower[k] + 1e-9 and dq[k] < 0.0
+                    at_high = q[k] >= upper[k] - 1e-9 and dq[k] > 0.0
+                    if not frozen[k] and (at_low or at_high):
                         frozen[k] = True
                         again = True
                 if not again:
@@ -412,7 +418,7 @@ def _lm_batch(first, steps, lower, upper, targets, seeds, iterations, tol_p, w):
             for k in range(n):
                 step = 0.0 if frozen[k] else dq[k]
                 q2[k] = min(max(q[k] + step, lower[k]), upper[k])
-            _fk_jac(first, steps, q2, t2, jac2)
+            _fk_jac(first, steps, tips[b], q2, t2, jac2)
             c2 = _residual(tg, t2, w, e2)
             if c2 < cost:
                 if cost - c2 < 1e-3 * cost + 1e-12:
@@ -567,6 +573,9 @@ class ReachChecker:
         else:
             self.frame = "tcp"
             self.grasps = np.eye(4)[None]
+        self.tips = invert(self.grasps)
+        """(G, 4, 4): the commanded frame in the IK link's frame, one per grasp (IK link pose = commanded
+        frame · grasp, so commanded frame = link · grasp⁻¹)."""
         self.seconds = 0.0
         """Wall time (s) of the last check."""
         self.second_opinions = 0
@@ -595,11 +604,6 @@ class ReachChecker:
     def check_values(self, values):
         """Feasibility of tool-space configurations (B, k) (metres/radians, ``tool_space.names`` order)."""
         return self.check_poses(self.poses_of(values))
-
-    def link_targets(self, poses: np.ndarray) -> np.ndarray:
-        """Root-frame IK targets (B, G, 4, 4) of the robot's link for world poses (B, 4, 4) of the
-        commanded frame, one per grasp."""
-        return np.einsum("ij,bjk,gkl->bgil", self._root_inv, poses, self.grasps)
 
     def set_root_pose(self, pose: np.ndarray) -> None:
         """Use ``pose`` (4x4 world) as the robot's root instead of the task's ``scene.robot_base``."""
@@ -630,10 +634,12 @@ class ReachChecker:
         if poses.ndim != 3 or poses.shape[1:] != (4, 4):
             raise ValueError(f"poses must have shape (B, 4, 4), got {poses.shape}")
         kin = self.kin
-        grasps = self.grasps if grasp is None else self.grasps[[grasp]]
-        b, g = len(poses), len(grasps)
-        targets = np.einsum("ij,bjk,gkl->bgil", self._root_inv, poses, grasps)  # (B, G, 4, 4)
-        seed_sets = kin.seeds_for(targets[:, 0])  # (B, S, n); [0] = rest turned toward the target
+        gidx = np.arange(len(self.grasps)) if grasp is None else np.array([int(grasp)])
+        b, g = len(poses), len(gidx)
+        targets = np.einsum("ij,bjk->bik", self._root_inv, poses)  # commanded frame, root frame
+        tips = self.tips[gidx]  # (G, 4, 4): commanded frame in the IK link's frame
+        links = np.einsum("bij,gjk->bgik", targets, self.grasps[gidx])  # IK link targets (B, G, 4, 4)
+        seed_sets = kin.seeds_for(links[:, 0])  # (B, S, n); [0] = rest turned toward the target
         first = seed_sets[:, :1]
         if seeds is not None:
             first = np.concatenate([np.asarray(seeds, dtype=float).reshape(b, 1, -1), first], axis=1)
@@ -641,14 +647,16 @@ class ReachChecker:
         v = np.full(b, np.inf)
         dp = np.full(b, np.inf)
         dr = np.full(b, np.inf)
-        best_g = np.zeros(b, dtype=int)
+        best_g = np.zeros(b, dtype=int)  # index into gidx
 
         def run(idx, sset):
             # every (pose, grasp, seed) problem of the poses idx at once; keep each pose's best
             s = sset.shape[1]
-            t_all = np.repeat(targets[idx][:, :, None], s, axis=2).reshape(-1, 4, 4)
-            s_all = np.repeat(sset[:, None], g, axis=1).reshape(-1, kin.n)
-            qq, pp, rr = kin.ik_batch(t_all, s_all, self.iterations, self.tolerance)
+            n_p = len(idx) * g * s
+            t_all = np.broadcast_to(targets[idx][:, None, None], (len(idx), g, s, 4, 4)).reshape(n_p, 4, 4)
+            tip_all = np.broadcast_to(tips[None, :, None], (len(idx), g, s, 4, 4)).reshape(n_p, 4, 4)
+            s_all = np.broadcast_to(sset[:, None], (len(idx), g, s, kin.n)).reshape(n_p, kin.n)
+            qq, pp, rr = kin.ik_batch(t_all, s_all, tip_all, self.iterations)
             vv = violation(pp, rr, self.tolerance)
             key = (vv + 1e-6 * (pp + ORIENTATION_WEIGHT * rr)).reshape(len(idx), g * s)
             pick = np.argmin(key, axis=1)
@@ -659,17 +667,17 @@ class ReachChecker:
                                                    rr[flat][better], (pick // s)[better])
 
         run(np.arange(b), first)
-        far = kin.out_of_reach(targets[:, :, :3, 3]).all(axis=1)
+        far = kin.out_of_reach(links[:, :, :3, 3]).all(axis=1)
         retry = np.flatnonzero((v > 0) & ~far)
         if len(retry):
             run(retry, seed_sets[retry, 1:])
         for i in np.flatnonzero((v > 0) & ~far):
-            qi, dpi, dri = kin.ik_one(targets[i, best_g[i]], q[i])
+            qi, dpi, dri = kin.ik_one(targets[i], q[i], tips[best_g[i]])
             vi = float(violation(dpi, dri, self.tolerance))
             if vi < v[i]:
                 q[i], v[i], dp[i], dr[i] = qi, vi, dpi, dri
                 self.second_opinions += 1
-        return q, v, dp, dr, (best_g if grasp is None else np.full(b, grasp))
+        return q, v, dp, dr, gidx[best_g]
 
     def world_fk(self, q: np.ndarray, grasp: int = 0) -> np.ndarray:
         """World pose (4x4) of the commanded frame for arm joints ``q`` (rad) and a grasp index."""

@@ -1,0 +1,1 @@
+"""Evaluation (paper §VII): random-force disturbance tests and the hook force threshold."""
