@@ -15,12 +15,12 @@ from maniskill_tooluse.robustness.dataset import LabelJob, read_dataset
 
 TINY = """
 search: {resolution: 5 mm, k: 8, initial_uniform: 150, initial_local: 80, round_samples: 150, patience: 2,
-         min_rounds: 1, tol_rel: 0.01, max_evals: 6000, max_nodes: 4000, time_cap: 60 s}
+         min_rounds: 1, tol_rel: 0.01, max_evals: 40000, max_nodes: 8000, time_cap: 60 s}
 pcc: {tol: 0.5 mm}
 sampling: {max_draws: 5000}
 tasks: {}
 """
-TASK, TOOL, N = "TapePulling", "umbrella", 14
+TASK, TOOL, N = "TapePulling", "umbrella", 30
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,7 @@ def test_dataset_rows_and_provenance(reference):
     assert table.column("index").to_pylist() == list(range(N))
     for col in ("tool_x", "tool_y", "tool_yaw", "obj_x", "obj_y", "obj_yaw", "caged", "value", "seconds", "evals"):
         assert col in table.column_names
-    assert meta["seed"] == 3 and meta["metric"] == "mee" and meta["budget"]["max_evals"] == 6000
+    assert meta["seed"] == 3 and meta["metric"] == "mee" and meta["budget"]["max_evals"] == 40000
     assert {"task", "tool", "object", "labels"} <= set(meta["configs"])
     assert meta["code_version"]
 
