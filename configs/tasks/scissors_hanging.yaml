@@ -72,3 +72,35 @@ goal:
                            # sliding or falling one moves faster), the suction released, and
   min_height: 15 cm        # the scissors' centre of mass this high above the table
   rest: {speed: 0.02 m/s, angular_speed: 0.3 rad/s}   # "at_rest" (reported): every link slower
+
+# Planner (paper §V; budgets from §VI-C). The hooks are fixed: the keyframe is the scissors' release
+# pose on the hook; the way there is the scissors' escape path that keeps the most clearance from the
+# hook, reversed (an insertion path that threads the ring over the hook's tip), reached from the pick by
+# a VP-STO transfer. Distances in metres, times in seconds.
+planner:
+  keyframe:
+    object: free
+    iterations: 20
+    popsize: 100
+    sigma0: 0.3
+    polish: 5
+    margin: 2 mm
+    fixture_margin: 2 mm     # released clear of the wall and the table (tape and fish may rest on them)
+  # The suction TCP on the scissors (root frame = ring A's centre): on blade A's shank between ring A
+  # and the pivot, on its top face, approaching along the scissors' -z.
+  grasp: {p: [4.5 cm, -1.2 cm, 2.75 mm], rpy: [180 deg, 0, 0]}
+  trajectory:
+    kind: insertion
+    insertion_evals: 300000        # budget of the clearance-maximizing escape search
+    shortcut_margin: 2 mm          # clearance kept when straightening the insertion path
+    speed: 0.08 m/s                # along the insertion path
+    angular_speed: 0.6 rad/s
+    pick: {approach: 8 cm, lift: 20 cm, duration: 1.5 s}
+    settle: 2.5 s                  # after the release, before success is judged
+    n_via: 5
+    popsize: 32
+    iterations: 30
+    sigma0: 0.5
+    v_max: [0.3, 0.3, 0.3, 1.5, 1.5, 1.5]   # cup x, y, z (m/s), roll, pitch, yaw (rad/s)
+    a_max: [1.0, 1.0, 1.0, 4.0, 4.0, 4.0]
+    clearance: 1 cm                # transfer: keep the scissors this far from the hook, wall and table

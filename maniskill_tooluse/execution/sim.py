@@ -33,6 +33,9 @@ from ..tasks.reach import DEFAULT_TOLERANCE, ReachChecker, rotation_angle
 from .trajectory import TimedTrajectory
 
 CONTROLS = ("robot", "direct")
+PATH_IK_PROX = 1e-6
+"""m²/rad²: weight of ‖q − q_previous‖² in the path IK (1 rad of null-space drift costs as much as a
+1 mm pose error), see :meth:`ArmKinematics.ik_batch`."""
 
 
 def _fmt_pose(t: np.ndarray) -> str:
@@ -55,12 +58,15 @@ class SimExecutor(Executor):
     the reach tolerance (default the env's); ``tracking_tolerance`` (m, rad) or None: stop when the
     achieved pose strays farther from the commanded one; ``speed_margin``: fraction of the URDF joint
     speed limits a path may use; ``feedforward``: lead the PD targets by the drive's lag (see
-    :meth:`_joint_targets`); ``env_kwargs``: extra ``gym.make`` arguments.
+    :meth:`_joint_targets`); ``env_kwargs``: extra ``gym.make`` arguments; ``retime``: where the path
+    would make a joint exceed its speed limit, slow that part down (same poses, stretched times; events
+    keep their place along the path) instead of refusing it.
     """
 
     def __init__(self, task: str, tool: str | None = None, *, seed: int = 0, control: str | None = None,
                  env=None, start_tolerance=(5e-3, 0.05), ik_tolerance=None, tracking_tolerance=None,
-                 speed_margin: float = 1.0, feedforward: bool = True, env_kwargs: dict | None = None):
+                 speed_margin: float = 1.0, feedforward: bool = True, env_kwargs: dict | None = None,
+                 retime: bool = False):
         self.spec = load_task(task)
         if tool is None:
             tool = getattr(getattr(env, "unwrapped", None), "tool_name", None) or self.spec.default_tool
@@ -78,6 +84,7 @@ class SimExecutor(Executor):
         self.tracking_tolerance = None if tracking_tolerance is None else tuple(float(x) for x in tracking_tolerance)
         self.speed_margin = float(speed_margin)
         self.feedforward = bool(feedforward)
+        self.retime = bool(retime)
         self._given_env = env
         self._env_kwargs = dict(env_kwargs or {})
         self._ik_tolerance = ik_tolerance
@@ -250,7 +257,12 @@ class SimExecutor(Executor):
                     return None, (f"joints: sample {k} (t = {traj.times[k]:.2f} s) puts the {self.frame} "
                                   f"{dp * 1e3:.1f} mm / {dr:.3f} rad away from its pose")
             else:
-                q, dp, dr = kin.ik_one(target, q_prev, tip)
+                # Warm-started, with a small pull toward the previous joints: a redundant arm then
+                # follows the path without drifting through its null space.
+                qb, dpb, drb = kin.ik_batch(target[None], q_prev[None], tip[None], prox=PATH_IK_PROX)
+                q, dp, dr = qb[0], float(dpb[0]), float(drb[0])
+                if dp > tp or dr > tr:
+                    q, dp, dr = kin.ik_one(target, q_prev, tip)
                 if dp > tp or dr > tr:
                     # the warm start may sit on a poor branch: the checker's seeds as well
                     q2, _, dp2, dr2, _ = reach.solve(traj.poses[k][None], seeds=q_prev[None], grasp=g)
@@ -269,8 +281,8 @@ class SimExecutor(Executor):
             over = speed / vmax
             k, j = np.unravel_index(int(np.argmax(over)), over.shape)
             if over[k, j] > 1.0:
-                return None, (f"joint speed: {kin.arm_names[j]} would turn at {speed[k, j]:.2f} rad/s between "
-                              f"samples {k} and {k + 1} (t = {traj.times[k]:.2f} s; limit {vmax[j]:.2f} rad/s)")
+                return out, (f"joint speed: {kin.arm_names[j]} would turn at {speed[k, j]:.2f} rad/s between "
+                             f"samples {k} and {k + 1} (t = {traj.times[k]:.2f} s; limit {vmax[j]:.2f} rad/s)")
         return out, ""
 
     def _joint_targets(self, q_plan: np.ndarray, times: np.ndarray) -> np.ndarray:
@@ -336,6 +348,16 @@ class SimExecutor(Executor):
         if not reason and self.control == "robot":
             t_ik = time.perf_counter()
             q_plan, reason = self.plan_joints(traj)
+            for _ in range(4 if self.retime else 0):
+                # Slow down where a joint would exceed its speed limit (poses unchanged, times stretched).
+                if not reason.startswith("joint speed") or q_plan is None:
+                    break
+                over = (np.abs(np.diff(q_plan, axis=0)) / np.diff(traj.times)[:, None]
+                        / (self.reach.kin.max_velocity * self.speed_margin)).max(axis=1)
+                traj = traj.stretched(np.maximum(1.0, over * 1.05)).resample(self.dt)
+                info["retimed_duration"] = traj.duration
+                q_plan, reason = self.plan_joints(traj)
+            n = len(traj)
             info["ik_seconds"] = time.perf_counter() - t_ik
             if not reason:
                 q_plan = self._joint_targets(q_plan, traj.times)

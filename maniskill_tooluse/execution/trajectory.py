@@ -163,6 +163,16 @@ class TimedTrajectory:
         poses, joints = self.sample(times)
         return TimedTrajectory(times, poses, self.frame, joints, list(self.events))
 
+    def stretched(self, factors) -> "TimedTrajectory":
+        """The same poses with interval i lasting ``factors[i]`` times as long (factors (T-1,) >= 1);
+        event times move with the path (mapped through the new clock)."""
+        f = np.asarray(factors, dtype=float).reshape(-1)
+        if len(f) != len(self.times) - 1 or not (f > 0).all():
+            raise ValueError(f"stretched: need {len(self.times) - 1} positive factors, got {f.shape}")
+        times = np.concatenate([[0.0], np.cumsum(np.diff(self.times) * f)])
+        events = [(float(np.interp(t, self.times, times)), n) for t, n in self.events]
+        return TimedTrajectory(times, self.poses, self.frame, self.joints, events)
+
     def on_grid(self, dt: float, tol: float = 1e-9) -> bool:
         """Whether the samples are exactly 0, dt, 2 dt, … (s)."""
         return bool(np.allclose(self.times, np.arange(len(self.times)) * dt, rtol=0.0, atol=tol))

@@ -89,7 +89,7 @@ class RobustnessModel:
         spec = load_task(task)
         if metric not in ("mee", "pcc"):
             raise ValueError(f"unknown metric {metric!r}; allowed: mee, pcc")
-        return _cached(spec.name, spec.check_tool(tool), metric, str(root) if root else None)
+        return _cached(spec.name, spec.check_tool(tool), metric, str(model_path(spec.name, tool, metric, root)))
 
     def predict_features(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         xn = (np.asarray(x, np.float32) - self.x_mean) / self.x_std
@@ -108,5 +108,5 @@ class RobustnessModel:
 
 
 @lru_cache(maxsize=64)
-def _cached(task: str, tool: str, metric: str, root: str | None) -> RobustnessModel:
-    return RobustnessModel.load(model_path(task, tool, metric, root))
+def _cached(task: str, tool: str, metric: str, path: str) -> RobustnessModel:
+    return RobustnessModel.load(path)

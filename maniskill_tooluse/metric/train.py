@@ -58,8 +58,13 @@ def value_mask(metric: str, caged: np.ndarray, value: np.ndarray) -> np.ndarray:
     return defined & (~caged if metric == "mee" else caged)
 
 
+def models_dir() -> Path:
+    """``$TOOLUSE_MODELS_DIR`` if set, else the repository's ``models/``."""
+    return Path(os.environ.get("TOOLUSE_MODELS_DIR", REPO_ROOT / "models"))
+
+
 def model_path(task: str, tool: str, metric: str, root=None) -> Path:
-    root = Path(root) if root is not None else REPO_ROOT / "models"
+    root = Path(root) if root is not None else models_dir()
     return root / task / tool / f"{metric}.pt"
 
 

@@ -32,6 +32,29 @@ class KeyframeConfig:
     margin: float
     anchor_axes: tuple = ()
     anchor_tolerance: float = 0.0
+    fixture_margin: float = -5e-4    # clearance (m) kept from table/block/wall; negative = contact allowed
+
+
+@dataclass
+class InsertionConfig:
+    """ScissorsHanging-style plans: release at the keyframe after a reversed clearance-maximizing escape
+    path, reached from the pick by a VP-STO transfer (see :mod:`.insertion`)."""
+    grasp: np.ndarray
+    insertion_evals: int
+    shortcut_margin: float
+    speed: float
+    angular_speed: float
+    approach: float
+    lift: float
+    pick_duration: float
+    settle: float
+    n_via: int
+    popsize: int
+    iterations: int
+    sigma0: float
+    v_max: np.ndarray
+    a_max: np.ndarray
+    clearance: float
 
 
 @dataclass
@@ -58,7 +81,25 @@ GOAL_KINDS = ("root_xy", "com")
 START_KINDS = ("keyframe", "behind_object")
 
 
-def load_planner_config(spec) -> tuple[KeyframeConfig, TrajectoryConfig]:
+def _load_insertion(node: ConfigNode, t: ConfigNode) -> InsertionConfig:
+    from ..tasks.spec import pose_from_node
+
+    grasp = pose_from_node(node.node("grasp"))
+    pick = t.node("pick")
+    cfg = InsertionConfig(
+        grasp=grasp, insertion_evals=t.req("insertion_evals", int, min=1000),
+        shortcut_margin=t.req("shortcut_margin", float, min=0), speed=t.req("speed", float, min=1e-3),
+        angular_speed=t.req("angular_speed", float, min=1e-3), approach=pick.req("approach", float, min=0),
+        lift=pick.req("lift", float, min=0), pick_duration=pick.req("duration", float, min=0.1),
+        settle=t.req("settle", float, min=0), n_via=t.req("n_via", int, min=1), popsize=t.req("popsize", int, min=4),
+        iterations=t.req("iterations", int, min=1), sigma0=t.req("sigma0", float, min=1e-6),
+        v_max=np.array(t.req("v_max", "vec", length=6, min=1e-6)), a_max=np.array(t.req("a_max", "vec", length=6, min=1e-6)),
+        clearance=t.req("clearance", float, min=0))
+    pick.done()
+    return cfg
+
+
+def load_planner_config(spec) -> tuple[KeyframeConfig, "TrajectoryConfig | InsertionConfig"]:
     node = spec.section("planner")
     k = node.node("keyframe")
     anchor = k.node("anchor", optional=True)
@@ -71,9 +112,15 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, TrajectoryConfig]:
     kc = KeyframeConfig(object=k.req("object", str, choices=("fixed", "free")), iterations=k.req("iterations", int, min=1),
                         popsize=k.req("popsize", int, min=4), sigma0=k.req("sigma0", float, min=1e-6),
                         polish=k.opt("polish", 0, int, min=0), margin=k.opt("margin", 1e-3, float, min=0),
-                        anchor_axes=axes, anchor_tolerance=tol)
+                        anchor_axes=axes, anchor_tolerance=tol,
+                        fixture_margin=k.opt("fixture_margin", -5e-4, float))
     k.done()
     t = node.node("trajectory")
+    if t.opt("kind", "rollout", str, choices=("rollout", "insertion")) == "insertion":
+        ic = _load_insertion(node, t)
+        t.done()
+        node.done()
+        return kc, ic
     goal = t.node("goal")
     kind = goal.req("kind", str, choices=GOAL_KINDS)
     target = np.array(goal.req("target", "vec", length=2 if kind == "root_xy" else 3))
@@ -102,13 +149,18 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, TrajectoryConfig]:
 
 @dataclass
 class Plan:
+    """A plan for one scene: the chosen tool, its keyframe, and the time-parameterized trajectory an
+    executor runs (``timed``: tool-frame poses for the Panda tasks, suction-TCP poses with suction
+    events for ScissorsHanging). ``trajectory`` holds the VP-STO details of rollout-based plans."""
     task: str
     method: str
     seed: int
     tool: str
     keyframe: KeyframeResult
+    timed: "TimedTrajectory"
     trajectory: TrajectoryPlan | None
-    start_state: dict
+    start_state: dict | None
+    info: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)   # seconds per stage
 
     @property
@@ -162,6 +214,10 @@ class Planner:
     def reach(self) -> dict:
         if not self.use_reach:
             return {}
+        if self._reach is None and isinstance(self.tc, InsertionConfig):
+            from .insertion import InsertionPlanner
+
+            self._reach = InsertionPlanner(self, self.tc).reach()
         if self._reach is None:
             from ..tasks.reach import ReachChecker
 
@@ -187,7 +243,8 @@ class Planner:
             anchor = Anchor(self.kc.anchor_axes, root[:3, 3].copy(), self.kc.anchor_tolerance)
         objective = KeyframeObjective(self.spec, self.tools, self.method, self.space, self.obj_body,
                                       self.tool_bodies, env.fixture_bodies(), self.models(), self.reach(),
-                                      self.kc.margin, anchor, support=fixed is not None)
+                                      self.kc.margin, anchor, contact_tolerance=-self.kc.fixture_margin,
+                                      support=fixed is not None)
         opt = KeyframeOptimizer(space, objective, popsize=self.kc.popsize, sigma0=self.kc.sigma0, seed=self.seed)
         return opt.run(self.kc.iterations, progress=self.progress, polish=self.kc.polish)
 
@@ -264,14 +321,29 @@ class Planner:
             return opt.run(progress=self.progress), start
 
     def plan(self) -> Plan:
+        from ..execution.trajectory import TimedTrajectory
+
         t0 = time.perf_counter()
         env = self.scene(self.tools[0])
         t1 = time.perf_counter()
         key = self.keyframe(env)
         t2 = time.perf_counter()
+        if not key.feasible:
+            from .insertion import PlanningError
+
+            raise PlanningError(f"{self.spec.name}: no feasible keyframe for any of {', '.join(self.tools)} "
+                                "(collision, reach or support constraints); try more iterations or other tools")
         if key.tool != self.tools[0]:
             env.reset(seed=self.seed, options={"tool": key.tool})
-        traj, start = self.trajectory(env, key)
+        if isinstance(self.tc, InsertionConfig):
+            from .insertion import InsertionPlanner
+
+            timed, info = InsertionPlanner(self, self.tc).plan(env, key)
+            traj, start = None, None
+        else:
+            traj, start = self.trajectory(env, key)
+            timed = TimedTrajectory.from_tool_values(self.spec, traj.times, traj.values)
+            info = {"duration": traj.duration, "cost": traj.cost, **traj.terms}
         t3 = time.perf_counter()
-        return Plan(self.spec.name, self.method, self.seed, key.tool, key, traj, start,
+        return Plan(self.spec.name, self.method, self.seed, key.tool, key, timed, traj, start, info,
                     {"scene": t1 - t0, "keyframe": t2 - t1, "trajectory": t3 - t2})

@@ -211,7 +211,7 @@ class ArmKinematics:
         return q, float(np.linalg.norm(got[:3, 3] - target[:3, 3])), _angle(got[:3, :3], target[:3, :3])
 
     def ik_batch(self, targets: np.ndarray, seeds: np.ndarray, tips: np.ndarray | None = None,
-                 iterations: int = 40) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 iterations: int = 40, prox: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Limit-respecting Levenberg–Marquardt IK placing the frames ``link · tips[i]`` (``tips`` (N, 4,
         4) in the IK link's frame, default identity) at targets (N, 4, 4), from seeds (N, n): returns
         (q (N, n), position error (N,) m, orientation error (N,) rad) of those frames, by forward
@@ -220,7 +220,11 @@ class ArmKinematics:
         Cost ``‖Δp‖² + (0.1 m/rad · ‖Δθ‖)²``; joints at a limit that a step would push further are
         frozen for that step. A problem stops once its error is below 0.1 mm (and 1 mrad) or once its
         cost has stopped falling (three steps gaining < 0.1 %): a miss's residual is then the local
-        least-squares distance, which is what the violation measures."""
+        least-squares distance, which is what the violation measures.
+
+        ``prox`` (m²/rad²) adds ``prox · ‖q − seed‖²`` to the cost: along a path, warm-started from the
+        previous sample, it keeps a redundant arm (the xArm7) from drifting through its null space, where
+        the pose error is flat and an unregularized solver wanders (joint speeds far above the limits)."""
         # fresh writeable C arrays: numba compiles (and caches) one kernel per array type, and a
         # read-only broadcast view would be another type
         targets = np.array(targets, dtype=float, order="C")
@@ -231,7 +235,7 @@ class ArmKinematics:
             raise ValueError(f"ik_batch: targets and tips (N, 4, 4), seeds (N, {self.n}); got {targets.shape}, "
                              f"{tips.shape} and {seeds.shape}")
         return _lm_batch(self.chain_first, self.chain_steps, tips, self.lower, self.upper, targets, seeds,
-                         int(iterations), ORIENTATION_WEIGHT)
+                         int(iterations), ORIENTATION_WEIGHT, float(prox))
 
     def seeds_for(self, targets: np.ndarray) -> np.ndarray:
         """IK seeds (N, S, n) for targets (N, 4, 4): the rest pose and the extra seeds, each with joint 1
@@ -357,7 +361,7 @@ def _solve_spd(h, g, out):
 
 
 @njit(cache=True)
-def _lm_batch(first, steps, tips, lower, upper, targets, seeds, iterations, w):
+def _lm_batch(first, steps, tips, lower, upper, targets, seeds, iterations, w, prox):
     nb, n = seeds.shape
     q_out = np.empty((nb, n))
     dp_out = np.empty(nb)
@@ -381,6 +385,8 @@ def _lm_batch(first, steps, tips, lower, upper, targets, seeds, iterations, w):
         tg = targets[b]
         _fk_jac(first, steps, tips[b], q, t, jac)
         cost = _residual(tg, t, w, e)
+        for k in range(n):
+            cost += prox * (q[k] - seeds[b, k]) ** 2
         lam = 1e-3
         stall = 0
         for it in range(iterations):
@@ -395,7 +401,8 @@ def _lm_batch(first, steps, tips, lower, upper, targets, seeds, iterations, w):
                         g[i] = 0.0
                     else:
                         g[i] = (jac[0, i] * e[0] + jac[1, i] * e[1] + jac[2, i] * e[2]
-                                + w * (jac[3, i] * e[3] + jac[4, i] * e[4] + jac[5, i] * e[5]))
+                                + w * (jac[3, i] * e[3] + jac[4, i] * e[4] + jac[5, i] * e[5])
+                                + prox * (seeds[b, i] - q[i]))
                     for j in range(n):
                         if frozen[i] or frozen[j]:
                             h[i, j] = 0.0
@@ -403,7 +410,7 @@ def _lm_batch(first, steps, tips, lower, upper, targets, seeds, iterations, w):
                             h[i, j] = (jac[0, i] * jac[0, j] + jac[1, i] * jac[1, j] + jac[2, i] * jac[2, j]
                                        + w * w * (jac[3, i] * jac[3, j] + jac[4, i] * jac[4, j]
                                                   + jac[5, i] * jac[5, j]))
-                    h[i, i] += lam if not frozen[i] else 1.0
+                    h[i, i] += (lam + prox) if not frozen[i] else 1.0
                 _solve_spd(h, g, dq)
                 # joints at a limit that the step pushes further out: freeze them and solve again
                 again = False
@@ -420,6 +427,8 @@ def _lm_batch(first, steps, tips, lower, upper, targets, seeds, iterations, w):
                 q2[k] = min(max(q[k] + step, lower[k]), upper[k])
             _fk_jac(first, steps, tips[b], q2, t2, jac2)
             c2 = _residual(tg, t2, w, e2)
+            for k in range(n):
+                c2 += prox * (q2[k] - seeds[b, k]) ** 2
             if c2 < cost:
                 if cost - c2 < 1e-3 * cost + 1e-12:
                     stall += 1

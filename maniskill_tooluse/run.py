@@ -1,0 +1,202 @@
+"""``tooluse-run``: the main job — select the tool, plan, execute, record.
+
+    tooluse-run --task ScissorsHanging --backend sim [--method mee|pcc|norob] [--tools a,b,c] [--seed S]
+
+Loads the shipped networks (``models/``), runs the planner (keyframe CMA-ES over the candidate tools,
+then the trajectory through the keyframe), executes the plan with the chosen backend, prints a summary
+(chosen tool and its metric value beside the other tools', success, the lowest robustness along the
+execution, wall time per stage) and writes ``logs/<run-id>.rrd`` (read it back with ``tooluse-replay``).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from .config import ConfigError
+
+BACKENDS = ("sim", "xarm")
+
+
+def _parse_tools(text, spec):
+    if text is None:
+        return list(spec.tools)
+    tools = [t.strip() for t in text.split(",") if t.strip()]
+    if not tools:
+        raise ValueError("--tools needs at least one tool name")
+    return [spec.check_tool(t) for t in tools]
+
+
+def _log_plan(rec, plan, spec):
+    for i, v in enumerate(plan.keyframe.history):
+        if np.isfinite(v):
+            rec.scalar("optimizer/keyframe/best", float(v), i, timeline="iteration")
+    if plan.trajectory is not None:
+        for i, (b, m) in enumerate(zip(plan.trajectory.history, plan.trajectory.mean_history)):
+            rec.scalar("optimizer/vpsto/best", float(b), i, timeline="iteration")
+            rec.scalar("optimizer/vpsto/mean", float(m), i, timeline="iteration")
+    key = plan.keyframe
+    rec.event("tool_selected", plan.tool, tool=plan.tool, values={t: b.value for t, b in key.per_tool.items()},
+              feasible={t: b.feasible for t, b in key.per_tool.items()})
+    rec.event("keyframe", plan.tool, tool=plan.tool, s_tool=list(np.asarray(key.tool_values, float)),
+              s_obj=list(np.asarray(key.obj_state, float)), robustness=key.value)
+    rec.trajectory("plan/commanded", plan.timed.poses[:, :3, 3])
+    rec.event("plan_ready", f"{len(plan.timed.times)} samples, {plan.timed.duration:.2f} s",
+              n_waypoints=len(plan.timed.times), duration_s=plan.timed.duration, **{k: v for k, v in plan.info.items()
+                                                                                     if isinstance(v, (int, float, str))})
+
+
+def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, metric_model=None):
+    """Run ``plan`` in the simulator with the recorder attached; returns (result, per-step robustness)."""
+    from .execution.sim import SimExecutor
+    from .execution.trajectory import TimedTrajectory
+    from .geometry.registry import load_object, load_tool
+    from .robustness.problem import EscapeProblem
+    from .planning.rollout import states_from_poses
+
+    obj_body, tool_body = load_object(spec.object), load_tool(plan.tool)
+    problem = EscapeProblem(spec, obj_body, tool_body)
+    space = problem.space
+    ex = SimExecutor(spec.name, plan.tool, seed=seed, control=control, retime=True)
+    ex.connect()
+    env = ex.env
+    traj = plan.timed
+    if traj.frame == "tool":
+        # The arm is placed at the plan's first pose (its approach is not simulated).
+        if not env.set_tool_pose(traj.poses[0]):
+            ex.close()
+            raise RuntimeError(f"the robot cannot reach the plan's first tool pose {traj.poses[0][:3, 3].round(3)}")
+        env.step_physics(1)
+    else:
+        # Prepend a rest-to-rest move from where the suction cup is to the plan's first pose.
+        now = ex.read_state()["pose"]
+        lead = TimedTrajectory.through_keyframes(np.stack([now, traj.poses[0]]), [1.5], ex.dt, frame=traj.frame)
+        shift = lead.times[-1]
+        traj = TimedTrajectory(np.concatenate([lead.times, traj.times[1:] + shift]),
+                               np.concatenate([lead.poses, traj.poses[1:]]), traj.frame, None,
+                               [(t + shift, n) for t, n in traj.events])
+    rec.body("object", obj_body)
+    rec.body("tool", tool_body, env.tool_pose()[None])
+    for name, body, pose in env.fixture_bodies():
+        v, f = body.mesh(pose[None])
+        rec.static_mesh(name, v, f)
+    rec.event("execution_started", control=control)
+    robustness, escaped_at = [], None
+    suction_prev = None
+    held = False   # the object has been inside the tool's region (escapes count only after that)
+
+    def on_step(k, state):
+        nonlocal escaped_at, suction_prev, held
+        lp = obj_body.fk(state["object_pose"], state["object_joints"][None] if obj_body.dof else None)[0]
+        rec.poses("object", obj_body, lp, k, sim_time=k * ex.dt)
+        rec.poses("tool", tool_body, state["tool_pose"][None], k)
+        tv = env.tool_config() if spec.tool_space.names else np.zeros(0)
+        st = states_from_poses(space, state["object_pose"][None], np.asarray(state["object_joints"])[None])
+        if metric_model is not None:
+            q = float(metric_model(tv[None] if len(tv) else np.zeros((1, 0)), st).unified[0])
+            robustness.append(q)
+            rec.scalar("robustness/unified", q, k)
+        problem.set_tool(tv)
+        esc = bool(problem.escaped(st)[0])
+        com = obj_body.com(lp[None])[0]
+        rec.scalar("object/tool_distance", float(np.linalg.norm(com - problem.work_pose[:3, 3])), k)
+        # A carried object (suction on) is not held by the tool; count escapes from the tool only for a
+        # free object that has been in the tool's region. The scalar latches at 1 from the escape on.
+        carried = bool(state.get("suction"))
+        held = (held or not esc) and not carried
+        if esc and held and escaped_at is None:
+            escaped_at = k
+            rec.event("object_escaped", step=k, reason="left the tool's escape region")
+        rec.scalar("object/escaped", float(escaped_at is not None), k)
+        if state.get("suction") is not None and state["suction"] != suction_prev:
+            if suction_prev is not None:
+                rec.event("suction_on" if state["suction"] else "suction_off", step=k)
+            suction_prev = state["suction"]
+        return None
+
+    result = ex.execute(traj, on_step=on_step)
+    rec.trajectory("executed/commanded_frame", np.asarray(result.achieved)[:, :3, 3])
+    ex.close()
+    return result, np.array(robustness), escaped_at
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="tooluse-run", description=__doc__.split("\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    ap.add_argument("--task", required=True)
+    ap.add_argument("--backend", default="sim", choices=BACKENDS)
+    ap.add_argument("--method", default="mee", help="mee (ours), pcc or norob")
+    ap.add_argument("--tools", help="comma-separated subset of the task's tools (default: all)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=2, help="rollout processes (default 2)")
+    ap.add_argument("--budget-scale", type=float, default=1.0, help="scale the planner's iterations/populations")
+    ap.add_argument("--control", default="robot", choices=("robot", "direct"),
+                    help="sim backend: drive the robot (default) or the tool directly")
+    ap.add_argument("--run-id")
+    ap.add_argument("--logs-dir", default="logs")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        from .planning.insertion import PlanningError
+    except ImportError:  # pragma: no cover
+        PlanningError = RuntimeError
+    try:
+        from .planning.objective import METHODS
+        from .tasks.spec import load_task
+
+        spec = load_task(args.task)
+        if args.method not in METHODS:
+            raise ValueError(f"unknown method {args.method!r}; allowed: {', '.join(METHODS)}")
+        tools = _parse_tools(args.tools, spec)
+        if args.backend == "xarm":
+            raise ValueError("the xArm7 backend is not available in this release (see hardware/README.md); "
+                             "use --backend sim")
+        if args.budget_scale <= 0:
+            raise ValueError(f"--budget-scale must be positive, got {args.budget_scale}")
+        from .planning.planner import Planner
+        from .recording.recorder import Recorder
+
+        t0 = time.perf_counter()
+        planner = Planner(spec.name, args.method, tools=tools, seed=args.seed, workers=args.workers,
+                          progress=not args.no_progress, budget_scale=args.budget_scale)
+        models = planner.models()   # fails early (before planning) if a model file is missing
+        with Recorder(run_id=args.run_id, logs_dir=args.logs_dir) as rec:
+            rec.event("run_started", task=spec.name, stage="plan", method=args.method, seed=args.seed,
+                      tools=tools, backend=args.backend, escape_distance=spec.escape.beyond)
+            with rec.stage("plan"):
+                plan = planner.plan()
+            _log_plan(rec, plan, spec)
+            with rec.stage("execute"):
+                result, q, escaped_at = execute_in_sim(plan, spec, rec, control=args.control, seed=args.seed,
+                                                       metric_model=None if models is None else models[plan.tool])
+            success = bool(result.success) if result.success is not None else False
+            rec.event("success", str(success), value=success, stopped=result.stopped, reason=result.reason)
+            path = rec.path
+        wall = time.perf_counter() - t0
+        print(f"task        {spec.name}  (method {args.method}, seed {args.seed}, backend {args.backend})")
+        print("tools       " + ", ".join(f"{t}: {b.value:.4g}{'' if b.feasible else ' (infeasible)'}"
+                                          for t, b in plan.keyframe.per_tool.items()))
+        print(f"chosen      {plan.tool}  (keyframe robustness {plan.keyframe.value:.4g})")
+        print(f"plan        {len(plan.timed.times)} samples, {plan.timed.duration:.2f} s")
+        print(f"success     {success}" + (f"  (stopped: {result.reason})" if result.stopped else ""))
+        if len(q):
+            i = int(np.argmin(q))
+            print(f"robustness  min {q[i]:.4g} at step {i}, mean {q.mean():.4g}")
+        if escaped_at is not None:
+            print(f"escaped     at step {escaped_at}")
+        print("wall time   " + ", ".join(f"{k} {v:.1f} s" for k, v in plan.timings.items()) + f", total {wall:.1f} s")
+        print(f"recording   {path}  (tooluse-replay {path})")
+        return 0 if success else 1
+    except KeyboardInterrupt:
+        print("\ninterrupted", file=sys.stderr)
+        return 130
+    except (KeyError, ValueError, ConfigError, FileNotFoundError, PlanningError) as e:
+        msg = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
+        print(f"tooluse-run: error: {msg}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

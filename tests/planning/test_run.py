@@ -1,0 +1,58 @@
+"""`tooluse-run` end to end in the simulator, read back by `tooluse-replay`; and its user errors."""
+import numpy as np
+import pytest
+
+from maniskill_tooluse.recording.replay import analyse, read_recording
+from maniskill_tooluse.run import main as run_main
+
+
+def test_scissors_run_succeeds_and_its_recording_tells_the_story(tmp_path, capsys):
+    code = run_main(["--task", "ScissorsHanging", "--method", "norob", "--budget-scale", "0.3", "--no-progress",
+                     "--workers", "1", "--logs-dir", str(tmp_path), "--run-id", "scissors"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "success     True" in out
+    rec = read_recording(tmp_path / "scissors.rrd")
+    kinds = [e.kind for e in rec.events]
+    for k in ("run_started", "tool_selected", "keyframe", "plan_ready", "execution_started", "suction_on",
+              "suction_off", "success", "run_finished"):
+        assert k in kinds, k
+    assert kinds.index("suction_on") < kinds.index("suction_off") < kinds.index("success")
+    report = analyse(rec)
+    assert report["success"]["value"] is True
+    assert report["tool"]["chosen"] in ("coat_hook", "treble_hook", "slatwall_hook")
+    # Poses of the object were logged every step, and it ended up hanging (not escaped after release).
+    assert any(path.startswith("world/object/") for path in rec.poses)
+    assert report["escape"] is None or report["escape"].get("step") is None
+    assert report["verdict"] == "success"
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--task", "Juggling"], "unknown task 'Juggling'; allowed: FishScooping, ScissorsHanging, TapePulling"),
+    (["--task", "TapePulling", "--tools", "umbrella,spoon"], "unknown tool 'spoon' for TapePulling; allowed: cloth_hanger, umbrella, mug_tree"),
+    (["--task", "TapePulling", "--method", "vibes"], "unknown method 'vibes'; allowed: mee, pcc, norob"),
+    (["--task", "TapePulling", "--backend", "sim", "--budget-scale", "0"], "--budget-scale must be positive"),
+])
+def test_bad_input_is_a_clear_error(argv, message, capsys):
+    assert run_main(argv + ["--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert "Traceback" not in err
+
+
+def test_missing_model_file_is_a_clear_error(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("TOOLUSE_MODELS_DIR", str(tmp_path))
+    from maniskill_tooluse.metric import query
+
+    query._cached.cache_clear()
+    assert run_main(["--task", "ScissorsHanging", "--method", "mee", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "no model file at" in err and "tooluse-train" in err
+
+
+def test_unreachable_goal_is_a_clear_error(tmp_path, capsys):
+    # The mug tree cannot reach the roll where it lies (paper setup): no feasible keyframe.
+    code = run_main(["--task", "TapePulling", "--method", "norob", "--tools", "mug_tree", "--budget-scale", "0.2",
+                     "--no-progress", "--logs-dir", str(tmp_path)])
+    assert code == 2
+    assert "no feasible keyframe for any of mug_tree" in capsys.readouterr().err
