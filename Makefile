@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/tooluse-demo
+	$(VENV)/bin/tooluse-run --task ScissorsHanging --backend sim
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -119,6 +119,17 @@ def scores(net: RobustnessMLP, norm: dict, x: np.ndarray, caged: np.ndarray, val
 def train_arrays(x: np.ndarray, caged: np.ndarray, value: np.ndarray, metric: str, cfg: TrainConfig,
                  progress: bool = True, desc: str = "train"):
     """Train on arrays; returns (net, normalization, {train, val, test} scores, history)."""
+    threads = torch.get_num_threads()
+    # A 128-128-64 MLP on batches of 32 is fastest on one thread; more threads only contend (with the
+    # labelling workers, or each other), ~40x slower measured here on 2 busy cores.
+    torch.set_num_threads(1)
+    try:
+        return _train_arrays(x, caged, value, metric, cfg, progress, desc)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train_arrays(x, caged, value, metric, cfg, progress, desc):
     from tqdm import tqdm
 
     torch.manual_seed(cfg.seed)
@@ -140,6 +151,12 @@ def train_arrays(x: np.ndarray, caged: np.ndarray, value: np.ndarray, metric: st
     xt, ct, vt, mt = tensors(tr)
     xv, cv, vv, mv = tensors(va)
     net = RobustnessMLP(x.shape[1])
+    with torch.no_grad():
+        # Start the status head at the training set's prior log-odds (a rare class, e.g. complete
+        # cages, otherwise costs the first epochs just to learn the base rate).
+        prior = float(np.clip(caged[tr].mean(), 1e-3, 1 - 1e-3))
+        net.status.bias.fill_(float(np.log(prior / (1 - prior))))
+        net.status.weight.mul_(0.1)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     bce, sl1 = nn.BCEWithLogitsLoss(), nn.SmoothL1Loss(reduction="sum")
 
@@ -165,7 +182,7 @@ def train_arrays(x: np.ndarray, caged: np.ndarray, value: np.ndarray, metric: st
             loss = loss_of(xt[b], ct[b], vt[b], mt[b])
             loss.backward()
             opt.step()
-            total += float(loss) * len(b)
+            total += float(loss.detach()) * len(b)
         net.eval()
         with torch.no_grad():
             val = float(loss_of(xv, cv, vv, mv)) if len(xv) else total / len(xt)

@@ -1,0 +1,297 @@
+"""Disturbed open-loop episodes of one plan (paper §VII, "Robustness-Aware Tool-Use Manipulation Planning").
+
+What an episode is
+------------------
+The plan's :class:`~maniskill_tooluse.execution.trajectory.TimedTrajectory` (tool-frame poses, world
+frame) is executed open loop in the simulator with **direct control of the tool** (the kinematic tool
+follows the plan's poses; the robot arm is parked and does not take part), by
+:class:`~maniskill_tooluse.execution.sim.SimExecutor` ``(control="direct")``. The executor runs at the
+task's control rate (100 Hz, physics 500 Hz) and so resamples the plan's S = 100 steps (their durations
+are the plan's duration / 100, e.g. 20.7 ms) to 10 ms control periods.
+
+Disturbances follow :class:`~.disturbance.DisturbanceProtocol` (the task's ``disturbance`` section), one
+force per **plan step**: ``protocol.episode(seed, episode, S)``. The force of plan step k acts during
+every control period that starts inside that step, ``t_j ∈ [t_k, t_{k+1})`` (so each plan step's force
+lasts its step's duration, rounded to whole 10 ms periods; every period carries exactly one force). The
+force is re-expressed in the world at the start of each period from the object's state then
+(``EpisodeForces.world``: a rim point and its outward radial direction turn with the roll). Where it acts:
+
+* a point force (TapePulling's rim points) acts on the object's root link at that point;
+* a force "at the centre of mass" (FishScooping's planar force and its gravity compensation, a constant
+  upward force of a per-episode fraction of the weight for the whole episode) is split over the links in
+  proportion to their masses, each part at its link's centre of mass: the resultant is the protocol's
+  force through the whole body's centre of mass, with no moment about it (on a chain of links a force on
+  one link at a point off that link would bend the chain instead).
+
+Metric
+------
+The object's position p(t): the root link's origin for a rigid object (the tape roll's centre), the
+centre of mass for an articulated one (the fish). The deviation of an episode is ``‖p(t) − p_ref(t)‖``
+(metres) against the *undisturbed* execution of the same plan from the same start state, at every
+control sample: ``end_deviation`` at the plan's last sample (primary), ``mean_deviation`` the mean
+over all control samples (a time average, secondary).
+
+Determinism: every execution (the reference included) starts in a freshly rebuilt PhysX scene
+(``reset(seed=scene_seed)``) restored to the plan's start state with ``set_state_dict``. Restoring the
+state in the *same* scene is not enough: PhysX keeps contact caches, and two undisturbed runs then
+differ by up to ~9 mm (fish) / 0.07 mm (roll); after a rebuild they agree bit for bit (deviation 0.0).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..geometry.registry import load_object, load_tool
+from ..tasks.spec import load_task
+from .disturbance import DisturbanceProtocol, EpisodeForces
+
+
+@dataclass
+class EpisodeResult:
+    """One execution. Arrays per control sample j (N of them): ``times`` (N,) s, ``positions`` (N, 3) m
+    world frame (the tracked point, see the module docstring), ``deviation`` (N,) m against the
+    reference. Per control period j < N−1: ``plan_step`` (N−1,) the plan step whose force acted,
+    ``forces`` (N−1, 3) N the disturbance force (world; the compensation excluded), ``points`` (N−1, 3)
+    m where it acted (world, at the period's start). ``compensation`` (3,) N constant for the episode.
+    ``episode`` is None for an undisturbed run."""
+
+    episode: int | None
+    times: np.ndarray
+    positions: np.ndarray
+    deviation: np.ndarray
+    plan_step: np.ndarray
+    forces: np.ndarray
+    points: np.ndarray
+    compensation: np.ndarray
+    escaped: bool = False             # the object ended in the task's escape region of the tool
+    final_com: np.ndarray | None = None
+    stopped: bool = False
+    reason: str = ""
+    wall_seconds: float = 0.0
+    info: dict = field(default_factory=dict)
+
+    @property
+    def end_deviation(self) -> float:
+        """Deviation (m) at the plan's last sample."""
+        return float(self.deviation[-1])
+
+    @property
+    def mean_deviation(self) -> float:
+        """Mean deviation (m) over the control samples."""
+        return float(self.deviation.mean())
+
+
+def plan_step_schedule(plan_times: np.ndarray, control_times: np.ndarray) -> np.ndarray:
+    """For each control period starting at ``control_times[j]`` (all but the last sample), the index of
+    the plan step [t_k, t_{k+1}) it starts in (0 … S−1)."""
+    plan_times = np.asarray(plan_times, float)
+    starts = np.asarray(control_times, float)[:-1]
+    k = np.searchsorted(plan_times, starts + 1e-9, side="right") - 1
+    return np.clip(k, 0, len(plan_times) - 2)
+
+
+class DisturbedEpisodes:
+    """Disturbed executions of one timed trajectory (see the module docstring).
+
+    ``task``: task name; ``tool``: the plan's tool; ``timed``: the plan's TimedTrajectory (``"tool"``
+    frame); ``start_state``: the simulator state dict the plan starts from (``Plan.start_state``; when
+    None: the scene of ``scene_seed`` with the tool teleported to the trajectory's first pose);
+    ``scene_seed``: the reset seed of the plan's scene (``Plan.seed``); ``seed``: the disturbance seed —
+    episode e draws its forces from ``default_rng([seed, e])`` whatever the plan, so two methods
+    evaluated with the same seed face the same force sequences (paired comparison).
+    """
+
+    def __init__(self, task: str, tool: str, timed, *, start_state: dict | None = None, scene_seed: int = 0,
+                 seed: int = 0):
+        from ..execution.sim import SimExecutor
+        from ..robustness.problem import EscapeProblem
+
+        self.spec = load_task(task)
+        self.tool = self.spec.check_tool(tool)
+        self.timed = timed
+        self.steps = len(timed.times) - 1
+        if self.steps < 1:
+            raise ValueError("a disturbed episode needs a trajectory of at least 2 samples (1 step)")
+        self.scene_seed, self.seed = int(scene_seed), int(seed)
+        self.obj_body = load_object(self.spec.object)
+        self.tool_body = load_tool(self.tool)
+        self.protocol = DisturbanceProtocol.for_task(self.spec, self.obj_body)
+        self.tracked = "root" if self.obj_body.dof == 0 else "com"
+        self._mass_share = self.obj_body.link_masses / self.obj_body.link_masses.sum()
+        self.problem = EscapeProblem(self.spec, self.obj_body, self.tool_body)
+        self.ex = SimExecutor(self.spec.name, self.tool, seed=self.scene_seed, control="direct")
+        self.ex.connect()
+        self.env = self.ex.env
+        self.dt = self.ex.dt
+        if start_state is None:
+            start_state = self._start_from_scene()
+        self.start_state = start_state
+        self._reference: EpisodeResult | None = None
+
+    @classmethod
+    def from_plan(cls, plan, seed: int = 0) -> "DisturbedEpisodes":
+        """Episodes of a :class:`~maniskill_tooluse.planning.planner.Plan` (its tool, trajectory, start
+        state and scene seed)."""
+        return cls(plan.task, plan.tool, plan.timed, start_state=plan.start_state, scene_seed=plan.seed, seed=seed)
+
+    def _start_from_scene(self) -> dict:
+        env = self.env
+        self.ex.reset(seed=self.scene_seed)
+        root, joints = env.object_state()
+        env.set_tool_pose(self.timed.poses[0])
+        env.set_object_state(root, joints if self.obj_body.dof else None)
+        return env.get_state_dict()
+
+    def close(self) -> None:
+        self.ex.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ------------------------------------------------------------------------------------------ #
+    def forces(self, episode: int) -> EpisodeForces:
+        """The protocol's force sequence (one per plan step) of ``episode``."""
+        return self.protocol.episode(self.seed, episode, self.steps)
+
+    def tracked_positions(self, roots: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        """(N, 3) tracked point (root origin or centre of mass, world, m) of object states."""
+        if self.tracked == "root":
+            return np.asarray(roots)[:, :3, 3].copy()
+        lp = self.obj_body.fk(roots, joints)
+        return self.obj_body.com(lp)
+
+    def reference(self) -> EpisodeResult:
+        """The undisturbed execution (computed once)."""
+        if self._reference is None:
+            self._reference = self.run(None)
+        return self._reference
+
+    def run(self, episode: int | None, *, force_scale: float = 1.0, recorder=None, label: str = "") -> EpisodeResult:
+        """Execute once: undisturbed (``episode=None``) or with episode ``episode``'s forces times
+        ``force_scale``. ``recorder``: a :class:`~maniskill_tooluse.recording.recorder.Recorder` to log
+        the episode into (object and tool poses, disturbance arrows and norms, deviation, events)."""
+        ex, env, body = self.ex, self.env, self.obj_body
+        # the reference first (it is itself the first undisturbed run; later ones are compared with it)
+        ref = self.reference() if (episode is not None or self._reference is not None) else None
+        t0 = time.perf_counter()
+        ex.reset(seed=self.scene_seed)          # a fresh PhysX scene (see the module docstring)
+        env.set_state_dict(self.start_state)
+        traj = ex.check_trajectory(self.timed)  # the control-rate samples the executor will follow
+        n = len(traj.times)
+        schedule = plan_step_schedule(self.timed.times, traj.times)
+        ef = None if episode is None else self.forces(episode)
+        scale = float(force_scale)
+        forces = np.zeros((n - 1, 3))
+        points = np.zeros((n - 1, 3))
+        comp = np.zeros(3) if ef is None else scale * ef.compensation
+        rec = recorder
+        if rec is not None:
+            rec.body("object", body)
+            rec.body("tool", self.tool_body, env.tool_pose()[None])
+            for name, fb, pose in env.fixture_bodies():
+                v, f = fb.mesh(pose[None])
+                rec.static_mesh(name, v, f)
+            rec.trajectory("plan/tool", self.timed.poses[:, :3, 3])
+            rec.event("execution_started", control="direct", episode=episode, label=label)
+
+        def on_step(k, state):
+            root, joints = state["object_pose"], np.asarray(state["object_joints"])
+            lp = body.fk(root, joints[None] if body.dof else None)[0]
+            com = body.com(lp[None])[0]
+            if rec is not None:
+                rec.poses("object", body, lp, k, sim_time=float(traj.times[k]))
+                rec.poses("tool", self.tool_body, state["tool_pose"][None], k)
+                if ref is not None:
+                    p = com if self.tracked == "com" else root[:3, 3]
+                    rec.scalar("evaluation/deviation", float(np.linalg.norm(p - ref.positions[k])), k)
+            if ef is None or k >= n - 1:
+                return None
+            s = int(schedule[k])
+            f, at = ef.world(s, root, com)
+            f = scale * np.asarray(f, float)
+            forces[k], points[k] = f, at
+            if ef.local_points is not None:
+                # a point force on the root link (the roll's rim)
+                env.apply_object_force(f, at, ex.dt, link=0)
+                if np.any(comp):
+                    self._apply_at_com(lp, comp)
+            else:
+                self._apply_at_com(lp, f + comp)
+            if rec is not None:
+                rec.force("disturbance", at, f, k)
+                rec.scalar("disturbance/force_norm", float(np.linalg.norm(f)), k)
+                rec.scalar("disturbance/plan_step", float(s), k)
+                if np.any(comp):
+                    rec.force("compensation", com, comp, k)
+            return None
+
+        result = ex.execute(self.timed, on_step=on_step)
+        env.clear_object_forces()
+        positions = self.tracked_positions(result.object_poses, result.object_joints)
+        if ref is None:
+            deviation = np.zeros(len(positions))
+        else:
+            m = min(len(positions), len(ref.positions))
+            deviation = np.linalg.norm(positions[:m] - ref.positions[:m], axis=1)
+        from ..planning.rollout import states_from_poses
+
+        self.problem.set_tool(env.tool_config())
+        st = states_from_poses(self.problem.space, result.object_poses[-1:], np.asarray(result.object_joints)[-1:])
+        escaped = bool(self.problem.escaped(st)[0])
+        lp = body.fk(result.object_poses[-1], np.asarray(result.object_joints)[-1][None] if body.dof else None)
+        out = EpisodeResult(episode, np.asarray(result.times), positions, deviation, schedule, forces, points, comp,
+                            escaped=escaped, final_com=body.com(lp)[0], stopped=result.stopped, reason=result.reason,
+                            wall_seconds=time.perf_counter() - t0,
+                            info={"evaluation": result.info.get("evaluation", {}), "samples": n})
+        if rec is not None:
+            if escaped:
+                rec.event("object_escaped", "ended outside the tool's escape region", step=n - 1)
+            rec.event("episode_finished", f"end deviation {out.end_deviation:.4f} m", episode=episode,
+                      end_deviation_m=out.end_deviation, mean_deviation_m=out.mean_deviation, escaped=escaped,
+                      stopped=result.stopped, reason=result.reason)
+        return out
+
+    def _apply_at_com(self, link_poses: np.ndarray, force: np.ndarray) -> None:
+        """A force through the body's centre of mass with no moment about it: shares ∝ link masses, each
+        at its link's centre of mass (world frame), for one control period."""
+        coms = self.obj_body.world_coms(link_poses[None])[0]
+        for i, w in enumerate(self._mass_share):
+            self.env.apply_object_force(w * force, coms[i], self.ex.dt, link=i)
+
+    def run_many(self, episodes: int, *, progress: bool = False, desc: str = "episodes", recorder_for=None) -> list:
+        """Episodes 0 … ``episodes``−1; ``recorder_for(e)`` may return a Recorder (or None) per episode."""
+        from tqdm import tqdm
+
+        self.reference()
+        out = []
+        for e in tqdm(range(int(episodes)), desc=desc, disable=not progress, leave=False):
+            rec = recorder_for(e) if recorder_for is not None else None
+            if rec is None:
+                out.append(self.run(e))
+            else:
+                with rec:
+                    rec.event("run_started", task=self.spec.name, stage="evaluation", tool=self.tool,
+                              seed=self.seed, episode=e, escape_distance=self.spec.escape.beyond)
+                    out.append(self.run(e, recorder=rec, label=f"episode {e}"))
+        return out
+
+
+def summarize(results: list) -> dict:
+    """Mean ± std (population std, m) of end and mean deviations over episodes, with counts."""
+    end = np.array([r.end_deviation for r in results], float)
+    mean = np.array([r.mean_deviation for r in results], float)
+    esc = np.array([r.escaped for r in results], bool)
+    return {
+        "episodes": len(results),
+        "end_deviation_mean_m": float(end.mean()) if len(end) else float("nan"),
+        "end_deviation_std_m": float(end.std()) if len(end) else float("nan"),
+        "mean_deviation_mean_m": float(mean.mean()) if len(mean) else float("nan"),
+        "mean_deviation_std_m": float(mean.std()) if len(mean) else float("nan"),
+        "escaped_fraction": float(esc.mean()) if len(esc) else float("nan"),
+        "stopped": int(sum(r.stopped for r in results)),
+    }
