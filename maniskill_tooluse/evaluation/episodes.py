@@ -35,6 +35,8 @@ Determinism: every execution (the reference included) starts in a freshly rebuil
 (``reset(seed=scene_seed)``) restored to the plan's start state with ``set_state_dict``. Restoring the
 state in the *same* scene is not enough: PhysX keeps contact caches, and two undisturbed runs then
 differ by up to ~9 mm (fish) / 0.07 mm (roll); after a rebuild they agree bit for bit (deviation 0.0).
+The object is kept awake in every run (see ``_never_sleep``), so that a run with zero forces is
+bit-identical to the reference too.
 """
 from __future__ import annotations
 
@@ -65,6 +67,7 @@ class EpisodeResult:
     forces: np.ndarray
     points: np.ndarray
     compensation: np.ndarray
+    object_poses: np.ndarray | None = None   # (N, 4, 4) root link poses, world frame
     escaped: bool = False             # the object ended in the task's escape region of the tool
     final_com: np.ndarray | None = None
     stopped: bool = False
@@ -181,6 +184,7 @@ class DisturbedEpisodes:
         t0 = time.perf_counter()
         ex.reset(seed=self.scene_seed)          # a fresh PhysX scene (see the module docstring)
         env.set_state_dict(self.start_state)
+        self._never_sleep()
         traj = ex.check_trajectory(self.timed)  # the control-rate samples the executor will follow
         n = len(traj.times)
         schedule = plan_step_schedule(self.timed.times, traj.times)
@@ -245,16 +249,28 @@ class DisturbedEpisodes:
         escaped = bool(self.problem.escaped(st)[0])
         lp = body.fk(result.object_poses[-1], np.asarray(result.object_joints)[-1][None] if body.dof else None)
         out = EpisodeResult(episode, np.asarray(result.times), positions, deviation, schedule, forces, points, comp,
-                            escaped=escaped, final_com=body.com(lp)[0], stopped=result.stopped, reason=result.reason,
+                            object_poses=np.asarray(result.object_poses), escaped=escaped, final_com=body.com(lp)[0], stopped=result.stopped, reason=result.reason,
                             wall_seconds=time.perf_counter() - t0,
                             info={"evaluation": result.info.get("evaluation", {}), "samples": n})
         if rec is not None:
             if escaped:
                 rec.event("object_escaped", "ended outside the tool's escape region", step=n - 1)
+            succ = bool(out.info["evaluation"].get("success", False))
+            rec.event("success", str(succ), value=succ)
             rec.event("episode_finished", f"end deviation {out.end_deviation:.4f} m", episode=episode,
                       end_deviation_m=out.end_deviation, mean_deviation_m=out.mean_deviation, escaped=escaped,
                       stopped=result.stopped, reason=result.reason)
         return out
+
+    def _never_sleep(self) -> None:
+        """Keep the object awake (sleep threshold 0) in every run: PhysX puts a body at rest to sleep and
+        any applied force, even 0 N, wakes it, so a resting object would evolve differently (~1e-7 m)
+        with forces than in the reference for reasons other than the forces."""
+        obj = self.env.obj
+        if obj.articulation is not None:
+            obj.articulation.set_sleep_threshold(0.0)
+        else:
+            obj.root.set_sleep_threshold(0.0)
 
     def _apply_at_com(self, link_poses: np.ndarray, force: np.ndarray) -> None:
         """A force through the body's centre of mass with no moment about it: shares ∝ link masses, each

@@ -18,14 +18,21 @@ Protocol (fixed in advance, the same for every hook):
    ``max_force`` (50 N) over ``ramp`` seconds (5 s), acting through the scissors' centre of mass (split
    over the two blades in proportion to their masses, each part at its blade's centre of mass). The
    force during each 10 ms control period is the ramp's value at the period's start.
-4. **Fall.** The scissors have fallen at the first control period after which ring A's centre is
-   farther than ``goal.capture_radius`` from the hook's work point, or the task's escape test holds
-   (centre of mass ``escape.below`` under the hook's lowest point, or ``escape.beyond`` away). The
-   reported force is the ramp's value in that period; "held" means no fall up to ``max_force``.
+   After the ramp the force stays at ``max_force`` for ``hold`` seconds (1 s).
+4. **Fall.** The scissors have fallen when the task's escape test holds (their centre of mass
+   ``escape.below`` under the hook's lowest point, or ``escape.beyond`` away from its work point): they
+   left the hook and dropped (or flew) away. The reported fall force is the ramp's value at the moment
+   ring A's centre last left the ``goal.capture_radius`` ball around the hook's work point before that
+   (when it came off the hook; the escape comes ~0.2 s later). Leaving the ball alone is not a fall:
+   pushed toward the wall the ring slides along the wire out of it and stays hooked. "Held" means no
+   fall up to ``max_force``.
 
 Directions (world frame, from the hook's pose: it protrudes along its tool frame's +x):
-``away`` (off the wall, along the hook), ``toward`` (into the wall), ``side+``/``side-`` (along the
-wall, the hook frame's ±y), ``down`` and ``up``. The hook's threshold is the minimum over directions.
+``away`` (off the wall, along the hook), ``toward`` (into the wall), ``left``/``right`` (along the
+wall, seen facing it; ``right`` = the hook frame's +y), ``down`` and ``up``, and the four horizontal ones tilted 45° upward
+(``away_up`` …): a ring threaded on a wire comes off only by rising over the hook's tip or bend, which a
+purely horizontal push at the centre of mass (below the ring) barely does. The hook's threshold is the
+minimum over directions.
 """
 from __future__ import annotations
 
@@ -38,7 +45,7 @@ from ..geometry.registry import load_object, load_tool
 from ..tasks.spec import load_task
 
 TASK = "ScissorsHanging"
-DIRECTION_NAMES = ("away", "toward", "side+", "side-", "down", "up")
+DIRECTION_NAMES = ("away", "toward", "left", "right", "down", "up", "away_up", "toward_up", "left_up", "right_up")
 PAPER_THRESHOLDS_N = {"coat_hook": "≈ 18 N (falls)", "slatwall_hook": "≈ 30 N (falls)",
                       "treble_hook": "holds up to 40 N"}
 
@@ -48,7 +55,8 @@ class ThresholdConfig:
     settle: float = 2.0         # s of free hanging before the ramp
     max_force: float = 50.0     # N at the end of the ramp
     ramp: float = 5.0           # s from 0 to max_force
-    tries: int = 5              # keyframe seeds tried per hook until one hangs
+    hold: float = 1.0           # s at max_force after the ramp (a pair coming off at the end may fall)
+    tries: int = 10             # keyframe seeds tried per hook until one hangs
 
 
 def hook_directions(hook_pose: np.ndarray) -> dict[str, np.ndarray]:
@@ -57,9 +65,13 @@ def hook_directions(hook_pose: np.ndarray) -> dict[str, np.ndarray]:
     x = hook_pose[:3, 0].copy()
     x[2] = 0.0
     x /= np.linalg.norm(x)
+    # Facing the wall (looking against the hook's +x), "right" is the hook frame's +y.
     y = np.cross([0.0, 0.0, 1.0], x)
     z = np.array([0.0, 0.0, 1.0])
-    return {"away": x, "toward": -x, "side+": y, "side-": -y, "down": -z, "up": z}
+    out = {"away": x, "toward": -x, "left": -y, "right": y, "down": -z, "up": z}
+    for name in ("away", "toward", "left", "right"):
+        out[name + "_up"] = (out[name] + z) / np.sqrt(2.0)
+    return out
 
 
 class HangingTest:
@@ -111,15 +123,20 @@ class HangingTest:
 
     def push(self, obj_state: np.ndarray, direction: np.ndarray, recorder=None, name: str = "") -> dict:
         """Hang at ``obj_state``, then ramp a force along ``direction`` (unit, world) until the scissors
-        fall. Returns {fell, force_N (at the fall, or None), time_s, max_ring_distance_m}."""
+        fall. Returns {hung, fell, force_N (the fall force, None if held), escape_force_N, time_s,
+        max_ring_distance_m, left_capture (ring A left the capture radius at some point)}."""
         env, cfg = self.env, self.cfg
         h = self.hang(obj_state)
+        out = {"hung": h["hung"], "fell": None, "force_N": None, "escape_force_N": None, "time_s": None,
+               "max_ring_distance_m": h["ring_distance_m"], "left_capture": False}
         if not h["hung"]:
-            return {"fell": None, "force_N": None, "time_s": None, "hung": False, "max_ring_distance_m": h["ring_distance_m"]}
+            return out
         d = np.asarray(direction, float) / np.linalg.norm(direction)
-        n = int(round(cfg.ramp / self.dt))
+        n_ramp = int(round(cfg.ramp / self.dt))
+        n_hold = int(round(cfg.hold / self.dt))
         rate = cfg.max_force / cfg.ramp
-        ring_max = 0.0
+        capture = self.env.capture_radius
+        ring_max, inside, leave_force = 0.0, True, None
         rec = recorder
         if rec is not None:
             rec.body("object", self.obj)
@@ -127,9 +144,11 @@ class HangingTest:
             for fname, fb, pose in env.fixture_bodies():
                 v, f = fb.mesh(pose[None])
                 rec.static_mesh(fname, v, f)
-        for j in range(n + 1):
+        out["fell"] = False
+        for j in range(n_ramp + n_hold + 1):
             t = j * self.dt
-            f = rate * t * d
+            mag = min(rate * t, cfg.max_force)
+            f = mag * d
             lp = env.object_link_poses()
             coms = self.obj.world_coms(lp[None])[0]
             for i, w in enumerate(self._share):
@@ -137,20 +156,29 @@ class HangingTest:
             if rec is not None:
                 rec.poses("object", self.obj, lp, j, sim_time=t)
                 rec.force("disturbance", self.obj.com(lp[None])[0], f, j)
-                rec.scalar("disturbance/force_norm", float(np.linalg.norm(f)), j)
+                rec.scalar("disturbance/force_norm", float(mag), j)
             env.step_physics()
             ring, escaped = self._state()
             ring_max = max(ring_max, ring)
             if rec is not None:
                 rec.scalar("object/ring_distance", ring, j)
-            if ring > self.env.capture_radius or escaped:
-                env.clear_object_forces()
+            # The ring may slide along the wire out of the capture radius and stay on the hook (pushed
+            # toward the wall, lifted inside the ring's hole): leaving the radius is when it came off
+            # only if the pair then escapes the hook's region (drops under it or moves away).
+            if inside and ring > capture:
+                leave_force, inside = mag, False
+                out["left_capture"] = True
+            elif ring <= capture:
+                inside = True
+            if escaped:
+                out.update(fell=True, force_N=float(leave_force if leave_force is not None else mag),
+                           escape_force_N=float(mag), time_s=float(t))
                 if rec is not None:
-                    rec.event("object_escaped", f"fell at {rate * t:.1f} N", step=j, force_N=rate * t)
-                return {"fell": True, "force_N": float(rate * t), "time_s": float(t), "hung": True,
-                        "max_ring_distance_m": ring_max}
+                    rec.event("object_escaped", f"fell at {out['force_N']:.1f} N ({name})", step=j, **out)
+                break
         env.clear_object_forces()
-        return {"fell": False, "force_N": None, "time_s": None, "hung": True, "max_ring_distance_m": ring_max}
+        out["max_ring_distance_m"] = ring_max
+        return out
 
 
 def find_hanging_keyframe(hook: str, method: str, seed: int, *, budget_scale: float = 1.0,

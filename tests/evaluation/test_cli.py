@@ -1,0 +1,83 @@
+"""`tooluse-eval`: user errors are clear (exit 2, no traceback); a reduced run writes the report; and
+(slow, needs the learned models) MEE's plan is more robust than NoRob's on FishScooping."""
+import json
+
+import pytest
+
+from maniskill_tooluse.evaluation.cli import main
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--task", "Juggling"], "unknown task 'Juggling'; allowed: FishScooping, ScissorsHanging, TapePulling"),
+    (["--task", "TapePulling", "--methods", "mee,vibes"], "unknown method 'vibes'; allowed: mee, pcc, norob"),
+    (["--task", "TapePulling", "--methods", ","], "--methods needs at least one of mee, pcc, norob"),
+    (["--task", "TapePulling", "--episodes", "0"], "--episodes must be at least 1, got 0"),
+    (["--task", "FishScooping", "--runs", "-1"], "--runs must be 0 or more"),
+    (["--task", "FishScooping", "--budget-scale", "0"], "--budget-scale must be positive"),
+    (["--task", "TapePulling", "--threshold"], "--threshold is the ScissorsHanging test"),
+    (["--task", "TapePulling", "--notes", "/nonexistent/notes.md"], "--notes: no file at"),
+])
+def test_bad_input_is_a_clear_error(argv, message, capsys, tmp_path):
+    assert main(argv + ["--no-progress", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert "Traceback" not in err
+    assert not any(tmp_path.iterdir())               # nothing written
+
+
+def test_missing_models_are_a_clear_error_before_any_work(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("TOOLUSE_MODELS_DIR", str(tmp_path / "no-models"))
+    from maniskill_tooluse.metric import query
+
+    query._cached.cache_clear()
+    assert main(["--task", "FishScooping", "--methods", "mee", "--no-progress", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "no model file at" in err and "--methods norob" in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_argparse_errors_exit_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--task", "TapePulling", "--episodes", "many"])
+    assert e.value.code == 2
+    assert "invalid int value" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_reduced_study_writes_the_report(tmp_path, capsys):
+    out, logs = tmp_path / "reports", tmp_path / "logs"
+    code = main(["--task", "TapePulling", "--methods", "norob", "--runs", "1", "--episodes", "3", "--budget-scale", "0.2",
+                 "--workers", "1", "--out", str(out), "--logs-dir", str(logs), "--record", "1", "--no-progress"])
+    assert code == 0, capsys.readouterr()
+    d = out / "TapePulling"
+    for f in ("README.md", "results.json", "trajectories.png", "deviations.png", "trajectories.npz"):
+        assert (d / f).is_file(), f
+    res = json.loads((d / "results.json").read_text())
+    norob = res["methods"]["norob"]
+    assert len(norob["episodes"]) == 3 and norob["plan"]["undisturbed_repeat_max_deviation_m"] == 0.0
+    assert (logs / "eval-TapePulling-norob-e000.rrd").is_file()
+    text = (d / "README.md").read_text()
+    assert "0.261 ± 0.136" in text and "Where we differ from the paper" in text
+
+
+def _models_missing(task, methods):
+    from maniskill_tooluse.metric.train import model_path
+    from maniskill_tooluse.tasks.spec import load_task
+
+    return [str(model_path(task, t, m)) for m in methods for t in load_task(task).tools if not model_path(task, t, m).exists()]
+
+
+@pytest.mark.slow
+def test_fish_mee_plan_deviates_less_than_norob_with_the_same_forces():
+    missing = _models_missing("FishScooping", ["mee"])
+    if missing:
+        pytest.skip("needs the learned FishScooping MEE models (tooluse-train); missing: " + ", ".join(missing))
+    from maniskill_tooluse.evaluation.study import run_method
+
+    # Reduced budgets, the same scene (plan seed 0) and the same 20 force sequences for both methods.
+    runs = {m: run_method("FishScooping", m, runs=0, episodes=20, seed=0, budget_scale=0.3, workers=2, plan_seed=0)
+            for m in ("mee", "norob")}
+    for m, r in runs.items():
+        assert r.error is None, f"{m}: {r.error}"
+    mee, norob = (runs[m].summary["end_deviation_mean_m"] for m in ("mee", "norob"))
+    assert mee < norob, f"MEE {mee:.3f} m vs NoRob {norob:.3f} m (tools {runs['mee'].plan['tool']}, {runs['norob'].plan['tool']})"
