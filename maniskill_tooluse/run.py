@@ -51,7 +51,7 @@ def _log_plan(rec, plan, spec):
 def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, metric_model=None):
     """Run ``plan`` in the simulator with the recorder attached; returns (result, per-step robustness)."""
     from .execution.sim import SimExecutor
-    from .execution.trajectory import TimedTrajectory
+    from .planning.timed_trajectory import TimedTrajectory
     from .geometry.registry import load_object, load_tool
     from .robustness.problem import EscapeProblem
     from .planning.rollout import states_from_poses

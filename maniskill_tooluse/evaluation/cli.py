@@ -80,7 +80,8 @@ def main(argv=None) -> int:
                     help="keyframes of the threshold test (auto: mee if its models exist, else norob)")
     ap.add_argument("--out", default="reports", help="reports directory (default reports/; writes <out>/<task>/)")
     ap.add_argument("--logs-dir", default="logs")
-    ap.add_argument("--record", type=int, default=2, help="record this many episodes per method (default 2)")
+    ap.add_argument("--record", type=int, default=2, help="record this many episodes per method (default 2); "
+                                                              "with --threshold: > 0 records every push")
     ap.add_argument("--notes", help="a markdown file appended to 'Where we differ from the paper'")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)

@@ -6,7 +6,7 @@
 import no simulator; ``sim`` and ``reach`` import ManiSkill/SAPIEN, so they are loaded on first use.
 """
 from .base import ExecutionResult, Executor, NotConnectedError, StepCallback
-from .trajectory import EVENTS, FRAMES, TimedTrajectory
+from ..planning.timed_trajectory import EVENTS, FRAMES, TimedTrajectory
 
 
 def __getattr__(name):
@@ -15,7 +15,7 @@ def __getattr__(name):
 
         return SimExecutor
     if name in ("ReachChecker", "arm_kinematics"):
-        from . import reach
+        from ..tasks import reach
 
         return getattr(reach, name)
     raise AttributeError(name)

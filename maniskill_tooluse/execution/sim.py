@@ -30,7 +30,7 @@ from ..tasks.sim_build import pose_matrix
 from ..tasks.spec import load_task
 from .base import ExecutionResult, Executor, StepCallback
 from ..tasks.reach import DEFAULT_TOLERANCE, ReachChecker, rotation_angle
-from .trajectory import TimedTrajectory
+from ..planning.timed_trajectory import TimedTrajectory
 
 CONTROLS = ("robot", "direct")
 PATH_IK_PROX = 1e-6

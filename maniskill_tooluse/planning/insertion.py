@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..execution.trajectory import TimedTrajectory
+from .timed_trajectory import TimedTrajectory
 from ..geometry.transforms import euler_to_quat, invert, make_pose
 from ..robustness.bottleneck import BottleneckSearch
 from ..robustness.collision import CollisionChecker

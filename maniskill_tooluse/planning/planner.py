@@ -321,7 +321,7 @@ class Planner:
             return opt.run(progress=self.progress), start
 
     def plan(self) -> Plan:
-        from ..execution.trajectory import TimedTrajectory
+        from .timed_trajectory import TimedTrajectory
 
         t0 = time.perf_counter()
         env = self.scene(self.tools[0])

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from maniskill_tooluse.evaluation.episodes import DisturbedEpisodes, plan_step_schedule
-from maniskill_tooluse.execution.trajectory import TimedTrajectory
+from maniskill_tooluse.planning.timed_trajectory import TimedTrajectory
 from maniskill_tooluse.tasks.spec import load_task
 
 G = 9.81

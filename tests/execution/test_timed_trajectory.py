@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from maniskill_tooluse.execution.trajectory import TimedTrajectory, slerp
+from maniskill_tooluse.planning.timed_trajectory import TimedTrajectory, slerp
 from maniskill_tooluse.geometry.transforms import make_pose
 from maniskill_tooluse.tasks.spec import load_task
 
