@@ -1,9 +1,10 @@
 """Execution (SPEC §5): one interface for the simulator and the real rig.
 
-:class:`~.trajectory.TimedTrajectory` (what the planner hands over), :class:`~.base.Executor` and
-:class:`~.base.ExecutionResult` (the interface), :class:`~.sim.SimExecutor` (ManiSkill backend) and
-:class:`~.reach.ReachChecker` (the robot reach constraint the planner uses). ``base`` and ``trajectory``
-import no simulator; ``sim`` and ``reach`` import ManiSkill/SAPIEN, so they are loaded on first use.
+:class:`~maniskill_tooluse.planning.timed_trajectory.TimedTrajectory` (what the planner hands over),
+:class:`~.base.Executor` and :class:`~.base.ExecutionResult` (the interface), :class:`~.sim.SimExecutor`
+(ManiSkill backend). The robot reach constraint the planner uses lives with the tasks
+(:class:`maniskill_tooluse.tasks.reach.ReachChecker`). ``base`` imports no simulator; ``sim`` imports
+ManiSkill/SAPIEN, so it is loaded on first use.
 """
 from .base import ExecutionResult, Executor, NotConnectedError, StepCallback
 from ..planning.timed_trajectory import EVENTS, FRAMES, TimedTrajectory
