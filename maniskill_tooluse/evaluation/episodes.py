@@ -171,7 +171,10 @@ class DisturbedEpisodes:
     def reference(self) -> EpisodeResult:
         """The undisturbed execution (computed once)."""
         if self._reference is None:
-            self._reference = self.run(None)
+            ref = self.run(None)
+            if ref.stopped:
+                raise RuntimeError(f"{self.spec.name}: the undisturbed execution of the plan stopped: {ref.reason}")
+            self._reference = ref
         return self._reference
 
     def run(self, episode: int | None, *, force_scale: float = 1.0, recorder=None, label: str = "") -> EpisodeResult:
@@ -249,8 +252,8 @@ class DisturbedEpisodes:
         escaped = bool(self.problem.escaped(st)[0])
         lp = body.fk(result.object_poses[-1], np.asarray(result.object_joints)[-1][None] if body.dof else None)
         out = EpisodeResult(episode, np.asarray(result.times), positions, deviation, schedule, forces, points, comp,
-                            object_poses=np.asarray(result.object_poses), escaped=escaped, final_com=body.com(lp)[0], stopped=result.stopped, reason=result.reason,
-                            wall_seconds=time.perf_counter() - t0,
+                            object_poses=np.asarray(result.object_poses), escaped=escaped, final_com=body.com(lp)[0],
+                            stopped=result.stopped, reason=result.reason, wall_seconds=time.perf_counter() - t0,
                             info={"evaluation": result.info.get("evaluation", {}), "samples": n})
         if rec is not None:
             if escaped:
@@ -298,16 +301,22 @@ class DisturbedEpisodes:
 
 
 def summarize(results: list) -> dict:
-    """Mean ± std (population std, m) of end and mean deviations over episodes, with counts."""
+    """Mean ± std (population std, m) of end and mean deviations over the episodes whose simulation did
+    not diverge (``diverged`` counts the others), with the fraction that lost the object."""
     end = np.array([r.end_deviation for r in results], float)
     mean = np.array([r.mean_deviation for r in results], float)
-    esc = np.array([r.escaped for r in results], bool)
+    ok = np.isfinite(end) & np.isfinite(mean)
+    end, mean = end[ok], mean[ok]
+    esc = np.array([r.escaped for r, good in zip(results, ok) if good], bool)
+
+    def stat(x, f):
+        return float(f(x)) if len(x) else float("nan")
     return {
-        "episodes": len(results),
-        "end_deviation_mean_m": float(end.mean()) if len(end) else float("nan"),
-        "end_deviation_std_m": float(end.std()) if len(end) else float("nan"),
-        "mean_deviation_mean_m": float(mean.mean()) if len(mean) else float("nan"),
-        "mean_deviation_std_m": float(mean.std()) if len(mean) else float("nan"),
-        "escaped_fraction": float(esc.mean()) if len(esc) else float("nan"),
+        "episodes": int(ok.sum()),
+        "end_deviation_mean_m": stat(end, np.mean), "end_deviation_std_m": stat(end, np.std),
+        "mean_deviation_mean_m": stat(mean, np.mean), "mean_deviation_std_m": stat(mean, np.std),
+        "end_deviation_median_m": stat(end, np.median),
+        "escaped_fraction": stat(esc, np.mean),
         "stopped": int(sum(r.stopped for r in results)),
+        "diverged": int((~ok).sum()),
     }

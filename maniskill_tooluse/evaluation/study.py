@@ -36,6 +36,7 @@ class MethodRun:
     summary: dict | None = None
     episodes: list = field(default_factory=list)      # per episode: {episode, end_m, mean_m, escaped, ...}
     error: str | None = None
+    traceback: str | None = None                       # of an unexpected failure (kept in results.json)
     seconds: dict = field(default_factory=dict)
     # for the figures (not in results.json): tracked positions (N, 3) of the reference and each episode,
     # and the tool's poses (4x4) at the start and end of the plan
@@ -45,7 +46,8 @@ class MethodRun:
 
     def to_json(self) -> dict:
         return {"method": self.method, "selection": self.selection, "plan": self.plan, "summary": self.summary,
-                "episodes": self.episodes, "error": self.error, "seconds": self.seconds}
+                "episodes": self.episodes, "error": self.error, "traceback": self.traceback,
+                "seconds": self.seconds}
 
 
 def tool_selection(task: str, method: str, runs: int, seed: int = 0, *, budget_scale: float = 1.0,
@@ -157,12 +159,25 @@ def run_method(task: str, method: str, *, runs: int, episodes: int, seed: int = 
     except PlanningError as e:
         run.error = str(e)
         return run
+    except Exception as e:   # noqa: BLE001 — one method's crash must not lose the other methods' hours
+        import traceback
+
+        run.error = f"planning crashed: {type(e).__name__}: {e}"
+        run.traceback = traceback.format_exc()
+        return run
     run.seconds["plan"] = time.perf_counter() - t0
     if run.selection and run.selection["chosen"] and plan.tool != run.selection["chosen"] and plan_seed is None:
         run.selection["note"] = (f"the plan of seed {s} chose {plan.tool}, its keyframe run chose "
                                  f"{run.selection['chosen']} (keyframe optimization not reproducible?)")
-    return evaluate_plan(run, plan, episodes=episodes, seed=seed, progress=progress, recorder_for=recorder_for,
-                         desc=f"{method} episodes")
+    try:
+        return evaluate_plan(run, plan, episodes=episodes, seed=seed, progress=progress, recorder_for=recorder_for,
+                             desc=f"{method} episodes")
+    except Exception as e:   # noqa: BLE001 — as above
+        import traceback
+
+        run.error = f"evaluation crashed: {type(e).__name__}: {e}"
+        run.traceback = traceback.format_exc()
+        return run
 
 
 def run_per_tool(task: str, *, episodes: int, seed: int = 0, budget_scale: float = 1.0, workers: int = 1,

@@ -57,6 +57,10 @@ class TrajectoryPlan:
     obj_roots: np.ndarray | None = None                # (S+1, 4, 4) along the best rollout
 
 
+DIVERGED_COST = 1e6
+"""Cost of a candidate whose rollout diverged (worse than any real one)."""
+
+
 class TrajectoryOptimizer:
     """VP-STO on Eq. (4); ``robustness(tool_values (N, k), obj_states (N, d)) -> Q̊ (N,)`` or None."""
 
@@ -84,14 +88,23 @@ class TrajectoryOptimizer:
             terms["key_tool"] = np.linalg.norm((traj.q[:, k] - s.keyframe_tool) / s.scale, axis=1)
         if s.keyframe_obj is not None:
             terms["key_obj"] = np.linalg.norm(r.obj_roots[:, k, :3, 3] - s.keyframe_obj, axis=1)
+        # A rollout whose physics diverged (non-finite object state; seen in FishScooping at 250 Hz, ~1 in
+        # 30 candidates now and then) is not queried and scores DIVERGED_COST.
+        finite = (np.isfinite(r.obj_roots).reshape(p, -1).all(axis=1)
+                  & np.isfinite(r.obj_joints).reshape(p, -1).all(axis=1))
         q_path = np.zeros((p, s.steps + 1))
         if self.robustness is not None and s.beta:
             states = states_from_poses(self.space, r.obj_roots, r.obj_joints)          # (P, S+1, d)
             tv = self.tool_values_of(traj.q.reshape(-1, traj.q.shape[-1]))
-            q_path = np.asarray(self.robustness(tv, states.reshape(-1, states.shape[-1])), float).reshape(p, -1)
+            rows = np.repeat(finite, s.steps + 1)
+            q = np.zeros(len(rows))
+            if rows.any():
+                q[rows] = np.asarray(self.robustness(tv[rows], states.reshape(-1, states.shape[-1])[rows]), float)
+            q_path = q.reshape(p, -1)
         terms["robustness"] = q_path.sum(axis=1)
         cost = s.w_goal * terms["goal"] - s.beta * terms["robustness"]
         cost = cost + s.w_key_tool * terms.get("key_tool", 0.0) + s.w_key_obj * terms.get("key_obj", 0.0)
+        cost = np.where(finite & np.isfinite(cost), cost, DIVERGED_COST)
         return cost, terms, r, q_path
 
     def run(self, progress: bool = False, callback=None) -> TrajectoryPlan:

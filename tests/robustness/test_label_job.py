@@ -20,7 +20,7 @@ pcc: {tol: 0.5 mm}
 sampling: {max_draws: 5000}
 tasks: {}
 """
-TASK, TOOL, N = "TapePulling", "umbrella", 30
+TASK, TOOL, N = "TapePulling", "umbrella", 60
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def _wait_rows(path: Path, at_least: int, proc, timeout=120):
                 pass
         if proc.poll() is not None:
             raise AssertionError(f"labeller ended early: {proc.communicate()}")
-        time.sleep(0.2)
+        time.sleep(0.02)
     raise AssertionError("no rows saved in time")
 
 
@@ -82,13 +82,13 @@ def test_sigint_then_resume_reproduces_the_rows(reference, tiny_config, tmp_path
     path = tmp_path / TASK / TOOL / "mee.parquet"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = _cli(_args(tmp_path, tiny_config), env=env)
-    _wait_rows(path, 2, proc)
+    _wait_rows(path, 1, proc)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "--resume" in err
     saved = pq.read_table(path).num_rows
-    assert 2 <= saved < N
+    assert 1 <= saved < N
     assert label_main(_args(tmp_path, tiny_config, "--resume")) == 0
     table, _ = read_dataset(path)
     assert rows_without_timing(table) == rows_without_timing(reference[0])
