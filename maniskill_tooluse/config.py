@@ -208,3 +208,17 @@ def load_named(kind: str, name: str) -> ConfigNode:
         singular = kind[:-1] if kind.endswith("s") else kind
         raise KeyError(f"unknown {singular} {name!r}; allowed: {', '.join(names) or '(none)'}")
     return load_yaml(config_dir() / kind / f"{name}.yaml")
+
+
+#: Exceptions that mean "the user asked for something wrong" (unknown names, bad values, missing files):
+#: command-line tools print them in one line and exit with code 2, without a traceback.
+USER_ERRORS = (KeyError, ValueError, ConfigError, FileNotFoundError, FileExistsError)
+
+
+def user_error(prog: str, exc: BaseException) -> int:
+    """Print ``<prog>: error: <message>`` to stderr and return the exit code 2."""
+    import sys
+
+    msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+    print(f"{prog}: error: {msg}", file=sys.stderr)
+    return 2

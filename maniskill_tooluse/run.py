@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from .config import ConfigError
+from .config import USER_ERRORS, user_error
 
 BACKENDS = ("sim", "xarm")
 
@@ -192,10 +192,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted", file=sys.stderr)
         return 130
-    except (KeyError, ValueError, ConfigError, FileNotFoundError, PlanningError) as e:
-        msg = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
-        print(f"tooluse-run: error: {msg}", file=sys.stderr)
-        return 2
+    except (*USER_ERRORS, PlanningError) as e:
+        return user_error("tooluse-run", e)
 
 
 if __name__ == "__main__":

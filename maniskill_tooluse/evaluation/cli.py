@@ -23,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..config import ConfigError
+from ..config import USER_ERRORS, user_error
 
 
 def _methods(text: str) -> list[str]:
@@ -127,10 +127,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted", file=sys.stderr)
         return 130
-    except (KeyError, ValueError, ConfigError, FileNotFoundError) as e:
-        msg = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
-        print(f"tooluse-eval: error: {msg}", file=sys.stderr)
-        return 2
+    except USER_ERRORS as e:
+        return user_error("tooluse-eval", e)
 
 
 def _study(spec, methods, runs, args, opts, machine, t0, out_dir, notes, progress) -> int:

@@ -286,12 +286,12 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
                 arrays[f"{group}_{k}_paths"] = _stack_padded(r.paths)
                 arrays[f"{group}_{k}_tool_poses"] = r.tool_poses
     np.savez_compressed(out_dir / "trajectories.npz", **arrays)
-    figs = {"trajectories": plot_paths(runs, task, out_dir / "trajectories.png",
-                                       f"{task}: object paths under random forces (red), undisturbed (black)\ntool at the plan's start (light) and end (dark), top view"),
-            "deviations": plot_deviations(runs, task, out_dir / "deviations.png")}
+    plot_paths(runs, task, out_dir / "trajectories.png",
+               f"{task}: object paths under random forces (red), undisturbed (black)\ntool at the plan's start (light) and end (dark), top view")
+    plot_deviations(runs, task, out_dir / "deviations.png")
     if per_tool:
-        figs["tools"] = plot_paths(per_tool, task, out_dir / "tools.png",
-                                   f"{task}: MEE plan per tool (reach ignored)\nobject paths under random forces (red), undisturbed (black)")
+        plot_paths(per_tool, task, out_dir / "tools.png",
+                   f"{task}: MEE plan per tool (reach ignored)\nobject paths under random forces (red), undisturbed (black)")
 
     spec = load_task(task)
     paper = PAPER_DEVIATION_M.get(task, {})

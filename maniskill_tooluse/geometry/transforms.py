@@ -124,3 +124,22 @@ def invert(t: np.ndarray) -> np.ndarray:
 def transform_points(t: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """Apply poses (..., 4, 4) to points (..., N, 3)."""
     return np.einsum("...ij,...nj->...ni", t[..., :3, :3], pts) + t[..., None, :3, 3]
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Row-wise slerp between unit quaternions q0 (n, 4) and q1 (n, 4) (wxyz; either may be one (4,)
+    broadcast to every row) at fractions s (n,), taking the short way round."""
+    s = np.asarray(s, dtype=float).reshape(-1)
+    q0 = np.broadcast_to(np.asarray(q0, dtype=float), (len(s), 4))
+    q1 = np.broadcast_to(np.asarray(q1, dtype=float), (len(s), 4)).copy()
+    d = np.einsum("ij,ij->i", q0, q1)
+    q1[d < 0] *= -1.0
+    d = np.abs(d)
+    th = np.arccos(np.clip(d, -1.0, 1.0))
+    sin = np.sin(th)
+    near = sin < 1e-6
+    # nearly parallel: normalized lerp (the slerp weights are 0/0 there)
+    w0 = np.where(near, 1.0 - s, np.sin((1.0 - s) * th) / np.where(near, 1.0, sin))
+    w1 = np.where(near, s, np.sin(s * th) / np.where(near, 1.0, sin))
+    q = w0[:, None] * q0 + w1[:, None] * q1
+    return q / np.linalg.norm(q, axis=1, keepdims=True)

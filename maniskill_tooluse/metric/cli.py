@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..config import ConfigError
+from ..config import USER_ERRORS, user_error
 
 
 def main(argv=None) -> int:
@@ -55,10 +55,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted", file=sys.stderr)
         return 130
-    except (KeyError, ValueError, ConfigError, FileNotFoundError) as e:
-        msg = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
-        print(f"tooluse-train: error: {msg}", file=sys.stderr)
-        return 2
+    except USER_ERRORS as e:
+        return user_error("tooluse-train", e)
 
 
 if __name__ == "__main__":

@@ -17,32 +17,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..geometry.transforms import make_pose, matrix_to_quat
+from ..geometry.transforms import make_pose, matrix_to_quat, slerp
 
 FRAMES = ("tool", "tcp")
 EVENTS = ("suction_on", "suction_off")
 
 _ROT_TOL = 1e-4
 """Largest |RᵀR − I| entry accepted for a pose's rotation block (float32 round trips stay far below)."""
-
-
-def slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Row-wise slerp between unit quaternions q0 (n, 4) and q1 (n, 4) (wxyz) at fractions s (n,),
-    taking the short way round."""
-    q0 = np.asarray(q0, dtype=float)
-    q1 = np.asarray(q1, dtype=float).copy()
-    s = np.asarray(s, dtype=float)
-    d = np.einsum("ij,ij->i", q0, q1)
-    q1[d < 0] *= -1.0
-    d = np.abs(d)
-    th = np.arccos(np.clip(d, -1.0, 1.0))
-    sin = np.sin(th)
-    near = sin < 1e-6
-    # nearly parallel: normalized lerp (the slerp weights are 0/0 there)
-    w0 = np.where(near, 1.0 - s, np.sin((1.0 - s) * th) / np.where(near, 1.0, sin))
-    w1 = np.where(near, s, np.sin(s * th) / np.where(near, 1.0, sin))
-    q = w0[:, None] * q0 + w1[:, None] * q1
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 @dataclass

@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 
-from ..config import ConfigError
+from ..config import USER_ERRORS, user_error
 from .labels import METRICS
 
 
@@ -103,10 +103,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted: every finished label is saved; rerun with --resume to continue", file=sys.stderr)
         return 130
-    except (KeyError, ValueError, ConfigError, FileExistsError, RuntimeError) as e:
-        msg = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
-        print(f"tooluse-label: error: {msg}", file=sys.stderr)
-        return 2
+    except (*USER_ERRORS, RuntimeError) as e:
+        return user_error("tooluse-label", e)
 
 
 if __name__ == "__main__":

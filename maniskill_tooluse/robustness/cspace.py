@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..geometry.pieces import Body
-from ..geometry.transforms import make_pose, matrix_to_quat, quat_to_matrix
+from ..geometry.transforms import make_pose, matrix_to_quat, quat_to_matrix, slerp
 from . import collision as _collision  # noqa: F401  (sets numba's on-disk cache directory first)
 
 BASES = ("r3", "se2", "se3")
@@ -139,20 +139,6 @@ def _fk_parallel(states, base, z_fixed, n_root, parents, origins, coms, masses, 
 def _fk_serial(states, base, z_fixed, n_root, parents, origins, coms, masses, poses, com):
     for b in range(states.shape[0]):
         _fk_one(b, states, base, z_fixed, n_root, parents, origins, coms, masses, poses, com)
-
-
-def _quat_slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Batched slerp between unit quaternions (B, 4) at fractions t (B,)."""
-    dot = np.einsum("ij,ij->i", q0, q1)
-    q1 = np.where(dot[:, None] < 0, -q1, q1)
-    dot = np.abs(dot).clip(-1.0, 1.0)
-    theta = np.arccos(dot)
-    s = np.sin(theta)
-    small = s < 1e-6
-    w0 = np.where(small, 1 - t, np.sin((1 - t) * theta) / np.where(small, 1, s))
-    w1 = np.where(small, t, np.sin(t * theta) / np.where(small, 1, s))
-    q = w0[:, None] * q0 + w1[:, None] * q1
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 def random_quaternions(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -326,7 +312,7 @@ class ObjectCSpace:
             d = (b[:, 2] - a[:, 2] + np.pi) % (2 * np.pi) - np.pi
             out[:, 2] = a[:, 2] + d * t
         elif self.base == "se3":
-            out[:, 3:7] = _quat_slerp(a[:, 3:7], b[:, 3:7], t)
+            out[:, 3:7] = slerp(a[:, 3:7], b[:, 3:7], t)
         return out
 
     # --- sampling ---------------------------------------------------------------------------

@@ -46,7 +46,7 @@ from mani_skill.utils.structs.types import SimConfig
 from ..config import ConfigError, ConfigNode
 from ..geometry.pieces import Body, Link, box
 from ..geometry.sapien_shapes import to_sapien_pose
-from ..geometry.transforms import invert, make_pose, matrix_to_quat, transform_points
+from ..geometry.transforms import invert, make_pose, matrix_to_quat, slerp, transform_points
 from . import sim_build
 from .energy import EnergyField
 from .sim_build import BuiltBody, pose_matrix
@@ -58,18 +58,6 @@ TOOL_CONTROLS = ("robot", "direct")
 def pose7(t: np.ndarray) -> np.ndarray:
     """(7,) position + wxyz quaternion of a 4x4 pose."""
     return np.concatenate([t[:3, 3], matrix_to_quat(t[:3, :3])])
-
-
-def _slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Quaternions (n, 4) between unit quaternions q0 and q1 (wxyz) at fractions s (n,)."""
-    d = float(np.dot(q0, q1))
-    if d < 0:
-        q1, d = -q1, -d
-    if d > 0.9995:
-        q = q0[None] + s[:, None] * (q1 - q0)[None]
-        return q / np.linalg.norm(q, axis=1, keepdims=True)
-    th = np.arccos(d)
-    return (np.sin((1 - s) * th)[:, None] * q0 + np.sin(s * th)[:, None] * q1) / np.sin(th)
 
 
 def _pose_values(pose: np.ndarray, names) -> np.ndarray:
@@ -474,7 +462,7 @@ class ToolUseEnv(BaseEnv):
         start = self._driven_target if self._driven_target is not None else self._driven.root_pose()
         s = np.arange(1, n + 1) / n
         p = start[:3, 3][None] + s[:, None] * (pose[:3, 3] - start[:3, 3])[None]
-        q = _slerp(matrix_to_quat(start[:3, :3]), matrix_to_quat(pose[:3, :3]), s)
+        q = slerp(matrix_to_quat(start[:3, :3]), matrix_to_quat(pose[:3, :3]), s)
         self._plan = deque(sapien.Pose(p=pi.astype(np.float32), q=qi.astype(np.float32)) for pi, qi in zip(p, q))
         self._driven_target = np.asarray(pose, dtype=float).copy()
 

@@ -16,7 +16,6 @@ def pull(task: str, steps: int, dt: float, dx: float = -0.05) -> TimedTrajectory
     """The tool from the task's nominal configuration moved by ``dx`` along x, ``steps`` plan steps of
     ``dt`` seconds (like a plan: steps + 1 samples)."""
     spec = load_task(task)
-    q0 = np.array([v.low + 0.0 for v in spec.tool_space.variables])
     names = spec.tool_space.names
     nominal = spec.tool_space.nominal
     q0 = np.array([{"x": nominal[0, 3], "y": nominal[1, 3], "z": nominal[2, 3]}.get(n, 0.0) for n in names])

@@ -75,7 +75,6 @@ def test_the_ramp_pushes_through_the_centre_of_mass(hung):
     if r["fell"]:
         assert 0 < r["force_N"] <= cfg.max_force
         assert r["escape_force_N"] >= r["force_N"]
-        root, _ = env.object_state()
         com = env.object_com()
         far = np.linalg.norm(com[:2] - env.hook_work_point()[:2]) > 0.30
         low = com[2] < test.problem.tool_low[2] - 0.12
