@@ -93,6 +93,12 @@ def _draw_fixtures_top(ax, task: str):
         ax.add_patch(_rect(c[0] - h[0], c[1] - h[1], 2 * h[0], 2 * h[1]))
 
 
+def _table_rect(x, y, w, h):
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((x, y), w, h, facecolor="none", edgecolor="0.6", ls="--", lw=0.8, zorder=0)
+
+
 def _rect(x, y, w, h):
     from matplotlib.patches import Rectangle
 
@@ -105,13 +111,20 @@ def plot_paths(runs: dict, task: str, path: Path, title: str) -> Path | None:
     if not ok:
         return None
     plt = _plt()
-    # limits first: the figure's height follows the panels' aspect ratio
+    # limits first: the figure's height follows the panels' aspect ratio. The view ends 10 cm beyond
+    # the table: an object pushed off the table goes on sliding on the floor, metres away.
+    table = load_task(task).section("scene").node("table")
+    (tx0, tx1), (ty0, ty1) = table.range("x"), table.range("y")
+    table_lo, table_hi = np.array([tx0, ty0]) - 0.1, np.array([tx1, ty1]) + 0.1
     limits = {}
     for key, r in ok.items():
         body = load_tool(r.plan["tool"])
         tool_xy = np.concatenate([body.mesh(body.fk(p)[0])[0][:, :2] for p in r.tool_poses])
         allp = np.concatenate([r.reference] + list(r.paths))[:, :2]
-        limits[key] = (np.minimum(allp.min(0), tool_xy.min(0)) - 0.03, np.maximum(allp.max(0), tool_xy.max(0)) + 0.03)
+        allp = allp[np.isfinite(allp).all(axis=1)]
+        lo = np.maximum(np.minimum(allp.min(0), tool_xy.min(0)), table_lo)
+        hi = np.minimum(np.maximum(allp.max(0), tool_xy.max(0)), table_hi)
+        limits[key] = (lo - 0.03, hi + 0.03)
     aspect = max((hi[1] - lo[1]) / (hi[0] - lo[0]) for lo, hi in limits.values())
     w = 4.6
     fig, axes = plt.subplots(1, len(ok), figsize=(w * len(ok), float(np.clip(w * aspect, 2.2, 7.0)) + 1.3), squeeze=False)
@@ -129,10 +142,12 @@ def plot_paths(runs: dict, task: str, path: Path, title: str) -> Path | None:
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
+        ax.add_patch(_table_rect(tx0, ty0, tx1 - tx0, ty1 - ty0))
         s = r.summary
-        name = LABEL.get(key, key)
-        ax.set_title(f"{name}: {r.plan['tool']}\nend deviation {s['end_deviation_mean_m']:.3f} ± "
-                     f"{s['end_deviation_std_m']:.3f} m ({s['episodes']} ep.)", fontsize=9)
+        name = LABEL.get(key, key) + (f": {r.plan['tool']}" if key != r.plan["tool"] else "")
+        off = sum(1 for p in r.paths if not ((p[:, :2] >= table_lo) & (p[:, :2] <= table_hi)).all())
+        ax.set_title(f"{name}\nend deviation {s['end_deviation_mean_m']:.3f} ± {s['end_deviation_std_m']:.3f} m "
+                     f"({s['episodes']} ep." + (f"; {off} leave the view" if off else "") + ")", fontsize=9)
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.grid(alpha=0.2)
