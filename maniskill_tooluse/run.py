@@ -94,10 +94,6 @@ def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, me
         rec.poses("tool", tool_body, state["tool_pose"][None], k)
         tv = env.tool_config() if spec.tool_space.names else np.zeros(0)
         st = states_from_poses(space, state["object_pose"][None], np.asarray(state["object_joints"])[None])
-        if metric_model is not None:
-            q = float(metric_model(tv[None] if len(tv) else np.zeros((1, 0)), st).unified[0])
-            robustness.append(q)
-            rec.scalar("robustness/unified", q, k)
         problem.set_tool(tv)
         esc = bool(problem.escaped(st)[0])
         com = obj_body.com(lp[None])[0]
@@ -106,6 +102,11 @@ def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, me
         # free object that has been in the tool's region. The scalar latches at 1 from the escape on.
         carried = bool(state.get("suction"))
         held = (held or not esc) and not carried
+        # Robustness of the object while the tool holds it (not while carried, not before it got there).
+        if metric_model is not None and held and escaped_at is None:
+            q = float(metric_model(tv[None] if len(tv) else np.zeros((1, 0)), st).unified[0])
+            robustness.append((k, q))
+            rec.scalar("robustness/unified", q, k)
         if esc and held and escaped_at is None:
             escaped_at = k
             rec.event("object_escaped", step=k, reason="left the tool's escape region")
@@ -119,7 +120,7 @@ def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, me
     result = ex.execute(traj, on_step=on_step)
     rec.trajectory("executed/commanded_frame", np.asarray(result.achieved)[:, :3, 3])
     ex.close()
-    return result, np.array(robustness), escaped_at
+    return result, np.array(robustness).reshape(-1, 2), escaped_at
 
 
 def main(argv=None) -> int:
@@ -182,8 +183,9 @@ def main(argv=None) -> int:
         print(f"plan        {len(plan.timed.times)} samples, {plan.timed.duration:.2f} s")
         print(f"success     {success}" + (f"  (stopped: {result.reason})" if result.stopped else ""))
         if len(q):
-            i = int(np.argmin(q))
-            print(f"robustness  min {q[i]:.4g} at step {i}, mean {q.mean():.4g}")
+            i = int(np.argmin(q[:, 1]))
+            print(f"robustness  min {q[i, 1]:.4g} at step {int(q[i, 0])}, mean {q[:, 1].mean():.4g} "
+                  f"(while the tool holds the object)")
         if escaped_at is not None:
             print(f"escaped     at step {escaped_at}")
         print("wall time   " + ", ".join(f"{k} {v:.1f} s" for k, v in plan.timings.items()) + f", total {wall:.1f} s")

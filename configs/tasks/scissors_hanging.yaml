@@ -67,10 +67,12 @@ scene:
       yaw: [-180 deg, 180 deg]
 
 goal:
-  capture_radius: 3 cm     # success: ring A's centre within this of the hook's work point,
-  max_ring_speed: 0.1 m/s  # moving slower than this (a swinging pair rolls its ring on the wire; a
-                           # sliding or falling one moves faster), the suction released, and
-  min_height: 15 cm        # the scissors' centre of mass this high above the table
+  # success: the suction released, the scissors touching the hook (any prong), ring A moving slower than
+  # max_ring_speed (a swinging pair rolls its ring on the wire; a sliding or falling one moves faster),
+  # and their centre of mass at least min_height above the table
+  max_ring_speed: 0.1 m/s
+  min_height: 15 cm
+  capture_radius: 3 cm     # reported: ring A's centre within this of the hook's work point
   rest: {speed: 0.02 m/s, angular_speed: 0.3 rad/s}   # "at_rest" (reported): every link slower
 
 # Planner (paper §V; budgets from §VI-C). The hooks are fixed: the keyframe is the scissors' release

@@ -94,7 +94,11 @@ class RobustnessModel:
     def predict_features(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         xn = (np.asarray(x, np.float32) - self.x_mean) / self.x_std
         logit, v = self.folded(xn)
-        return 1.0 / (1.0 + np.exp(-logit)), v * self.v_std + self.v_mean
+        v = v * self.v_std + self.v_mean
+        # The labels' ranges hold by definition (Q_mee >= 0; Q_pcc = -ε_min <= 0): a network
+        # extrapolating past them (far outside its training region) is clamped back.
+        v = np.maximum(v, 0.0) if self.metric == "mee" else np.minimum(v, 0.0)
+        return 1.0 / (1.0 + np.exp(-logit)), v
 
     def unified(self, status: np.ndarray, value: np.ndarray) -> np.ndarray:
         u = self.unified_cfg

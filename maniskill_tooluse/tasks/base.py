@@ -501,6 +501,20 @@ class ToolUseEnv(BaseEnv):
         """(3,) world centre of mass of the object (from the Body's link centres of mass)."""
         return self.object_body.com(self.object_link_poses()[None])[0]
 
+    def object_touches(self, *components) -> list[bool]:
+        """For each PhysX body component given, whether the object touches it (a contact point with
+        separation below 1 mm), from the scene's current contacts."""
+        obj = set(self.obj.links)
+        out = [False] * len(components)
+        for c in self.scene.px.get_contacts():
+            b0, b1 = c.bodies
+            other = b1 if b0 in obj else b0 if b1 in obj else None
+            if other is None or not any(p.separation < 1e-3 for p in c.points):
+                continue
+            for i, comp in enumerate(components):
+                out[i] |= other is comp
+        return out
+
     def apply_object_force(self, force, point, duration: float, link: int = 0) -> None:
         """Push the object with ``force`` (3,) N (world frame, fixed direction) acting at ``point`` (3,)
         (world, at the time of the call; the point then moves with the link) on link ``link``, for

@@ -54,23 +54,9 @@ class FishScoopingEnv(ToolUseEnv):
     def _sample_object_start(self, rng):
         return self._table_start(self.object_start, self._rest_height(), rng), np.zeros(self.object_body.dof)
 
-    def _contacts(self) -> tuple[bool, bool]:
-        """(fish touches the tool, fish touches the table)."""
-        fish = set(self.obj.links)
-        tool, table = self.tool.root, self.table._bodies[0]
-        on_tool = on_table = False
-        for c in self.scene.px.get_contacts():
-            b0, b1 = c.bodies
-            other = b1 if b0 in fish else b0 if b1 in fish else None
-            if other is None or not any(p.separation < 1e-3 for p in c.points):
-                continue
-            on_tool |= other is tool
-            on_table |= other is table
-        return on_tool, on_table
-
     def _evaluate(self):
         com = self.object_com()
-        on_tool, on_table = self._contacts()
+        on_tool, on_table = self.object_touches(self.tool.root, self.table._bodies[0])
         lifted = com[2] >= self.lift_height
         return dict(
             success=bool(lifted and on_tool and not on_table),

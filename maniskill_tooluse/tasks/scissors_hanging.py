@@ -38,10 +38,11 @@ class ScissorsHangingEnv(ToolUseEnv):
     - robot mode: the arm's rest joint angles get Gaussian noise of ``robot_init_qpos_noise`` rad
 
     **Success Conditions:**
-    - the suction is off, ring A's centre is within ``goal.capture_radius`` of the hook's work point and
-      moves slower than ``goal.max_ring_speed`` (hanging, maybe still swinging, not sliding off), and the
-      scissors' centre of mass is at least ``goal.min_height`` above the table. ``at_rest`` reports
-      separately whether every link is slower than ``goal.rest``.
+    - the suction is off, the scissors touch the hook (on any of its prongs), ring A moves slower than
+      ``goal.max_ring_speed`` (hanging, maybe still swinging, not sliding off), and the scissors' centre
+      of mass is at least ``goal.min_height`` above the table. ``ring_at_work_point`` reports whether
+      ring A is within ``goal.capture_radius`` of the hook's work point (the prong the labels sample
+      around); ``at_rest`` whether every link is slower than ``goal.rest``.
 
     Direct control (``tool_control="direct"``): the hook is fixed, so the action moves a free suction
     cup instead: its TCP pose (x, y, z, roll, pitch, yaw; world frame, Rz·Ry·Rx) mapped from [-1, 1] to
@@ -148,13 +149,17 @@ class ScissorsHangingEnv(ToolUseEnv):
         ring_speed = float(np.linalg.norm(lin[0] + np.cross(ang[0], root[:3, 3] - com0)))
         com_z = float(self.object_com()[2])
         held = self.suction.holding
+        on_hook, = self.object_touches(self.tool.root)
         at_rest = (float(np.linalg.norm(lin, axis=1).max()) <= self.rest_speed
                    and float(np.linalg.norm(ang, axis=1).max()) <= self.rest_angular_speed)
         return dict(
-            success=bool(not held and ring_dist <= self.capture_radius and com_z >= self.min_height
-                         and ring_speed <= self.max_ring_speed),
+            # Hanging on the hook — on any of its prongs: released, resting on the hook, above the table,
+            # ring A not sliding or falling.
+            success=bool(not held and on_hook and com_z >= self.min_height and ring_speed <= self.max_ring_speed),
             grasped=bool(held),
+            on_hook=bool(on_hook),
             ring_distance=ring_dist,
+            ring_at_work_point=bool(ring_dist <= self.capture_radius),
             ring_speed=ring_speed,
             com_height=com_z,
             at_rest=bool(at_rest),
