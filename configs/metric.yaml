@@ -4,7 +4,10 @@ training:
   weight_decay: 1.0e-4
   batch_size: 32
   epochs: 200
-  early_stopping_patience: 40     # epochs without a better validation loss (0 = off)
+  early_stopping_patience: 0      # epochs without a better validation loss before stopping (0 = off:
+                                  # at the paper's lr 4e-5 the validation loss is flat for tens of epochs
+                                  # on a few hundred rows, and stopping there keeps an untrained net);
+                                  # the epoch with the best validation loss is kept either way
   split: [0.8, 0.1, 0.1]          # train / validation / test fractions, seeded
   seed: 0
 

@@ -47,20 +47,27 @@ def write_summary(root=None) -> Path:
         "`seconds`, search statistics), provenance (configs, seed, budget, code version) in the file's",
         "metadata. Regenerate with `tooluse-label --all --n 1000 --resume` (then `tooluse-label --summary`).",
         "",
-        "MEE: `caged` is q_c (no escape found within the budget), `value` is Q_mee in mJ (inf when caged).",
-        "PCC: `caged` is q_pc (partially caged), `value` is Q_pcc = -ε_min in mm (NaN when not partially caged).",
+        "MEE: `caged` is q_c (no escape found within the budget), `value` is Q_mee in J (inf when caged).",
+        "PCC: `caged` is q_pc (partially caged), `value` is Q_pcc = -ε_min in m (NaN when not partially caged).",
+        "Most random starts are not held at all (Q_mee = 0), so besides the quartiles of all finite values the",
+        "table gives the share of starts with Q_mee > 0.1 mJ, the quartiles among those and the largest value.",
         "",
-        "| task | tool | MEE rows | q_c = 1 | Q_mee quartiles (mJ) | s/label | PCC rows | q_pc = 1 | Q_pcc quartiles (mm) | s/label |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| task | tool | MEE rows | q_c = 1 | Q_mee quartiles (mJ) | Q_mee > 0 | quartiles of Q_mee > 0 (mJ) | max (mJ) | s/label | PCC rows | q_pc = 1 | Q_pcc quartiles (mm) | s/label |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         cells = [r["task"], r["tool"]]
         for metric, unit, fmt in (("mee", 1e-3, ".1f"), ("pcc", 1e-3, ".2f")):
             m = r.get(metric)
             if m is None:
-                cells += ["0", "—", "—", "—"]
-            else:
-                cells += [str(m["n"]), f"{m['caged']:.0%}", _q(m["values"], unit, fmt), f"{m['seconds']:.2f}"]
+                cells += ["0", "—", "—"] + (["—", "—", "—"] if metric == "mee" else []) + ["—"]
+                continue
+            cells += [str(m["n"]), f"{m['caged']:.0%}", _q(m["values"], unit, fmt)]
+            if metric == "mee":
+                pos = m["values"][m["values"] > 1e-4]
+                share = len(pos) / max(len(m["values"]), 1)
+                cells += [f"{share:.0%}", _q(pos, unit, fmt), f"{pos.max() / unit:.1f}" if len(pos) else "—"]
+            cells.append(f"{m['seconds']:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
     root = Path(root) if root is not None else REPO_ROOT / "data" / "labels"
     root.mkdir(parents=True, exist_ok=True)

@@ -1,5 +1,6 @@
 """With MEE, keyframe optimization picks the paper's tools (issue 5, acceptance 2), on the shipped
-networks, with a reduced budget (10 × 50 + 3 polish iterations instead of 20 × 100 + 5)."""
+networks. The keyframe search is cheap (≈1.5 s a run), so it runs with the paper's budget (20 × 100, plus
+5 polish iterations); only the number of runs is reduced for TapePulling."""
 from collections import Counter
 
 import pytest
@@ -9,13 +10,16 @@ from maniskill_tooluse.planning.planner import Planner
 from maniskill_tooluse.tasks.spec import load_task
 
 
+KEYFRAME_BUDGET = 1.0
+
+
 def have_models(task):
     spec = load_task(task)
     return all(model_path(spec.name, t, "mee").exists() for t in spec.tools)
 
 
 def choices(task, runs, use_reach=True):
-    p = Planner(task, "mee", seed=0, budget_scale=0.5, use_reach=use_reach)
+    p = Planner(task, "mee", seed=0, budget_scale=KEYFRAME_BUDGET, use_reach=use_reach)
     env = p.scene(p.tools[0])
     out = Counter()
     for seed in range(runs):
