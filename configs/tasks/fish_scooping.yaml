@@ -64,7 +64,7 @@ goal:
 planner:
   keyframe:
     object: free           # the fish's configuration in the tool at the keyframe is optimized too
-    anchor: {axes: [x, y], tolerance: 3 cm}   # ... where it lies: scooped against the block, not elsewhere
+    anchor: {axes: [x, y, z], tolerance: [3 cm, 3 cm, 5 cm]}   # ... where it lies: on the table, against the block
     iterations: 20
     popsize: 100
     sigma0: 0.3

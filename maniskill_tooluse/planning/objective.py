@@ -30,7 +30,7 @@ METHODS = ("mee", "pcc", "norob")
 class Anchor:
     axes: tuple[int, ...]
     position: np.ndarray
-    tolerance: float
+    tolerance: np.ndarray | float     # metres, one per axis or one for all
 
 
 class KeyframeObjective:

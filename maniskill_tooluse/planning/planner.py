@@ -31,7 +31,7 @@ class KeyframeConfig:
     polish: int
     margin: float
     anchor_axes: tuple = ()
-    anchor_tolerance: float = 0.0
+    anchor_tolerance: np.ndarray | float = 0.0   # per anchored axis (m)
     fixture_margin: float = -5e-4    # clearance (m) kept from table/block/wall; negative = contact allowed
 
 
@@ -78,6 +78,7 @@ class TrajectoryConfig:
 
 
 GOAL_KINDS = ("root_xy", "com")
+PLAN_REACH_TOLERANCE = (3e-3, 0.03)   # (m, rad) of the reach constraint on keyframes and planned paths
 START_KINDS = ("keyframe", "behind_object")
 
 
@@ -107,7 +108,9 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, "TrajectoryConfig | Inser
     if anchor is not None:
         names = anchor.req("axes", "strs", choices=("x", "y", "z"))
         axes = tuple("xyz".index(a) for a in names)
-        tol = anchor.req("tolerance", float, min=0)
+        raw = anchor.data.get("tolerance")
+        tol = np.array(anchor.req("tolerance", "vec", length=len(axes), min=0) if isinstance(raw, list)
+                       else [anchor.req("tolerance", float, min=0)] * len(axes))
         anchor.done()
     kc = KeyframeConfig(object=k.req("object", str, choices=("fixed", "free")), iterations=k.req("iterations", int, min=1),
                         popsize=k.req("popsize", int, min=4), sigma0=k.req("sigma0", float, min=1e-6),
@@ -181,7 +184,8 @@ def goal_distance(kind: str, target: np.ndarray, obj_body):
 
 class Planner:
     def __init__(self, task: str, method: str = "mee", *, tools: list[str] | None = None, seed: int = 0,
-                 workers: int = 1, progress: bool = False, budget_scale: float = 1.0, models: dict | None = None,
+                 workers: int = 1, progress: bool = False, budget_scale: float = 1.0, keyframe_scale: float = 1.0,
+                 models: dict | None = None,
                  reach: dict | None = None, use_reach: bool = True):
         self.spec = load_task(task)
         if method not in METHODS:
@@ -189,10 +193,12 @@ class Planner:
         self.method, self.seed, self.workers, self.progress = method, seed, workers, progress
         self.tools = [self.spec.check_tool(t) for t in (tools or self.spec.tools)]
         self.kc, self.tc = load_planner_config(self.spec)
-        if budget_scale != 1.0:
-            for c, names in ((self.kc, ("iterations", "popsize")), (self.tc, ("iterations", "popsize"))):
-                for n in names:
-                    setattr(c, n, max(4 if n == "popsize" else 1, int(round(getattr(c, n) * budget_scale))))
+        # The budget scale shrinks the trajectory optimization (its rollouts are what costs); the keyframe
+        # search (≈2000 metric queries, ~1.5 s) keeps its configured budget unless keyframe_scale is given.
+        for c, scale in ((self.kc, keyframe_scale), (self.tc, budget_scale)):
+            if scale != 1.0:
+                for n in ("iterations", "popsize"):
+                    setattr(c, n, max(4 if n == "popsize" else 1, int(round(getattr(c, n) * scale))))
         self.obj_body = load_object(self.spec.object)
         os_ = self.spec.object_space
         self.space = ObjectCSpace(self.obj_body, os_.base, os_.z, os_.joint_bounds)
@@ -221,7 +227,8 @@ class Planner:
         if self._reach is None:
             from ..tasks.reach import ReachChecker
 
-            checkers = {t: ReachChecker(self.spec.name, t) for t in self.tools}
+            # Stricter than the executor's IK tolerance (5 mm, 0.05 rad), so that a planned path keeps a margin.
+            checkers = {t: ReachChecker(self.spec.name, t, tolerance=PLAN_REACH_TOLERANCE) for t in self.tools}
             self._reach = {t: (lambda tv, obj, c=c: c(tv)[1]) for t, c in checkers.items()}
         return self._reach
 
@@ -290,8 +297,16 @@ class Planner:
             keyframe_tool=key_tool if tc.keyframe_phase > 0 else None, keyframe_obj=key_obj, n_via=tc.n_via,
             popsize=tc.popsize, iterations=tc.iterations, steps=tc.steps, sigma0=tc.sigma0,
             beta=0.0 if self.method == "norob" else tc.beta, w_goal=tc.weights["goal"],
-            w_key_tool=tc.weights["key_tool"], w_key_obj=tc.weights["key_obj"], seed=self.seed)
+            w_key_tool=tc.weights["key_tool"], w_key_obj=tc.weights["key_obj"], seed=self.seed, low=lo, high=hi,
+            reach=self._path_reach(key.tool))
         return setup, start
+
+    def _path_reach(self, tool: str):
+        """Reach violation of tool configurations along a candidate path (None without a reach check)."""
+        f = self.reach().get(tool)
+        if f is None:
+            return None
+        return lambda tv: f(tv, None)
 
     def _behind_object(self, key: KeyframeResult, root, joints) -> np.ndarray:
         """Tool start on the table with its leading edge (its foremost point low down, tool frame +x)
@@ -342,7 +357,9 @@ class Planner:
             traj, start = None, None
         else:
             traj, start = self.trajectory(env, key)
-            timed = TimedTrajectory.from_tool_values(self.spec, traj.times, traj.values)
+            lo = np.array([v.low for v in self.spec.tool_space.variables])
+            hi = np.array([v.high for v in self.spec.tool_space.variables])
+            timed = TimedTrajectory.from_tool_values(self.spec, traj.times, np.clip(traj.values, lo, hi))
             info = {"duration": traj.duration, "cost": traj.cost, **traj.terms}
         t3 = time.perf_counter()
         return Plan(self.spec.name, self.method, self.seed, key.tool, key, timed, traj, start, info,

@@ -42,6 +42,12 @@ class TrajectorySetup:
     w_key_tool: float = 1.0
     w_key_obj: float = 1.0
     seed: int = 0
+    low: np.ndarray | None = None        # tool-variable bounds: the rollouts see clipped values and the
+    high: np.ndarray | None = None       # cost pays w_bounds × the mean excess (in ranges) per step
+    w_bounds: float = 10.0
+    reach: Callable | None = None        # tool values (N, k) -> reach violation (N,) >= 0, checked at
+    reach_samples: int = 10              # this many points along each candidate; the cost pays
+    w_reach: float = 10.0                # w_reach × their mean violation
 
 
 @dataclass
@@ -79,6 +85,11 @@ class TrajectoryOptimizer:
     def evaluate(self, traj: Trajectories):
         s = self.s
         values = traj.q[:, 1:]                      # targets of the S steps
+        excess = np.zeros(len(values))
+        if s.low is not None:
+            over = np.maximum(s.low - traj.q, 0.0) + np.maximum(traj.q - s.high, 0.0)
+            excess = (over / s.scale).sum(axis=2).mean(axis=1)
+            values = np.clip(values, s.low, s.high)
         dt = traj.T / s.steps
         r = self.rollouts.run(self.start, values, dt)
         p = len(values)
@@ -102,7 +113,14 @@ class TrajectoryOptimizer:
                 q[rows] = np.asarray(self.robustness(tv[rows], states.reshape(-1, states.shape[-1])[rows]), float)
             q_path = q.reshape(p, -1)
         terms["robustness"] = q_path.sum(axis=1)
-        cost = s.w_goal * terms["goal"] - s.beta * terms["robustness"]
+        terms["bounds"] = excess
+        if s.reach is not None:
+            idx = np.linspace(0, s.steps, s.reach_samples).round().astype(int)
+            pts = np.clip(traj.q[:, idx], s.low, s.high) if s.low is not None else traj.q[:, idx]
+            v = np.asarray(s.reach(pts.reshape(-1, pts.shape[-1])), float).reshape(p, -1)
+            terms["reach"] = v.mean(axis=1)
+            excess = excess + (s.w_reach / s.w_bounds) * terms["reach"]
+        cost = s.w_goal * terms["goal"] - s.beta * terms["robustness"] + s.w_bounds * excess
         cost = cost + s.w_key_tool * terms.get("key_tool", 0.0) + s.w_key_obj * terms.get("key_obj", 0.0)
         cost = np.where(finite & np.isfinite(cost), cost, DIVERGED_COST)
         return cost, terms, r, q_path
