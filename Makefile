@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test bench clean
+.PHONY: run demo test bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,6 +16,9 @@ $(STAMP): pyproject.toml
 
 run: $(STAMP)
 	$(VENV)/bin/tooluse-run --task ScissorsHanging --backend sim
+
+demo: $(STAMP)
+	$(VENV)/bin/tooluse-demo
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -45,6 +45,13 @@ def main():
         model(tv[i % 10_000:i % 10_000 + 1], obj[i % 10_000:i % 10_000 + 1])
         lat.append(time.perf_counter() - t0)
     lat = np.array(lat) * 1e3
+    feats1 = model.features(tv[:1000], obj[:1000])
+    net_lat = []
+    for i in range(args.trials):
+        t0 = time.perf_counter()
+        model.predict_features(feats1[i % 1000:i % 1000 + 1])
+        net_lat.append(time.perf_counter() - t0)
+    net_lat = np.array(net_lat) * 1e3
     # the planner's batch shape: one VP-STO iteration = 100 candidates × 100 steps in one call
     batch = 100 * 100
     reps = PLAN_QUERIES // batch
@@ -63,8 +70,11 @@ def main():
     cpu = platform.processor() or platform.machine()
     print(f"machine: {cpu}, {os.cpu_count()} cores (shared), numpy {np.__version__}")
     print(f"pair: {args.task}/{args.tool}/{args.metric} ({model.features.width} inputs)")
-    print(f"single query: {lat.mean():.4f} ± {lat.std():.4f} ms over {args.trials} (paper 0.057 ± 0.019 ms; "
-          f"ratio paper/ours {PAPER_SINGLE_MS / lat.mean():.2f}×)")
+    print(f"single query, configuration -> unified metric: {lat.mean():.4f} ± {lat.std():.4f} ms "
+          f"(median {np.median(lat):.4f}) over {args.trials} (paper 0.057 ± 0.019 ms; ratio paper/ours "
+          f"{PAPER_SINGLE_MS / lat.mean():.2f}×)")
+    print(f"single query, network only (normalized features -> status, value): {net_lat.mean():.4f} ± "
+          f"{net_lat.std():.4f} ms (median {np.median(net_lat):.4f}; ratio paper/ours {PAPER_SINGLE_MS / net_lat.mean():.2f}×)")
     print(f"{PLAN_QUERIES:.0e} queries in batches of {batch}: {plan_s:.3f} s incl. features, {net_s:.3f} s network only "
           f"(paper ≈ 29 s; ratio {PAPER_PLAN_S / plan_s:.0f}×; target < 1 s)")
 

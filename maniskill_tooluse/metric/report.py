@@ -38,6 +38,7 @@ def write_report(root=None) -> Path:
         "| task | tool | metric | test rows | status acc. | caged frac. | value rows | value MAE | label std | MAE/std |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
+    figures = []
     for task in task_names():
         errs = {}
         for tool in load_task(task).tools:
@@ -48,10 +49,13 @@ def write_report(root=None) -> Path:
                 info = _load_info(p)
                 s = info["scores"]["test"]
                 unit, uname = UNITS[metric]
-                ratio = s["value_mae"] / s["value_std"] if s["value_std"] and s["value_std"] > 0 else float("nan")
+                std, mae = s["value_std"], s["value_mae"]
+                ratio = f"{mae / std:.2f}" if np.isfinite(std) and std > 1e-9 else "— (constant labels)"
+                mae_s = f"{mae / unit:.2f} {uname}" if np.isfinite(mae) else "— (no values)"
+                std_s = f"{std / unit:.2f} {uname}" if np.isfinite(std) else "—"
                 lines.append(
                     f"| {task} | {tool} | {metric.upper()} | {s['n']} | {s['status_accuracy']:.3f} | {s['caged_fraction']:.2f} | "
-                    f"{s['value_n']} | {s['value_mae'] / unit:.2f} {uname} | {s['value_std'] / unit:.2f} {uname} | {ratio:.2f} |")
+                    f"{s['value_n']} | {mae_s} | {std_s} | {ratio} |")
                 errs[(tool, metric)] = np.asarray(s["abs_errors"]) / unit
         for metric in ("mee", "pcc"):
             data = [(tool, e) for (tool, m), e in errs.items() if m == metric and len(e) > 1]
@@ -76,8 +80,9 @@ def write_report(root=None) -> Path:
             out.parent.mkdir(parents=True, exist_ok=True)
             fig.savefig(out, dpi=120)
             plt.close(fig)
-            lines.append("")
-            lines.append(f"![{task} {metric}]({task}/report/{metric}_abs_error_violin.png)")
+            figures.append(f"![{task} {metric}]({task}/report/{metric}_abs_error_violin.png)")
+    lines += ["", "Prediction errors on the test split (the paper's Fig. 7): white dash median, black bar the",
+              "interquartile range, whiskers the extrema within 1.5 IQR.", ""] + [f + "\n" for f in figures]
     path = root / "README.md"
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
     tmp.write_text("\n".join(lines) + "\n")

@@ -60,3 +60,74 @@ def test_pcc_values_are_learned_where_partially_caged():
     assert scores["test"]["value_n"] > 0
     assert scores["test"]["value_mae"] < 0.3 * scores["test"]["value_std"]
     assert scores["test"]["status_accuracy"] > 0.95
+
+
+def _tiny_checkpoint(tmp_path, task="TapePulling", tool="umbrella"):
+    """A checkpoint for a real pair trained briefly on synthetic labels of the right width."""
+    import torch
+
+    from maniskill_tooluse.geometry.registry import load_object, load_tool
+    from maniskill_tooluse.metric.features import FeatureMap
+    from maniskill_tooluse.metric.train import model_path, save_checkpoint
+    from maniskill_tooluse.robustness.cspace import ObjectCSpace
+    from maniskill_tooluse.tasks.spec import load_task
+
+    spec = load_task(task)
+    space = ObjectCSpace(load_object(spec.object), spec.object_space.base, spec.object_space.z)
+    fm = FeatureMap(spec, load_tool(tool), space)
+    rng = np.random.default_rng(0)
+    tv = rng.uniform(0.3, 0.6, (400, len(fm.tool_cols)))
+    obj = np.concatenate([tv[:, :2] + rng.normal(0, 0.05, (400, 2)), rng.uniform(-3, 3, (400, 1))], 1)
+    x = fm(tv, obj)
+    value = np.abs(obj[:, 0] - tv[:, 0])
+    caged = value < 0.01
+    net, norm, scores, hist = train_arrays(x, caged, np.where(caged, np.inf, value), "mee",
+                                           TrainConfig(lr=1e-3, epochs=5), progress=False)
+    path = model_path(task, tool, "mee", tmp_path)
+    save_checkpoint(path, net, norm, {"task": task, "tool": tool, "metric": "mee", "features": fm.names,
+                                      "tool_cols": fm.tool_cols, "obj_cols": fm.obj_cols, "scores": scores})
+    return path, tv, obj
+
+
+def test_checkpoint_round_trip_predicts_identically(tmp_path):
+    import torch
+
+    from maniskill_tooluse.metric.model import RobustnessMLP
+    from maniskill_tooluse.metric.query import RobustnessModel
+
+    path, tv, obj = _tiny_checkpoint(tmp_path)
+    model = RobustnessModel.load(path)
+    pred = model(tv, obj)
+    again = RobustnessModel.load(path)(tv, obj)
+    np.testing.assert_array_equal(pred.status, again.status)
+    np.testing.assert_array_equal(pred.value, again.value)
+    # ... and the folded numpy network equals the torch network it was saved from (eval mode)
+    ck = torch.load(path, weights_only=False)
+    net = RobustnessMLP(ck["n_in"])
+    net.load_state_dict(ck["state_dict"])
+    net.eval()
+    x = (model.features(tv, obj) - np.asarray(ck["norm"]["x_mean"], np.float32)) / np.asarray(ck["norm"]["x_std"], np.float32)
+    with torch.no_grad():
+        logit, v = net(torch.from_numpy(x))
+    np.testing.assert_allclose(pred.status, torch.sigmoid(logit).numpy(), atol=1e-5)
+    v = v.numpy() * ck["norm"]["v_std"] + ck["norm"]["v_mean"]
+    np.testing.assert_allclose(pred.value, np.maximum(v, 0.0), atol=1e-6)
+
+
+def test_bad_queries_are_clear_errors(tmp_path):
+    from maniskill_tooluse.metric.query import RobustnessModel
+
+    path, tv, obj = _tiny_checkpoint(tmp_path)
+    model = RobustnessModel.load(path)
+    with pytest.raises(ValueError, match="object state has 2 columns; expected 3: obj_x, obj_y, obj_yaw"):
+        model(tv, obj[:, :2])
+    with pytest.raises(ValueError, match="tool configuration has 1 columns; expected 3: tool_x, tool_y, tool_yaw"):
+        model(tv[:, :1], obj)
+    bad = obj.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        model(tv, bad)
+    with pytest.raises(KeyError, match="unknown tool 'spoon' for TapePulling; allowed: cloth_hanger, umbrella, mug_tree"):
+        RobustnessModel.for_pair("TapePulling", "spoon", "mee")
+    with pytest.raises(FileNotFoundError, match="tooluse-train"):
+        RobustnessModel.load(tmp_path / "missing.pt")
