@@ -48,6 +48,41 @@ def _log_plan(rec, plan, spec):
                                                                                      if isinstance(v, (int, float, str))})
 
 
+def _suction_trajectory(ex, traj, control):
+    """The executed version of a suction plan: a lead from where the cup is to the plan's first pose,
+    then the plan. In robot mode, when the arm cannot follow the plan forward from where it stands (it
+    runs into a joint limit mid-path), the path's joints are solved from its end backward and the lead
+    becomes a joint-space move onto that IK branch."""
+    from .planning.timed_trajectory import TimedTrajectory
+
+    def joined(lead_poses, lead_joints=None, path_joints=None):
+        lead_t = np.arange(len(lead_poses)) * ex.dt
+        shift = lead_t[-1]
+        joints = None if lead_joints is None else np.concatenate([lead_joints, path_joints[1:]])
+        return TimedTrajectory(np.concatenate([lead_t, traj.times[1:] + shift]),
+                               np.concatenate([lead_poses, traj.poses[1:]]), traj.frame, joints,
+                               [(t + shift, n) for t, n in traj.events])
+
+    now = ex.read_state()["pose"]
+    lead = TimedTrajectory.through_keyframes(np.stack([now, traj.poses[0]]), [1.5], ex.dt, frame=traj.frame)
+    full = joined(lead.poses)
+    if control != "robot":
+        return full
+    q, reason = ex.plan_joints(full)
+    if q is not None and (not reason or not reason.startswith("joint speed")):
+        return full
+    if q is not None:
+        speed = (np.abs(np.diff(q, axis=0)) / ex.dt / ex.reach.kin.max_velocity).max()
+        if speed < 3.0:     # moderate excesses are retimed by the executor
+            return full
+    q_path, worst = ex.joints_backward(traj.poses)
+    if worst > 5e-3:
+        return full         # no better: let the executor report why
+    lead_q, lead_poses = ex.joint_lead(q_path[0])
+    lead_poses[-1] = traj.poses[0]
+    return joined(lead_poses, lead_q, q_path)
+
+
 def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, metric_model=None):
     """Run ``plan`` in the simulator with the recorder attached; returns (result, per-step robustness)."""
     from .execution.sim import SimExecutor
@@ -70,13 +105,7 @@ def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, me
             raise RuntimeError(f"the robot cannot reach the plan's first tool pose {traj.poses[0][:3, 3].round(3)}")
         env.step_physics(1)
     else:
-        # Prepend a rest-to-rest move from where the suction cup is to the plan's first pose.
-        now = ex.read_state()["pose"]
-        lead = TimedTrajectory.through_keyframes(np.stack([now, traj.poses[0]]), [1.5], ex.dt, frame=traj.frame)
-        shift = lead.times[-1]
-        traj = TimedTrajectory(np.concatenate([lead.times, traj.times[1:] + shift]),
-                               np.concatenate([lead.poses, traj.poses[1:]]), traj.frame, None,
-                               [(t + shift, n) for t, n in traj.events])
+        traj = _suction_trajectory(ex, traj, control)
     rec.body("object", obj_body)
     rec.body("tool", tool_body, env.tool_pose()[None])
     for name, body, pose in env.fixture_bodies():
@@ -135,6 +164,8 @@ def main(argv=None) -> int:
     ap.add_argument("--budget-scale", type=float, default=1.0, help="scale the planner's iterations/populations")
     ap.add_argument("--control", default="robot", choices=("robot", "direct"),
                     help="sim backend: drive the robot (default) or the tool directly")
+    ap.add_argument("--replans", type=int, default=2,
+                    help="plan again (next planner seed) when the robot cannot follow a plan (default 2)")
     ap.add_argument("--run-id")
     ap.add_argument("--logs-dir", default="logs")
     ap.add_argument("--no-progress", action="store_true")
@@ -166,12 +197,21 @@ def main(argv=None) -> int:
         with Recorder(run_id=args.run_id, logs_dir=args.logs_dir) as rec:
             rec.event("run_started", task=spec.name, stage="plan", method=args.method, seed=args.seed,
                       tools=tools, backend=args.backend, escape_distance=spec.escape.beyond)
-            with rec.stage("plan"):
-                plan = planner.plan()
-            _log_plan(rec, plan, spec)
-            with rec.stage("execute"):
-                result, q, escaped_at = execute_in_sim(plan, spec, rec, control=args.control, seed=args.seed,
-                                                       metric_model=None if models is None else models[plan.tool])
+            for attempt in range(args.replans + 1):
+                # A plan the robot cannot follow (refused before moving: out of reach, a joint limit on
+                # the way) is planned again with the next planner seed; the scene stays the same.
+                planner.opt_seed = args.seed * 1000 + attempt if attempt else None
+                with rec.stage("plan"):
+                    plan = planner.plan()
+                _log_plan(rec, plan, spec)
+                with rec.stage("execute"):
+                    result, q, escaped_at = execute_in_sim(plan, spec, rec, control=args.control, seed=args.seed,
+                                                           metric_model=None if models is None else models[plan.tool])
+                refused = result.stopped and result.steps <= 1
+                if not refused or attempt == args.replans:
+                    break
+                rec.event("replan", result.reason, attempt=attempt + 1, reason=result.reason)
+                print(f"replanning: the robot cannot follow the plan ({result.reason})", file=sys.stderr)
             success = bool(result.success) if result.success is not None else False
             rec.event("success", str(success), value=success, stopped=result.stopped, reason=result.reason)
             path = rec.path

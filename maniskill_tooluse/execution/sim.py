@@ -234,6 +234,42 @@ class SimExecutor(Executor):
     # ------------------------------------------------------------------------------------------ #
     # Execution
     # ------------------------------------------------------------------------------------------ #
+    def joints_backward(self, poses: np.ndarray) -> tuple[np.ndarray | None, float]:
+        """Arm joints (N, n) for commanded-frame poses (N, 4, 4), solved from the last pose back to the
+        first (each warm-started from the next one's solution), and the worst pose error (m + 0.1 ×
+        rad). A path that runs into a joint limit when followed forward from where the arm happens to be
+        often stays on one IK branch when solved from its end: the arm then only has to reach that
+        branch's first configuration before the path starts (:meth:`joint_lead`)."""
+        kin, reach, g = self.reach.kin, self.reach, self._grasp
+        inv_root = np.linalg.inv(reach.root_pose)
+        tip = reach.tips[g]
+        q_end, viol, _, _, _ = reach.solve(poses[-1][None], grasp=g)
+        q = q_end[0]
+        out = np.zeros((len(poses), kin.n))
+        worst = 0.0
+        for k in range(len(poses) - 1, -1, -1):
+            target = inv_root @ poses[k]
+            qb, dpb, drb = kin.ik_batch(target[None], q[None], tip[None], prox=PATH_IK_PROX)
+            near = q + (qb[0] - q + np.pi) % (2 * np.pi) - np.pi
+            q = np.where((near >= kin.lower) & (near <= kin.upper), near, qb[0])
+            out[k] = q
+            worst = max(worst, float(dpb[0]) + 0.1 * float(drb[0]))
+        return out, worst
+
+    def joint_lead(self, q_goal: np.ndarray, speed_fraction: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+        """A rest-to-rest joint-space move from the present arm joints to ``q_goal`` at a fraction of the
+        joint speed limits: (joints (M, n), commanded-frame poses (M, 4, 4)) sampled every ``dt``."""
+        kin, reach = self.reach.kin, self.reach
+        q0 = self._arm_joints()
+        span = float(np.max(np.abs(q_goal - q0) / (kin.max_velocity * speed_fraction)))
+        m = max(2, int(np.ceil(1.5 * span / self.dt)) + 1)
+        u = np.linspace(0.0, 1.0, m)
+        s = u * u * (3 - 2 * u)
+        q = q0[None] + s[:, None] * (q_goal - q0)[None]
+        tip = reach.tips[self._grasp]
+        poses = np.stack([reach.root_pose @ kin.fk(qi) @ tip for qi in q])
+        return q, poses
+
     def plan_joints(self, traj: TimedTrajectory) -> tuple[np.ndarray | None, str]:
         """Robot mode: arm joint targets (N, n) for the trajectory's samples, and "" or the reason it
         cannot be followed (start mismatch, a pose out of reach, a joint-speed limit). IK is warm-started
@@ -272,6 +308,11 @@ class SimExecutor(Executor):
                     return None, (f"unreachable: sample {k} (t = {traj.times[k]:.2f} s), {self.frame} at "
                                   f"{_fmt_pose(traj.poses[k])}: IK misses by {dp * 1e3:.1f} mm / {dr:.3f} rad "
                                   f"(tolerance {tp * 1e3:.1f} mm / {tr:.3f} rad)")
+            # A joint whose range spans more than a turn (the xArm7's joint 7) may come back a full turn
+            # away from where it was: take the equivalent angle nearest the previous sample's.
+            near = q_prev + (q - q_prev + np.pi) % (2 * np.pi) - np.pi
+            ok = (near >= kin.lower) & (near <= kin.upper)
+            q = np.where(ok, near, q)
             out[k] = q
             q_prev = q
         # speeds only once every sample is known reachable: near the reach boundary the joints speed up

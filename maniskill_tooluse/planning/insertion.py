@@ -67,7 +67,7 @@ class InsertionPlanner:
         params.max_evals = self.cfg.insertion_evals
         params.time_budget = 300.0
         res = BottleneckSearch(problem.space, problem.clearance_field(), problem.escaped, problem.search_box(),
-                               key_state, params, np.random.default_rng(self.p.seed)).run()
+                               key_state, params, np.random.default_rng(self.p.optimizer_seed)).run()
         if not res.escaped:
             raise PlanningError(f"{self.spec.name}: no collision-free way onto the {tool} was found from the "
                                 f"keyframe within {self.cfg.insertion_evals} evaluations")
@@ -111,7 +111,7 @@ class InsertionPlanner:
         q1[3:] = q0[3:] + (q1[3:] - q0[3:] + np.pi) % (2 * np.pi) - np.pi   # turn the short way
         c = self.cfg
         vp = VPSTO(q0, q1, v_max=c.v_max, a_max=c.a_max, n_via=c.n_via, n_eval=40, pop_size=c.popsize,
-                   sigma0=c.sigma0, seed=self.p.seed)
+                   sigma0=c.sigma0, seed=self.p.optimizer_seed)
         reach = ReachChecker(self.spec.name)
         inv_grasp = invert(self.grasp)
         joints = np.asarray(key_joints, float).reshape(-1)

@@ -37,7 +37,7 @@ class KeyframeSpace:
     """
 
     def __init__(self, spec, tools: list[str], space, work_frames: dict[str, np.ndarray],
-                 object_state: np.ndarray | None = None, joint_bounds=None):
+                 object_state: np.ndarray | None = None, joint_bounds=None, anchor=None):
         self.spec, self.tools, self.space = spec, list(tools), space
         if not self.tools:
             raise ValueError("keyframe optimization needs at least one tool")
@@ -51,6 +51,15 @@ class KeyframeSpace:
         self.dim = 1 + len(self.bounds)
         self.low = np.array([b.low for b in self.bounds])
         self.high = np.array([b.high for b in self.bounds])
+        # Anchored tool variables (see :meth:`_anchored`): tool-variable index -> (world axis, centre, tol).
+        self.anchored: dict[int, tuple[int, float, float]] = {}
+        if anchor is not None and self.object_state is None:
+            names = [b.name for b in self.tool_bounds]
+            tol = np.broadcast_to(np.asarray(anchor.tolerance, float), (len(anchor.axes),))
+            for a, t in zip(anchor.axes, tol):
+                name = "xyz"[a]
+                if name in names:
+                    self.anchored[names.index(name)] = (a, float(anchor.position[a]), float(t))
 
     def tool_index(self, u0: np.ndarray) -> np.ndarray:
         n = len(self.tools)
@@ -65,12 +74,41 @@ class KeyframeSpace:
         tool_values = x[:, :k]
         if self.object_state is not None:
             return idx, tool_values, np.repeat(self.object_state[None], len(u), 0)
-        work = self.spec.tool_space.pose(tool_values if k else np.zeros((len(u), 0))) @ self.work[idx]
         m = len(self.offset_bounds)
         offsets = {b.name: x[:, k + i] for i, b in enumerate(self.offset_bounds)}
         joints = x[:, k + m:] if self.joint_bounds else None
-        states = states_from_offsets(self.space, self.spec.object_space.nominal, work, offsets, joints)
+
+        def states_at(tv):
+            work = self.spec.tool_space.pose(tv if k else np.zeros((len(u), 0))) @ self.work[idx]
+            return states_from_offsets(self.space, self.spec.object_space.nominal, work, offsets, joints)
+
+        states = states_at(tool_values)
+        if self.anchored:
+            tool_values = self._anchored(u, tool_values, states)
+            states = states_at(tool_values)
         return idx, tool_values, states
+
+    def _anchored(self, u, tool_values, states):
+        """Anchored keyframes (the object must lie near where it is, e.g. on the table): a tool variable
+        that translates the tool along an anchored world axis (``x``, ``y``, ``z``) is not searched over
+        its bounds; its coordinate instead places the object's root within the anchor's tolerance on that
+        axis, and the tool value follows (clipped to its bounds; the objective still checks the anchor).
+        Without this, nearly every random candidate violates the anchor (≈0.1 % feasible for the fish)."""
+        tool_values = tool_values.copy()
+        root = self.space.root_poses(states)[:, :3, 3]
+        for j, (a, centre, tol) in self.anchored.items():
+            target = centre + (2.0 * u[:, 1 + j] - 1.0) * tol
+            b = self.tool_bounds[j]
+            tool_values[:, j] = np.clip(tool_values[:, j] + target - root[:, a], b.low, b.high)
+        return tool_values
+
+    def encode_anchored(self, x: np.ndarray, obj_state: np.ndarray) -> np.ndarray:
+        """The inverse of the anchored coordinates for one decoded vector ``x`` (D,), in place."""
+        root = self.space.root_poses(np.asarray(obj_state, float)[None])[0, :3, 3]
+        for j, (a, centre, tol) in self.anchored.items():
+            frac = 0.5 if tol <= 0 else 0.5 + (root[a] - centre) / (2.0 * tol)
+            x[j] = self.low[j] + np.clip(frac, 0.0, 1.0) * (self.high[j] - self.low[j])
+        return x
 
     def encode_tool(self, i: int) -> float:
         """The centre of tool i's segment of u[0]."""
@@ -204,6 +242,7 @@ class KeyframeOptimizer:
             if self.space.joint_bounds:
                 parts.append(self.space.space.joints(r.obj_state[None])[0])
             x = np.concatenate([np.atleast_1d(np.asarray(p, float)).reshape(-1) for p in parts])
+            x = self.space.encode_anchored(x, r.obj_state)
         span = np.where(self.space.high > self.space.low, self.space.high - self.space.low, 1.0)
         x0 = np.clip((x - self.space.low) / span, 0.0, 1.0)
         self.es = cma.CMAEvolutionStrategy(x0, sigma, {"popsize": self.es.popsize, "bounds": [0.0, 1.0],

@@ -183,6 +183,10 @@ def goal_distance(kind: str, target: np.ndarray, obj_body):
 
 
 class Planner:
+    @property
+    def optimizer_seed(self) -> int:
+        return self.seed if self.opt_seed is None else self.opt_seed
+
     def __init__(self, task: str, method: str = "mee", *, tools: list[str] | None = None, seed: int = 0,
                  workers: int = 1, progress: bool = False, budget_scale: float = 1.0, keyframe_scale: float = 1.0,
                  models: dict | None = None,
@@ -191,6 +195,9 @@ class Planner:
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; allowed: {', '.join(METHODS)}")
         self.method, self.seed, self.workers, self.progress = method, seed, workers, progress
+        # ``seed`` fixes the scene (the object's start pose); ``opt_seed`` the optimizers' randomness. They
+        # are the same unless a caller re-plans the same scene with another optimizer seed.
+        self.opt_seed: int | None = None
         self.tools = [self.spec.check_tool(t) for t in (tools or self.spec.tools)]
         self.kc, self.tc = load_planner_config(self.spec)
         # The budget scale shrinks the trajectory optimization (its rollouts are what costs); the keyframe
@@ -242,17 +249,17 @@ class Planner:
         root, joints = env.object_state()
         obj_state = self.space.from_pose(root, joints if self.space.dof else None)
         fixed = obj_state if self.kc.object == "fixed" else None
-        space = KeyframeSpace(self.spec, self.tools, self.space,
-                              {t: b.info["frames"]["work"] for t, b in self.tool_bodies.items()}, fixed,
-                              joint_bounds=self._keyframe_joint_bounds())
         anchor = None
         if self.kc.anchor_axes:
             anchor = Anchor(self.kc.anchor_axes, root[:3, 3].copy(), self.kc.anchor_tolerance)
+        space = KeyframeSpace(self.spec, self.tools, self.space,
+                              {t: b.info["frames"]["work"] for t, b in self.tool_bodies.items()}, fixed,
+                              joint_bounds=self._keyframe_joint_bounds(), anchor=anchor)
         objective = KeyframeObjective(self.spec, self.tools, self.method, self.space, self.obj_body,
                                       self.tool_bodies, env.fixture_bodies(), self.models(), self.reach(),
                                       self.kc.margin, anchor, contact_tolerance=-self.kc.fixture_margin,
                                       support=fixed is not None)
-        opt = KeyframeOptimizer(space, objective, popsize=self.kc.popsize, sigma0=self.kc.sigma0, seed=self.seed)
+        opt = KeyframeOptimizer(space, objective, popsize=self.kc.popsize, sigma0=self.kc.sigma0, seed=self.optimizer_seed)
         return opt.run(self.kc.iterations, progress=self.progress, polish=self.kc.polish)
 
     def _keyframe_joint_bounds(self):
@@ -297,7 +304,7 @@ class Planner:
             keyframe_tool=key_tool if tc.keyframe_phase > 0 else None, keyframe_obj=key_obj, n_via=tc.n_via,
             popsize=tc.popsize, iterations=tc.iterations, steps=tc.steps, sigma0=tc.sigma0,
             beta=0.0 if self.method == "norob" else tc.beta, w_goal=tc.weights["goal"],
-            w_key_tool=tc.weights["key_tool"], w_key_obj=tc.weights["key_obj"], seed=self.seed, low=lo, high=hi,
+            w_key_tool=tc.weights["key_tool"], w_key_obj=tc.weights["key_obj"], seed=self.optimizer_seed, low=lo, high=hi,
             reach=self._path_reach(key.tool))
         return setup, start
 

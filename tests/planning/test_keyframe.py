@@ -65,3 +65,37 @@ def test_reports_every_tool_and_respects_the_constraint():
 def test_tool_selector_splits_its_range_evenly():
     space = KeyframeSpace(FakeSpec, TOOLS, FakeSpace, {t: np.eye(4) for t in TOOLS}, object_state=np.zeros(3))
     np.testing.assert_array_equal(space.tool_index(np.array([0.0, 0.33, 0.34, 0.66, 0.67, 1.0])), [0, 0, 1, 1, 2, 2])
+
+
+def test_anchored_keyframe_puts_the_object_within_the_anchor_and_encodes_back():
+    """FishScooping anchors the fish where it lies: the tool's x and z coordinates of a keyframe vector
+    place the fish's root inside the anchor box (unless the tool hits its bounds), and encoding the
+    decoded keyframe gives back the vector's coordinates."""
+    from maniskill_tooluse.geometry.registry import load_object, load_tool
+    from maniskill_tooluse.planning.objective import Anchor
+    from maniskill_tooluse.robustness.cspace import ObjectCSpace
+    from maniskill_tooluse.tasks.spec import load_task
+
+    spec = load_task("FishScooping")
+    obj = load_object(spec.object)
+    os_ = spec.object_space
+    cs = ObjectCSpace(obj, os_.base, os_.z, os_.joint_bounds)
+    work = {t: load_tool(t).info["frames"]["work"] for t in spec.tools}
+    centre = np.array([0.486, 0.0, 0.01])
+    anchor = Anchor((0, 1, 2), centre, np.array([0.03, 0.03, 0.05]))
+    space = KeyframeSpace(spec, spec.tools, cs, work, anchor=anchor)
+    assert sorted(space.anchored) == [0, 1]           # tool variables x and z; the tool has no y
+    u = np.random.default_rng(0).random((500, space.dim))
+    idx, tv, states = space.decode(u)
+    root = cs.root_poses(states)[:, :3, 3]
+    lo = np.array([b.low for b in space.tool_bounds])
+    hi = np.array([b.high for b in space.tool_bounds])
+    free = np.all((tv[:, [0, 1]] > lo[[0, 1]] + 1e-9) & (tv[:, [0, 1]] < hi[[0, 1]] - 1e-9), axis=1)
+    assert free.mean() > 0.2                           # z clips at the table for the lower targets
+    expect = centre[[0, 2]] + (2 * u[:, [1, 2]] - 1) * np.array([0.03, 0.05])
+    np.testing.assert_allclose(root[free][:, [0, 2]], expect[free], atol=1e-9)
+    i = int(np.flatnonzero(free)[0])
+    x = space.low + u[i, 1:] * (space.high - space.low)
+    x[:len(space.tool_bounds)] = tv[i]
+    back = space.encode_anchored(x.copy(), states[i])
+    np.testing.assert_allclose(back[[0, 1]], (space.low + u[i, 1:] * (space.high - space.low))[[0, 1]], atol=1e-9)
