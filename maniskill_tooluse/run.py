@@ -50,9 +50,10 @@ def _log_plan(rec, plan, spec):
 
 def _suction_trajectory(ex, traj, control):
     """The executed version of a suction plan: a lead from where the cup is to the plan's first pose,
-    then the plan. In robot mode, when the arm cannot follow the plan forward from where it stands (it
-    runs into a joint limit mid-path), the path's joints are solved from its end backward and the lead
-    becomes a joint-space move onto that IK branch."""
+    then the plan. In robot mode, when the arm cannot follow the plan from where it stands (it runs into
+    a joint limit mid-path, or its IK branch loses the path), the path's joints come from the best of
+    several IK chains (:meth:`SimExecutor.path_joints`) and the lead becomes a joint-space move onto
+    that branch."""
     from .planning.timed_trajectory import TimedTrajectory
 
     def joined(lead_poses, lead_joints=None, path_joints=None):
@@ -68,15 +69,19 @@ def _suction_trajectory(ex, traj, control):
     full = joined(lead.poses)
     if control != "robot":
         return full
-    q, reason = ex.plan_joints(full)
-    if q is not None and (not reason or not reason.startswith("joint speed")):
+    def followable(q, reason):
+        if q is None:
+            return False
+        if not reason:
+            return True
+        # moderate joint-speed excesses are retimed by the executor
+        return reason.startswith("joint speed") and (
+            np.abs(np.diff(q, axis=0)) / ex.dt / ex.reach.kin.max_velocity).max() < 3.0
+
+    if followable(*ex.plan_joints(full)):
         return full
-    if q is not None:
-        speed = (np.abs(np.diff(q, axis=0)) / ex.dt / ex.reach.kin.max_velocity).max()
-        if speed < 3.0:     # moderate excesses are retimed by the executor
-            return full
-    q_path, worst = ex.joints_backward(traj.poses)
-    if worst > 5e-3:
+    q_path, why = ex.path_joints(traj)
+    if not followable(q_path, why):
         return full         # no better: let the executor report why
     lead_q, lead_poses = ex.joint_lead(q_path[0])
     lead_poses[-1] = traj.poses[0]

@@ -234,27 +234,51 @@ class SimExecutor(Executor):
     # ------------------------------------------------------------------------------------------ #
     # Execution
     # ------------------------------------------------------------------------------------------ #
-    def joints_backward(self, poses: np.ndarray) -> tuple[np.ndarray | None, float]:
-        """Arm joints (N, n) for commanded-frame poses (N, 4, 4), solved from the last pose back to the
-        first (each warm-started from the next one's solution), and the worst pose error (m + 0.1 ×
-        rad). A path that runs into a joint limit when followed forward from where the arm happens to be
-        often stays on one IK branch when solved from its end: the arm then only has to reach that
-        branch's first configuration before the path starts (:meth:`joint_lead`)."""
+    def path_joints(self, traj: TimedTrajectory, chains: int = 12, seed: int = 0) -> tuple[np.ndarray | None, str]:
+        """Arm joints (N, n) for a trajectory's commanded-frame poses when the arm need not start the path
+        from where it stands (a joint-space lead, :meth:`joint_lead`, brings it to the first sample):
+        "" or why no joint path was found.
+
+        A path that runs into a joint limit when followed from the present joints usually stays clear on
+        another IK branch. Several chains are solved at once, each warm-started sample to sample: forward
+        from diverse IK solutions of the first pose (random seeds within the limits, seeded) and backward
+        from diverse solutions of the last. The chain kept is the one that reaches every pose within the
+        reach tolerance with the lowest peak joint speed (as a fraction of the limits)."""
         kin, reach, g = self.reach.kin, self.reach, self._grasp
+        tp, tr = reach.tolerance
         inv_root = np.linalg.inv(reach.root_pose)
         tip = reach.tips[g]
-        q_end, viol, _, _, _ = reach.solve(poses[-1][None], grasp=g)
-        q = q_end[0]
-        out = np.zeros((len(poses), kin.n))
-        worst = 0.0
-        for k in range(len(poses) - 1, -1, -1):
-            target = inv_root @ poses[k]
-            qb, dpb, drb = kin.ik_batch(target[None], q[None], tip[None], prox=PATH_IK_PROX)
-            near = q + (qb[0] - q + np.pi) % (2 * np.pi) - np.pi
-            q = np.where((near >= kin.lower) & (near <= kin.upper), near, qb[0])
-            out[k] = q
-            worst = max(worst, float(dpb[0]) + 0.1 * float(drb[0]))
-        return out, worst
+        targets = np.einsum("ij,bjk->bik", inv_root, traj.poses)
+        rng = np.random.default_rng(seed)
+        m = max(1, chains // 2)
+        best, best_over, why = None, np.inf, "no IK solution of the path's end poses"
+        for direction in (1, -1):
+            order = np.arange(len(traj))[::direction]
+            seeds = rng.uniform(kin.lower, kin.upper, (m, kin.n))
+            seeds[0] = self._arm_joints()
+            q = seeds
+            worst = np.zeros(m)
+            out = np.zeros((m, len(traj), kin.n))
+            for k in order:
+                qb, dp, dr = kin.ik_batch(np.repeat(targets[k][None], m, 0), q, np.repeat(tip[None], m, 0),
+                                          prox=PATH_IK_PROX if k != order[0] else 0.0)
+                near = q + (qb - q + np.pi) % (2 * np.pi) - np.pi
+                q = np.where((near >= kin.lower) & (near <= kin.upper), near, qb)
+                out[:, k] = q
+                worst = np.maximum(worst, np.maximum(dp / tp, dr / tr))
+            dt = np.diff(traj.times)[None, :, None]
+            over = (np.abs(np.diff(out, axis=1)) / dt / (kin.max_velocity * self.speed_margin)).max(axis=(1, 2))
+            for c in range(m):
+                if worst[c] <= 1.0 and over[c] < best_over:
+                    best, best_over = out[c], float(over[c])
+            if best is None:
+                c = int(np.argmin(worst))
+                why = f"no chain of IK solutions follows the path (best misses by {worst[c]:.2f}× the tolerance)"
+        if best is None:
+            return None, why
+        if best_over > 1.0:
+            return best, f"joint speed: the best joint path needs {best_over:.2f}× the joint speed limits"
+        return best, ""
 
     def joint_lead(self, q_goal: np.ndarray, speed_fraction: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
         """A rest-to-rest joint-space move from the present arm joints to ``q_goal`` at a fraction of the

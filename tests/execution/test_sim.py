@@ -170,3 +170,24 @@ def test_xarm_picks_up_the_scissors_and_drops_them():
         assert np.all(np.diff(z[off + 5:off + 15]) < 0)  # falling: z decreasing
         dp, _ = res.tracking_error()
         assert dp.max() < 5e-3
+
+
+def test_path_joints_places_the_cup_on_every_pose_by_forward_kinematics():
+    """The multi-chain path IK: the joints it returns put the tcp on each commanded pose (checked by the
+    URDF chain's forward kinematics, not by the IK), within the reach tolerance, and within the speed
+    limits on a slow path."""
+    with SimExecutor("ScissorsHanging", "treble_hook", control="robot", seed=1) as ex:
+        s0 = ex.read_state()
+        a = s0["pose"].copy()
+        b = a.copy()
+        b[:3, 3] += [0.05, -0.10, -0.05]
+        traj = TimedTrajectory.through_keyframes(np.stack([a, b]), [2.0], ex.dt, frame="tcp")
+        q, why = ex.path_joints(traj, chains=6, seed=0)
+        assert q is not None and why == "", why
+        reach = ex.reach
+        tip = reach.tips[ex._grasp]
+        tp, tr = reach.tolerance
+        for k in range(0, len(traj), 10):
+            fk = reach.root_pose @ reach.kin.fk(q[k]) @ tip
+            assert np.linalg.norm(fk[:3, 3] - traj.poses[k][:3, 3]) <= tp
+        assert np.all(q >= reach.kin.lower - 1e-9) and np.all(q <= reach.kin.upper + 1e-9)
