@@ -119,7 +119,7 @@ def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, me
     rec.event("execution_started", control=control)
     robustness, escaped_at = [], None
     suction_prev = None
-    held = False   # the object has been inside the tool's region (escapes count only after that)
+    held = False   # the object has touched the tool inside its region (escapes count only after that)
 
     def on_step(k, state):
         nonlocal escaped_at, suction_prev, held
@@ -134,8 +134,12 @@ def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, me
         rec.scalar("object/tool_distance", float(np.linalg.norm(com - problem.work_pose[:3, 3])), k)
         # A carried object (suction on) is not held by the tool; count escapes from the tool only for a
         # free object that has been in the tool's region. The scalar latches at 1 from the escape on.
+        # "Held" starts at the first contact with the tool inside its region (a fish on the table
+        # before the scoop is not held, however close the shovel is).
         carried = bool(state.get("suction"))
-        held = (held or not esc) and not carried
+        if not held and not esc and not carried:
+            held = env.object_touches(env.tool.root)[0]
+        held = held and not carried
         # Robustness of the object while the tool holds it (not while carried, not before it got there).
         if metric_model is not None and held and escaped_at is None:
             q = float(metric_model(tv[None] if len(tv) else np.zeros((1, 0)), st).unified[0])

@@ -61,6 +61,44 @@ def _models_exist(task: str, method: str, tools: list[str]) -> bool:
     return all(model_path(task, t, method).exists() for t in tools)
 
 
+class _Partial:
+    """Finished parts of a study (one method's selection, plan and episodes; the per-tool study), kept
+    under ``<out>/<task>/.partial/`` so that an interrupted ``tooluse-eval`` run with the same options
+    resumes after its last finished part instead of re-planning. The shipped networks' modification
+    times are part of the key: retrained models invalidate the parts."""
+
+    def __init__(self, out_dir: Path, options: dict):
+        import hashlib
+        import json
+
+        from ..metric.train import models_dir
+
+        stamp = sorted((str(p.relative_to(models_dir())), p.stat().st_mtime_ns)
+                       for p in (models_dir() / options["task"]).rglob("*.pt"))
+        key = json.dumps([options, stamp], sort_keys=True, default=str)
+        self.dir = out_dir / ".partial" / hashlib.sha1(key.encode()).hexdigest()[:12]
+
+    def get(self, name: str, compute):
+        import pickle
+
+        path = self.dir / f"{name}.pkl"
+        if path.exists():
+            try:
+                with open(path, "rb") as f:
+                    value = pickle.load(f)
+                print(f"resumed     {name} from {path}", flush=True)
+                return value
+            except Exception:   # noqa: BLE001 — a truncated part is recomputed
+                pass
+        value = compute()
+        self.dir.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        with open(tmp, "wb") as f:
+            pickle.dump(value, f)
+        tmp.replace(path)
+        return value
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = argparse.ArgumentParser(prog="tooluse-eval", description=__doc__.split("\n")[0],
@@ -141,11 +179,12 @@ def _study(spec, methods, runs, args, opts, machine, t0, out_dir, notes, progres
             return None
         return Recorder(run_id=f"eval-{spec.name}-{method}-e{e:03d}", logs_dir=args.logs_dir)
 
+    partial = _Partial(out_dir, {k: opts[k] for k in ("task", "runs", "episodes", "seed", "plan_seed", "budget_scale")})
     results = {}
     for m in methods:
-        results[m] = run_method(spec.name, m, runs=runs, episodes=args.episodes, seed=args.seed,
-                                budget_scale=args.budget_scale, workers=args.workers, plan_seed=args.plan_seed,
-                                progress=progress, recorder_for=recorder_for)
+        results[m] = partial.get(f"method-{m}", lambda: run_method(
+            spec.name, m, runs=runs, episodes=args.episodes, seed=args.seed, budget_scale=args.budget_scale,
+            workers=args.workers, plan_seed=args.plan_seed, progress=progress, recorder_for=recorder_for))
         r = results[m]
         if r.error:
             print(f"{LABEL[m]:6s} failed: {r.error}", file=sys.stderr)
@@ -156,8 +195,9 @@ def _study(spec, methods, runs, args, opts, machine, t0, out_dir, notes, progres
                   f"{s['mean_deviation_std_m']:.3f} m ({s['episodes']} episodes)", flush=True)
     per_tool = None
     if args.per_tool:
-        per_tool = run_per_tool(spec.name, episodes=args.episodes, seed=args.seed, budget_scale=args.budget_scale,
-                                workers=args.workers, progress=progress)
+        per_tool = partial.get("per-tool", lambda: run_per_tool(
+            spec.name, episodes=args.episodes, seed=args.seed, budget_scale=args.budget_scale, workers=args.workers,
+            progress=progress))
     wall = {"total": time.perf_counter() - t0}
     readme = write_study_report(spec.name, results, out_dir, args=opts, per_tool=per_tool, machine=machine, wall=wall,
                                 notes=notes)

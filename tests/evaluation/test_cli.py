@@ -81,3 +81,21 @@ def test_fish_mee_plan_deviates_less_than_norob_with_the_same_forces():
         assert r.error is None, f"{m}: {r.error}"
     mee, norob = (runs[m].summary["end_deviation_mean_m"] for m in ("mee", "norob"))
     assert mee < norob, f"MEE {mee:.3f} m vs NoRob {norob:.3f} m (tools {runs['mee'].plan['tool']}, {runs['norob'].plan['tool']})"
+
+
+def test_finished_parts_of_a_study_are_resumed_not_recomputed(tmp_path):
+    """An interrupted study resumes after its last finished part: the same options load the saved part;
+    other options (here another seed) compute afresh."""
+    from maniskill_tooluse.evaluation.cli import _Partial
+
+    opts = {"task": "TapePulling", "runs": 2, "episodes": 3, "seed": 0, "plan_seed": None, "budget_scale": 0.1}
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"value": len(calls)}
+
+    assert _Partial(tmp_path, opts).get("method-mee", compute) == {"value": 1}
+    assert _Partial(tmp_path, opts).get("method-mee", compute) == {"value": 1}
+    assert len(calls) == 1
+    assert _Partial(tmp_path, dict(opts, seed=1)).get("method-mee", compute) == {"value": 2}
