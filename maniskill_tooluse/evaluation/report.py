@@ -263,8 +263,9 @@ def differences(task: str, runs: dict, args: dict, per_tool: dict | None) -> lis
             out.append(f"**Determinism:** an undisturbed repeat of {LABEL[k]}'s plan deviated by "
                        f"{r.plan['undisturbed_repeat_max_deviation_m']:.2e} m (expected 0).")
     if args.get("budget_scale", 1.0) != 1.0:
-        out.append(f"**Budgets scaled by {args['budget_scale']}** (keyframe CMA-ES and VP-STO iterations and "
-                   "populations): not the paper's 20×100 / 50×100.")
+        out.append(f"**Trajectory budget scaled by {args['budget_scale']}** (VP-STO iterations and population: "
+                   f"not the paper's 50 × 100; the keyframe search keeps the paper's 20 × 100). Chosen to fit the "
+                   "study into one work period on 2 cores: the full VP-STO budget costs ≈ 4× the plan times below.")
     if args.get("episodes", 100) != 100 or args.get("runs", 20) not in (20, None):
         out.append(f"**Counts:** {args.get('episodes')} episodes and {args.get('runs')} keyframe runs per method "
                    "(paper: 100 and 20).")
