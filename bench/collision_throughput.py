@@ -10,7 +10,6 @@ configurations (the cost of one call from a planner's validity checker). No gati
 from __future__ import annotations
 
 import argparse
-import os
 import platform
 import sys
 import time
@@ -39,15 +38,10 @@ def rate(fn, n_items: int, repeats: int = 5) -> float:
 
 
 def machine_label() -> str:
-    cpu = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} cores, {platform.python_implementation()} {platform.python_version()}"
+    from maniskill_tooluse.evaluation.report import machine_info
+
+    m = machine_info()
+    return f"{m['cpu'] or 'unknown CPU'}, {m['cores']} cores, {platform.python_implementation()} {m['python']}"
 
 
 def main() -> None:
