@@ -93,4 +93,7 @@ planner:
 disturbance:
   kind: planar_com
   magnitude: weight
+  # how long each step's force acts: the whole plan step (plan_step, our reading of the paper) or one
+  # physics substep at its start (physics_step); bench/disturbance_pulse.py compares the two
+  pulse: plan_step
   compensation: [0.50, 0.75]

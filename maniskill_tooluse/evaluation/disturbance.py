@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 KINDS = ("rim", "planar_com")
+PULSES = ("plan_step", "physics_step")
 
 
 @dataclass
@@ -46,9 +47,14 @@ class EpisodeForces:
 
 class DisturbanceProtocol:
     def __init__(self, kind: str, weight: float, *, rim_radius: float = 0.0, rim_points: int = 4,
-                 compensation: tuple[float, float] | None = None):
+                 compensation: tuple[float, float] | None = None, pulse: str = "plan_step"):
         if kind not in KINDS:
             raise ValueError(f"disturbance kind {kind!r} unknown; allowed: {', '.join(KINDS)}")
+        if pulse not in PULSES:
+            raise ValueError(f"disturbance pulse {pulse!r} unknown; allowed: {', '.join(PULSES)}")
+        # How long each step's force acts: the whole plan step (default), or one physics substep at the
+        # start of the plan step (the reading in which "a force at every step" is one simulator step).
+        self.pulse = pulse
         if weight <= 0:
             raise ValueError(f"the object's weight must be positive, got {weight}")
         self.kind, self.weight = kind, float(weight)
@@ -63,15 +69,16 @@ class DisturbanceProtocol:
         kind = node.req("kind", str, choices=KINDS)
         node.req("magnitude", str, choices=("weight",))
         weight = obj_body.mass * spec.energy.gravity
+        pulse = node.opt("pulse", "plan_step", str, choices=PULSES)
         if kind == "rim":
             pts = np.concatenate([p.mesh[0] for _, p in obj_body.pieces])
             radius = float(np.linalg.norm(pts[:, :2], axis=1).max())
-            out = cls(kind, weight, rim_radius=radius, rim_points=node.opt("rim_points", 4, int, min=1))
+            out = cls(kind, weight, rim_radius=radius, rim_points=node.opt("rim_points", 4, int, min=1), pulse=pulse)
         else:
             lo, hi = node.range("compensation")
             if not 0 <= lo <= hi <= 1:
                 raise node.error("compensation", f"fractions of the weight in [0, 1], got [{lo}, {hi}]")
-            out = cls(kind, weight, compensation=(lo, hi))
+            out = cls(kind, weight, compensation=(lo, hi), pulse=pulse)
         node.done()
         return out
 

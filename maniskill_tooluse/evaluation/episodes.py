@@ -221,14 +221,26 @@ class DisturbedEpisodes:
             s = int(schedule[k])
             f, at = ef.world(s, root, com)
             f = scale * np.asarray(f, float)
+            duration = ex.dt
+            if self.protocol.pulse == "physics_step":
+                # one physics substep at the plan step's first control sample, nothing after it
+                duration = 1.0 / env.sim_freq
+                if k > 0 and int(schedule[k - 1]) == s:
+                    f = np.zeros(3)
             forces[k], points[k] = f, at
             if ef.local_points is not None:
                 # a point force on the root link (the roll's rim)
-                env.apply_object_force(f, at, ex.dt, link=0)
+                if np.any(f):
+                    env.apply_object_force(f, at, duration, link=0)
                 if np.any(comp):
                     self._apply_at_com(lp, comp)
-            else:
+            elif duration == ex.dt:
                 self._apply_at_com(lp, f + comp)
+            else:
+                if np.any(f):
+                    self._apply_at_com(lp, f, duration)
+                if np.any(comp):
+                    self._apply_at_com(lp, comp)
             if rec is not None:
                 rec.force("disturbance", at, f, k)
                 rec.scalar("disturbance/force_norm", float(np.linalg.norm(f)), k)
@@ -275,12 +287,13 @@ class DisturbedEpisodes:
         else:
             obj.root.set_sleep_threshold(0.0)
 
-    def _apply_at_com(self, link_poses: np.ndarray, force: np.ndarray) -> None:
+    def _apply_at_com(self, link_poses: np.ndarray, force: np.ndarray, duration: float | None = None) -> None:
         """A force through the body's centre of mass with no moment about it: shares ∝ link masses, each
-        at its link's centre of mass (world frame), for one control period."""
+        at its link's centre of mass (world frame), for ``duration`` (default one control period)."""
         coms = self.obj_body.world_coms(link_poses[None])[0]
+        d = self.ex.dt if duration is None else duration
         for i, w in enumerate(self._mass_share):
-            self.env.apply_object_force(w * force, coms[i], self.ex.dt, link=i)
+            self.env.apply_object_force(w * force, coms[i], d, link=i)
 
     def run_many(self, episodes: int, *, progress: bool = False, desc: str = "episodes", recorder_for=None) -> list:
         """Episodes 0 … ``episodes``−1; ``recorder_for(e)`` may return a Recorder (or None) per episode."""

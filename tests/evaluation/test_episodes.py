@@ -153,3 +153,25 @@ def test_plan_step_schedule_edges():
     plan = np.arange(4) * 0.03          # 3 steps of 30 ms
     ctrl = np.arange(10) * 0.01         # 0 … 90 ms
     np.testing.assert_array_equal(plan_step_schedule(plan, ctrl), [0, 0, 0, 1, 1, 1, 2, 2, 2])
+
+
+def test_physics_step_pulse_pushes_once_per_plan_step_for_one_substep():
+    """``pulse: physics_step``: each plan step's force acts in exactly one physics substep (the first of
+    the step), so the episode's planar impulse is m g · (1 / sim_freq) per plan step, hand-computed;
+    the gravity compensation still acts in every substep."""
+    de = DisturbedEpisodes("FishScooping", "shovel", pull("FishScooping", 8, 0.02, dx=0.0), scene_seed=0, seed=4)
+    try:
+        de.protocol.pulse = "physics_step"
+        spy = ForceSpy(de.env)
+        r = de.run(1)
+        weight = de.obj_body.mass * G
+        totals = np.array([sum((x[1] for x in rows), np.zeros(3)) for rows in spy.substeps])
+        planar = np.linalg.norm(totals[:, :2], axis=1)
+        pushed = np.flatnonzero(planar > 1e-9)
+        steps = len(set(int(k) for k in r.plan_step[:-1]))
+        assert len(pushed) == steps
+        np.testing.assert_allclose(planar[pushed], weight, rtol=1e-6)
+        frac = r.compensation[2] / weight
+        np.testing.assert_allclose(totals[:len(r.times) - 1, 2], frac * weight, atol=1e-5)
+    finally:
+        de.close()
