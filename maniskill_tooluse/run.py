@@ -132,10 +132,9 @@ def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, me
         esc = bool(problem.escaped(st)[0])
         com = obj_body.com(lp[None])[0]
         rec.scalar("object/tool_distance", float(np.linalg.norm(com - problem.work_pose[:3, 3])), k)
-        # A carried object (suction on) is not held by the tool; count escapes from the tool only for a
-        # free object that has been in the tool's region. The scalar latches at 1 from the escape on.
-        # "Held" starts at the first contact with the tool inside its region (a fish on the table
-        # before the scoop is not held, however close the shovel is).
+        # Escapes count only while the tool holds the object: from its first contact with the tool inside
+        # the tool's region (a fish on the table before the scoop is not held, however close the shovel
+        # is), never while it is carried (suction on). The scalar latches at 1 from the escape on.
         carried = bool(state.get("suction"))
         if not held and not esc and not carried:
             held = env.object_touches(env.tool.root)[0]
@@ -196,6 +195,8 @@ def main(argv=None) -> int:
                              "use --backend sim")
         if args.budget_scale <= 0:
             raise ValueError(f"--budget-scale must be positive, got {args.budget_scale}")
+        if args.replans < 0:
+            raise ValueError(f"--replans must be 0 or more, got {args.replans}")
         from .planning.planner import Planner
         from .recording.recorder import Recorder
 

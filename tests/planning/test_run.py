@@ -32,6 +32,7 @@ def test_scissors_run_succeeds_and_its_recording_tells_the_story(tmp_path, capsy
     (["--task", "TapePulling", "--tools", "umbrella,spoon"], "unknown tool 'spoon' for TapePulling; allowed: cloth_hanger, umbrella, mug_tree"),
     (["--task", "TapePulling", "--method", "vibes"], "unknown method 'vibes'; allowed: mee, pcc, norob"),
     (["--task", "TapePulling", "--backend", "sim", "--budget-scale", "0"], "--budget-scale must be positive"),
+    (["--task", "TapePulling", "--replans", "-1"], "--replans must be 0 or more"),
 ])
 def test_bad_input_is_a_clear_error(argv, message, capsys):
     assert run_main(argv + ["--no-progress"]) == 2
