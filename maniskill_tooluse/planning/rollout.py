@@ -88,25 +88,30 @@ class Rollouts:
     def __init__(self, task: str, tool: str, seed: int = 0, workers: int = 1, env=None, sim_freq: float | None = None):
         self.task, self.tool, self.seed, self.workers = task, tool, seed, max(1, int(workers))
         self.env = env if env is not None else make_direct_env(task, tool, seed, sim_freq)
-        self.pool = None
+        # One single-process pool per worker, chunk i always to worker i: a worker's scene keeps PhysX
+        # contact caches from its previous rollouts, so a free-for-all pool (chunks to whichever process
+        # is idle) would make plans depend on scheduling; pinned, a plan is the same in every run.
+        self.pools = []
         if self.workers > 1:
-            self.pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"), initializer=_init,
-                                            initargs=(task, tool, seed, sim_freq))
+            ctx = mp.get_context("spawn")
+            self.pools = [ProcessPoolExecutor(1, mp_context=ctx, initializer=_init, initargs=(task, tool, seed, sim_freq))
+                          for _ in range(self.workers)]
 
     def run(self, start: dict, values: np.ndarray, dt: np.ndarray, extra: np.ndarray | None = None) -> RolloutResult:
         values = np.asarray(values, float)
         dt = np.broadcast_to(np.asarray(dt, float), (len(values),))
-        if self.pool is None or len(values) < 2 * self.workers:
+        if not self.pools or len(values) < 2 * self.workers:
             return play(self.env, start, values, dt, extra)
         chunks = np.array_split(np.arange(len(values)), self.workers)
-        futs = [self.pool.submit(_play, start, values[c], dt[c], None if extra is None else extra[c]) for c in chunks]
+        futs = [pool.submit(_play, start, values[c], dt[c], None if extra is None else extra[c])
+                for pool, c in zip(self.pools, chunks)]
         parts = [f.result() for f in futs]
         return RolloutResult(*(np.concatenate([getattr(r, f) for r in parts]) for f in ("obj_roots", "obj_joints", "driven")))
 
     def close(self):
-        if self.pool is not None:
-            self.pool.shutdown(cancel_futures=True)
-            self.pool = None
+        for pool in self.pools:
+            pool.shutdown(cancel_futures=True)
+        self.pools = []
 
     def __enter__(self):
         return self
