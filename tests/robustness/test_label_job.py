@@ -20,7 +20,7 @@ pcc: {tol: 0.5 mm}
 sampling: {max_draws: 5000}
 tasks: {}
 """
-TASK, TOOL, N = "TapePulling", "umbrella", 60
+TASK, TOOL, N = "TapePulling", "umbrella", 200
 
 
 @pytest.fixture(scope="module")
