@@ -69,19 +69,15 @@ def _suction_trajectory(ex, traj, control):
     full = joined(lead.poses)
     if control != "robot":
         return full
-    def followable(q, reason):
-        if q is None:
-            return False
-        if not reason:
-            return True
+    def followable(q, reason, times):
         # moderate joint-speed excesses are retimed by the executor
-        return reason.startswith("joint speed") and (
-            np.abs(np.diff(q, axis=0)) / ex.dt / ex.reach.kin.max_velocity).max() < 3.0
+        return q is not None and (not reason or reason.startswith("joint speed")
+                                  and ex.speed_ratio(q, times).max() < 3.0)
 
-    if followable(*ex.plan_joints(full)):
+    if followable(*ex.plan_joints(full), full.times):
         return full
     q_path, why = ex.path_joints(traj)
-    if not followable(q_path, why):
+    if not followable(q_path, why, traj.times):
         return full         # no better: let the executor report why
     lead_q, lead_poses = ex.joint_lead(q_path[0])
     lead_poses[-1] = traj.poses[0]

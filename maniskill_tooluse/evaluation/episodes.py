@@ -221,12 +221,10 @@ class DisturbedEpisodes:
             s = int(schedule[k])
             f, at = ef.world(s, root, com)
             f = scale * np.asarray(f, float)
-            duration = ex.dt
-            if self.protocol.pulse == "physics_step":
-                # one physics substep at the plan step's first control sample, nothing after it
-                duration = 1.0 / env.sim_freq
-                if k > 0 and int(schedule[k - 1]) == s:
-                    f = np.zeros(3)
+            pulsed = self.protocol.pulse == "physics_step"
+            duration = 1.0 / env.sim_freq if pulsed else ex.dt
+            if pulsed and k > 0 and int(schedule[k - 1]) == s:
+                f = np.zeros(3)   # one physics substep at the plan step's first control sample only
             forces[k], points[k] = f, at
             if ef.local_points is not None:
                 # a point force on the root link (the roll's rim)
@@ -234,7 +232,7 @@ class DisturbedEpisodes:
                     env.apply_object_force(f, at, duration, link=0)
                 if np.any(comp):
                     self._apply_at_com(lp, comp)
-            elif duration == ex.dt:
+            elif not pulsed:
                 self._apply_at_com(lp, f + comp)
             else:
                 if np.any(f):

@@ -234,6 +234,20 @@ class SimExecutor(Executor):
     # ------------------------------------------------------------------------------------------ #
     # Execution
     # ------------------------------------------------------------------------------------------ #
+    def speed_ratio(self, q: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """Joint speed over the limit (× ``speed_margin``) between samples of joint paths ``q`` (..., N, n)
+        at ``times`` (N,): the largest ratio over the joints, shape (..., N − 1); > 1 exceeds a limit."""
+        dt = np.diff(np.asarray(times, float))[:, None]
+        vmax = self.reach.kin.max_velocity * self.speed_margin
+        return (np.abs(np.diff(q, axis=-2)) / dt / vmax).max(axis=-1)
+
+    def _nearest_turn(self, q: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
+        """A joint whose range spans more than a turn (the xArm7's joint 7) may come back from IK a full
+        turn away from where it was: the equivalent angle nearest ``q_prev``, where within the limits."""
+        kin = self.reach.kin
+        near = q_prev + (q - q_prev + np.pi) % (2 * np.pi) - np.pi
+        return np.where((near >= kin.lower) & (near <= kin.upper), near, q)
+
     def path_joints(self, traj: TimedTrajectory, chains: int = 12, seed: int = 0) -> tuple[np.ndarray | None, str]:
         """Arm joints (N, n) for a trajectory's commanded-frame poses when the arm need not start the path
         from where it stands (a joint-space lead, :meth:`joint_lead`, brings it to the first sample):
@@ -262,12 +276,10 @@ class SimExecutor(Executor):
             for k in order:
                 qb, dp, dr = kin.ik_batch(np.repeat(targets[k][None], m, 0), q, np.repeat(tip[None], m, 0),
                                           prox=PATH_IK_PROX if k != order[0] else 0.0)
-                near = q + (qb - q + np.pi) % (2 * np.pi) - np.pi
-                q = np.where((near >= kin.lower) & (near <= kin.upper), near, qb)
+                q = self._nearest_turn(qb, q)
                 out[:, k] = q
                 worst = np.maximum(worst, np.maximum(dp / tp, dr / tr))
-            dt = np.diff(traj.times)[None, :, None]
-            over = (np.abs(np.diff(out, axis=1)) / dt / (kin.max_velocity * self.speed_margin)).max(axis=(1, 2))
+            over = self.speed_ratio(out, traj.times).max(axis=1)
             for c in range(m):
                 if worst[c] <= 1.0 and over[c] < best_over:
                     best, best_over = out[c], float(over[c])
@@ -332,11 +344,7 @@ class SimExecutor(Executor):
                     return None, (f"unreachable: sample {k} (t = {traj.times[k]:.2f} s), {self.frame} at "
                                   f"{_fmt_pose(traj.poses[k])}: IK misses by {dp * 1e3:.1f} mm / {dr:.3f} rad "
                                   f"(tolerance {tp * 1e3:.1f} mm / {tr:.3f} rad)")
-            # A joint whose range spans more than a turn (the xArm7's joint 7) may come back a full turn
-            # away from where it was: take the equivalent angle nearest the previous sample's.
-            near = q_prev + (q - q_prev + np.pi) % (2 * np.pi) - np.pi
-            ok = (near >= kin.lower) & (near <= kin.upper)
-            q = np.where(ok, near, q)
+            q = self._nearest_turn(q, q_prev)
             out[k] = q
             q_prev = q
         # speeds only once every sample is known reachable: near the reach boundary the joints speed up
@@ -417,8 +425,7 @@ class SimExecutor(Executor):
                 # Slow down where a joint would exceed its speed limit (poses unchanged, times stretched).
                 if not reason.startswith("joint speed") or q_plan is None:
                     break
-                over = (np.abs(np.diff(q_plan, axis=0)) / np.diff(traj.times)[:, None]
-                        / (self.reach.kin.max_velocity * self.speed_margin)).max(axis=1)
+                over = self.speed_ratio(q_plan, traj.times)
                 traj = traj.stretched(np.maximum(1.0, over * 1.05)).resample(self.dt)
                 info["retimed_duration"] = traj.duration
                 q_plan, reason = self.plan_joints(traj)
