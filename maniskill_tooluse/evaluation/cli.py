@@ -40,6 +40,23 @@ def _methods(text: str) -> list[str]:
     return out
 
 
+def _pulses(text: str | None, configured: str) -> list[str]:
+    """``--pulses``: comma-separated force timings, the first being the primary reading."""
+    from .disturbance import PULSES
+
+    if text is None:
+        return [configured]
+    out = [p.strip() for p in text.split(",") if p.strip()]
+    if not out:
+        raise ValueError(f"--pulses needs at least one of {', '.join(PULSES)}")
+    for p in out:
+        if p not in PULSES:
+            raise ValueError(f"unknown --pulses entry {p!r}; allowed: {', '.join(PULSES)}")
+    if len(set(out)) != len(out):
+        raise ValueError(f"--pulses lists a timing twice: {text}")
+    return out
+
+
 def _check_models(task: str, methods: list[str], tools: list[str]) -> None:
     """Fail before any work if a learned model a method needs is missing."""
     from ..metric.query import RobustnessModel
@@ -111,6 +128,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="disturbance seed and first keyframe seed (default 0)")
     ap.add_argument("--plan-seed", type=int, help="plan with this seed instead of the most frequent tool's first run")
     ap.add_argument("--budget-scale", type=float, default=1.0, help="scale the planner's iterations/populations")
+    ap.add_argument("--pulses", help="how long each plan step's force acts: comma-separated plan_step, physics_step; "
+                                     "the first is the primary reading, the others are run on the same plans and "
+                                     "forces and reported beside it (default: the task's disturbance.pulse)")
     ap.add_argument("--workers", type=int, default=2, help="rollout processes of the trajectory optimizer (default 2)")
     ap.add_argument("--per-tool", action="store_true", help="also the per-tool MEE study (paper Fig. 4, reach off)")
     ap.add_argument("--threshold", action="store_true", help="ScissorsHanging: the hook force-threshold test")
@@ -150,6 +170,10 @@ def main(argv=None) -> int:
                 raise FileNotFoundError(f"--notes: no file at {p}")
             notes = p.read_text()
         progress = not args.no_progress
+        if not threshold:
+            args.pulses = _pulses(args.pulses, spec.section("disturbance").opt("pulse", "plan_step", str))
+        elif args.pulses:
+            raise ValueError("--pulses belongs to the disturbed episodes; the ScissorsHanging threshold test ramps a force")
         out_dir = Path(args.out) / spec.name
         from .report import machine_info
 
@@ -157,7 +181,7 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         opts = {"command": command, "task": spec.name, "methods": methods, "runs": runs, "episodes": args.episodes,
                 "seed": args.seed, "plan_seed": args.plan_seed, "budget_scale": args.budget_scale,
-                "workers": args.workers, "per_tool": args.per_tool}
+                "workers": args.workers, "per_tool": args.per_tool, "pulses": args.pulses}
         if threshold:
             return _threshold(spec, methods if runs else [], runs, args, opts, machine, t0, out_dir, notes, progress)
         _check_models(spec.name, methods + (["mee"] if args.per_tool else []), list(spec.tools))
@@ -179,12 +203,14 @@ def _study(spec, methods, runs, args, opts, machine, t0, out_dir, notes, progres
             return None
         return Recorder(run_id=f"eval-{spec.name}-{method}-e{e:03d}", logs_dir=args.logs_dir)
 
-    partial = _Partial(out_dir, {k: opts[k] for k in ("task", "runs", "episodes", "seed", "plan_seed", "budget_scale")})
+    partial = _Partial(out_dir, {k: opts[k] for k in ("task", "runs", "episodes", "seed", "plan_seed", "budget_scale",
+                                                      "pulses")})
     results = {}
     for m in methods:
         results[m] = partial.get(f"method-{m}", lambda: run_method(
             spec.name, m, runs=runs, episodes=args.episodes, seed=args.seed, budget_scale=args.budget_scale,
-            workers=args.workers, plan_seed=args.plan_seed, progress=progress, recorder_for=recorder_for))
+            workers=args.workers, plan_seed=args.plan_seed, pulses=args.pulses, progress=progress,
+            recorder_for=recorder_for))
         r = results[m]
         if r.error:
             print(f"{LABEL[m]:6s} failed: {r.error}", file=sys.stderr)
@@ -193,11 +219,15 @@ def _study(spec, methods, runs, args, opts, machine, t0, out_dir, notes, progres
             print(f"{LABEL[m]:6s} {r.plan['tool']:13s} end deviation {s['end_deviation_mean_m']:.3f} ± "
                   f"{s['end_deviation_std_m']:.3f} m, mean-over-steps {s['mean_deviation_mean_m']:.3f} ± "
                   f"{s['mean_deviation_std_m']:.3f} m ({s['episodes']} episodes)", flush=True)
+            for pulse, alt in r.readings.items():
+                a = alt["summary"]
+                print(f"{'':6s} {pulse:13s} end deviation {a['end_deviation_mean_m']:.3f} ± "
+                      f"{a['end_deviation_std_m']:.3f} m, lost {a['escaped_fraction']:.0%}", flush=True)
     per_tool = None
     if args.per_tool:
         per_tool = partial.get("per-tool", lambda: run_per_tool(
             spec.name, episodes=args.episodes, seed=args.seed, budget_scale=args.budget_scale, workers=args.workers,
-            progress=progress))
+            pulses=args.pulses, progress=progress))
     wall = {"total": time.perf_counter() - t0}
     readme = write_study_report(spec.name, results, out_dir, args=opts, per_tool=per_tool, machine=machine, wall=wall,
                                 notes=notes)

@@ -20,6 +20,11 @@ import numpy as np
 
 KINDS = ("rim", "planar_com")
 PULSES = ("plan_step", "physics_step")
+PULSE_TEXT = {
+    "plan_step": "each plan step's force for the whole step (its duration rounded to whole 10 ms control periods)",
+    "physics_step": "each plan step's force for one physics step (2 ms) at the step's start",
+}
+"""How long each plan step's force acts, in words (reports)."""
 
 
 @dataclass

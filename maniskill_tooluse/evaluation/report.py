@@ -18,6 +18,7 @@ import numpy as np
 
 from ..geometry.registry import load_tool
 from ..tasks.spec import load_task
+from .disturbance import PULSE_TEXT
 
 PAPER_DEVIATION_M = {
     "TapePulling": {"mee": (0.054, 0.021), "pcc": (0.237, 0.136), "norob": (0.261, 0.136)},
@@ -212,6 +213,24 @@ def _fmt_value(v):
     return "—" if v is None else f"{v:.4g}"
 
 
+PULSE_SHORT = {"plan_step": "force for a whole plan step", "physics_step": "force for one physics step"}
+
+
+def _lost(summary: dict) -> str:
+    return f"{round(summary['escaped_fraction'] * summary['episodes'])}/{summary['episodes']}"
+
+
+def _primary_pulse(runs: dict) -> str | None:
+    return next((r.plan["pulse"] for r in runs.values() if r.plan and r.plan.get("pulse")), None)
+
+
+def _alt_pulses(runs: dict) -> list:
+    out = []
+    for r in runs.values():
+        out += [p for p in r.readings if p not in out]
+    return out
+
+
 # ---------------------------------------------------------------------------------------------- #
 # Planning study report
 # ---------------------------------------------------------------------------------------------- #
@@ -223,9 +242,12 @@ def differences(task: str, runs: dict, args: dict, per_tool: dict | None) -> lis
     out.append("**Execution.** The plans are executed with direct control of the tool (the kinematic tool "
                "follows the plan's tool poses; the Panda is parked and does not take part), open loop. The "
                "paper executes its plans with the robot; tracking errors of the arm are absent here.")
-    out.append("**Force timing.** One disturbance per plan step (100 steps), each lasting that step's duration "
-               "rounded to whole 10 ms control periods (the executor runs at 100 Hz; a plan step lasts "
-               "duration/100, 20–30 ms).")
+    primary = _primary_pulse(runs) or "plan_step"
+    out.append(f"**Force timing.** One disturbance per plan step (100 steps); primary reading: {PULSE_TEXT[primary]} "
+               "(the executor runs at 100 Hz, physics at 500 Hz; a plan step lasts duration/100, 20–30 ms). The paper "
+               "gives one force per execution step and no duration."
+               + (" Other readings on the same plans and forces: " + "; ".join(PULSE_TEXT[p] for p in _alt_pulses(runs)) + "."
+                  if _alt_pulses(runs) else ""))
     for k, r in runs.items():
         if r.error:
             out.append(f"**{LABEL.get(k, k)} has no result:** {r.error}")
@@ -322,6 +344,12 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
         _pm(r.summary["end_deviation_mean_m"], r.summary["end_deviation_std_m"]) if r.summary else "—" for r in runs.values()])
     rows.append(["Ours: mean-over-steps deviation (m)"] + [
         _pm(r.summary["mean_deviation_mean_m"], r.summary["mean_deviation_std_m"]) if r.summary else "—" for r in runs.values()])
+    for pulse in _alt_pulses(runs):
+        rows.append([f"Ours, {PULSE_SHORT[pulse]}: end-point deviation (m)"] + [
+            _pm(r.readings[pulse]["summary"]["end_deviation_mean_m"], r.readings[pulse]["summary"]["end_deviation_std_m"])
+            if pulse in r.readings else "—" for r in runs.values()])
+        rows.append([f"Ours, {PULSE_SHORT[pulse]}: episodes with the object lost"] + [
+            _lost(r.readings[pulse]["summary"]) if pulse in r.readings else "—" for r in runs.values()])
     rows.append(["Tool of the evaluated plan (paper's choice)"] + [
         (r.plan["tool"] if r.plan else "—") + (f" ({PAPER_TOOLS.get(task, {}).get(m)})" if PAPER_TOOLS.get(task, {}).get(m) else "")
         for m, r in runs.items()])
@@ -329,9 +357,14 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
     rows.append(["Undisturbed execution succeeds"] + [
         ("yes" if r.plan["reference_success"] else "no") if r.plan and "reference_success" in r.plan else "—" for r in runs.values()])
     rows.append(["Episodes with the object lost (ends outside the tool's escape region)"] + [
-        f"{round(r.summary['escaped_fraction'] * r.summary['episodes'])}/{r.summary['episodes']}" if r.summary else "—"
-        for r in runs.values()])
+        _lost(r.summary) if r.summary else "—" for r in runs.values()])
     lines.append(_table(header, rows))
+    primary = _primary_pulse(runs)
+    if primary:
+        lines += ["", f"Primary reading (bold): {PULSE_TEXT[primary]}."]
+        for pulse in _alt_pulses(runs):
+            lines.append(f"Second reading ({PULSE_SHORT[pulse]}): {PULSE_TEXT[pulse]} — the same plans, reference "
+                         "executions and force sequences.")
     errs = [f"- {LABEL.get(m, m)}: {r.error}" for m, r in runs.items() if r.error]
     if errs:
         lines += ["", "Failures:", ""] + errs
@@ -367,8 +400,12 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
                   "An MEE plan for each tool from the same scene (reach constraint off), with the same disturbed episodes.", ""]
         rows = [[t, _pm(r.summary["end_deviation_mean_m"], r.summary["end_deviation_std_m"]) if r.summary else (r.error or "—"),
                  _pm(r.summary["mean_deviation_mean_m"], r.summary["mean_deviation_std_m"]) if r.summary else "—",
-                 _fmt_value(r.plan["keyframe_value"]) if r.plan else "—"] for t, r in per_tool.items()]
-        lines.append(_table(["Tool", "end-point deviation (m)", "mean-over-steps deviation (m)", "keyframe value"], rows))
+                 _fmt_value(r.plan["keyframe_value"]) if r.plan else "—"]
+                + [_pm(r.readings[p]["summary"]["end_deviation_mean_m"], r.readings[p]["summary"]["end_deviation_std_m"])
+                   + f" (lost {_lost(r.readings[p]['summary'])})" if p in r.readings else "—" for p in _alt_pulses(per_tool)]
+                for t, r in per_tool.items()]
+        lines.append(_table(["Tool", "end-point deviation (m)", "mean-over-steps deviation (m)", "keyframe value"]
+                            + [f"end-point deviation, {PULSE_SHORT[p]} (m)" for p in _alt_pulses(per_tool)], rows))
         lines += ["", "Paper's order by increasing robustness: " + ", ".join(PAPER_PER_TOOL_ORDER.get(task, [])) + ".",
                   "", "![tools](tools.png)", ""]
 
@@ -401,7 +438,13 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
                      f"{s['per_episode']:.2f} s" if s.get("per_episode") else "—"])
     lines += ["", _table(["", "tool selection", "plan", "episodes", "per episode"], rows)]
     if wall:
-        lines += ["", "Total wall time: " + _sec(wall.get("total")) + "."]
+        total = sum(v for r in list(runs.values()) + list((per_tool or {}).values())
+                    for v in [r.seconds.get(k) for k in ("selection", "plan", "episodes")]
+                    + [a.get("seconds") for a in r.readings.values()] if v)
+        inv = wall.get("total")
+        lines += ["", f"Total wall time: {_sec(total)} (sum of the stages)" + (
+            f"; this invocation {_sec(inv)}, the rest resumed from earlier invocations' saved parts."
+            if inv is not None and inv < 0.9 * total else ".")]
     lines += ["", "## Where we differ from the paper", ""]
     lines += [f"- {d}" for d in differences(task, runs, args, per_tool)]
     if notes:

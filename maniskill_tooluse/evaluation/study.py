@@ -35,6 +35,9 @@ class MethodRun:
     plan: dict | None = None
     summary: dict | None = None
     episodes: list = field(default_factory=list)      # per episode: {episode, end_m, mean_m, escaped, ...}
+    # further readings of the force timing (disturbance pulse -> {"summary", "episodes"}) for the same
+    # plan and force sequences; ``summary``/``episodes`` above are the first (primary) reading's
+    readings: dict = field(default_factory=dict)
     error: str | None = None
     traceback: str | None = None                       # of an unexpected failure (kept in results.json)
     seconds: dict = field(default_factory=dict)
@@ -46,8 +49,8 @@ class MethodRun:
 
     def to_json(self) -> dict:
         return {"method": self.method, "selection": self.selection, "plan": self.plan, "summary": self.summary,
-                "episodes": self.episodes, "error": self.error, "traceback": self.traceback,
-                "seconds": self.seconds}
+                "episodes": self.episodes, "readings": self.readings, "error": self.error,
+                "traceback": self.traceback, "seconds": self.seconds}
 
 
 def tool_selection(task: str, method: str, runs: int, seed: int = 0, *, budget_scale: float = 1.0,
@@ -105,9 +108,11 @@ def _episode_rows(results) -> list:
              "compensation_N": float(r.compensation[2]), "wall_seconds": r.wall_seconds} for r in results]
 
 
-def evaluate_plan(run: MethodRun, plan, *, episodes: int, seed: int, progress: bool = False,
-                  recorder_for=None, desc: str = "episodes") -> MethodRun:
-    """Fill ``run`` with the plan's description and its disturbed episodes."""
+def evaluate_plan(run: MethodRun, plan, *, episodes: int, seed: int, pulses: list | None = None,
+                  progress: bool = False, recorder_for=None, desc: str = "episodes") -> MethodRun:
+    """Fill ``run`` with the plan's description and its disturbed episodes. ``pulses``: the force timings
+    to run (``disturbance.PULSES``), the first being the primary reading (default: the task's configured
+    one only); every reading uses the same plan, reference and force sequences."""
     t0 = time.perf_counter()
     key = plan.keyframe
     run.plan = {"tool": plan.tool, "seed": plan.seed, "samples": int(len(plan.timed.times)),
@@ -119,6 +124,9 @@ def evaluate_plan(run: MethodRun, plan, *, episodes: int, seed: int, progress: b
                 "info": {k: (float(v) if isinstance(v, (int, float, np.floating)) else str(v))
                          for k, v in plan.info.items()}}
     with DisturbedEpisodes.from_plan(plan, seed=seed) as de:
+        pulses = list(pulses or [de.protocol.pulse])
+        de.protocol.pulse = pulses[0]
+        run.plan["pulse"] = pulses[0]
         ref = de.reference()
         check = de.run(None)        # an undisturbed repeat: must not deviate (determinism check)
         results = de.run_many(episodes, progress=progress, desc=desc,
@@ -136,11 +144,18 @@ def evaluate_plan(run: MethodRun, plan, *, episodes: int, seed: int, progress: b
         run.tool_poses = np.stack([plan.timed.poses[0], plan.timed.poses[-1]])
         run.seconds["episodes"] = time.perf_counter() - t0
         run.seconds["per_episode"] = float(np.mean([r.wall_seconds for r in results])) if results else None
+        for other in pulses[1:]:
+            t1 = time.perf_counter()
+            de.protocol.pulse = other
+            res = de.run_many(episodes, progress=progress, desc=f"{desc} ({other})")
+            run.readings[other] = {"summary": summarize(res), "episodes": _episode_rows(res),
+                                   "seconds": time.perf_counter() - t1}
     return run
 
 
 def run_method(task: str, method: str, *, runs: int, episodes: int, seed: int = 0, budget_scale: float = 1.0,
-               workers: int = 1, plan_seed: int | None = None, progress: bool = False, recorder_for=None) -> MethodRun:
+               workers: int = 1, plan_seed: int | None = None, pulses: list | None = None, progress: bool = False,
+               recorder_for=None) -> MethodRun:
     """Steps 1–3 of the module docstring for one method; a planning failure is kept as ``error``."""
     from ..planning.insertion import PlanningError
     from ..planning.planner import Planner
@@ -170,8 +185,8 @@ def run_method(task: str, method: str, *, runs: int, episodes: int, seed: int = 
         run.selection["note"] = (f"the plan of seed {s} chose {plan.tool}, its keyframe run chose "
                                  f"{run.selection['chosen']} (keyframe optimization not reproducible?)")
     try:
-        return evaluate_plan(run, plan, episodes=episodes, seed=seed, progress=progress, recorder_for=recorder_for,
-                             desc=f"{method} episodes")
+        return evaluate_plan(run, plan, episodes=episodes, seed=seed, pulses=pulses, progress=progress,
+                             recorder_for=recorder_for, desc=f"{method} episodes")
     except Exception as e:   # noqa: BLE001 — as above
         import traceback
 
@@ -181,7 +196,7 @@ def run_method(task: str, method: str, *, runs: int, episodes: int, seed: int = 
 
 
 def run_per_tool(task: str, *, episodes: int, seed: int = 0, budget_scale: float = 1.0, workers: int = 1,
-                 method: str = "mee", progress: bool = False) -> dict:
+                 method: str = "mee", pulses: list | None = None, progress: bool = False) -> dict:
     """The Fig. 4 study: a ``method`` plan per tool (reach constraint off) and its episodes."""
     from ..planning.insertion import PlanningError
     from ..planning.planner import Planner
@@ -199,5 +214,6 @@ def run_per_tool(task: str, *, episodes: int, seed: int = 0, budget_scale: float
             out[tool] = run
             continue
         run.seconds["plan"] = time.perf_counter() - t0
-        out[tool] = evaluate_plan(run, plan, episodes=episodes, seed=seed, progress=progress, desc=f"{tool} episodes")
+        out[tool] = evaluate_plan(run, plan, episodes=episodes, seed=seed, pulses=pulses, progress=progress,
+                                  desc=f"{tool} episodes")
     return out

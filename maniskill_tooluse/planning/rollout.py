@@ -23,9 +23,11 @@ class RolloutResult:
     driven: np.ndarray         # (P, S+1, k) driven-body configurations actually commanded
 
 
-def make_direct_env(task: str, tool: str, seed: int, sim_freq: float | None = None):
+def make_direct_env(task: str, tool: str, seed: int, sim_freq: float | None = None, robot: bool = True):
     """A direct-control environment of the task with ``tool``, reset with ``seed``; ``sim_freq`` (Hz)
-    overrides the physics rate (the planner's rollouts may run coarser than execution)."""
+    overrides the physics rate (the planner's rollouts may run coarser than execution). ``robot=False``
+    builds the scene without the robot: in direct control the parked robot collides with nothing, but
+    PhysX still simulates its articulation (about half of a TapePulling rollout's time)."""
     import gymnasium as gym
 
     from ..tasks import envs  # noqa: F401  (registers the environments)
@@ -36,6 +38,8 @@ def make_direct_env(task: str, tool: str, seed: int, sim_freq: float | None = No
     if sim_freq is not None:
         f = int(round(sim_freq))
         kw["sim_config"] = {"sim_freq": f, "control_freq": f}
+    if not robot:
+        kw["robot_uids"] = "none"
     env = gym.make(spec.env_id, tool=tool, tool_control="direct", sim_backend="physx_cpu", render_backend="none",
                    obs_mode="state", disable_env_checker=True, **kw)
     env.reset(seed=seed)
@@ -56,8 +60,8 @@ def play(env, start: dict, values: np.ndarray, dt: np.ndarray, extra: np.ndarray
         joints[i, 0] = j0 if dof else 0.0
         driven[i, 0] = env._direct_values(env._driven_target if env._driven_target is not None else env._driven.root_pose())
         n = max(1, int(round(float(dt[i]) * sim_freq)))
+        env.set_driven_path(values[i], n)
         for t in range(s):
-            env.set_driven_target(values[i, t], n)
             if extra is not None:
                 env._apply_direct_extra(extra[i, t])
             env.step_physics(n)
@@ -75,7 +79,7 @@ def _init(task, tool, seed, sim_freq):
     import numba
 
     numba.set_num_threads(1)
-    _ENV = make_direct_env(task, tool, seed, sim_freq)
+    _ENV = make_direct_env(task, tool, seed, sim_freq, robot=False)
 
 
 def _play(start, values, dt, extra):
@@ -87,7 +91,7 @@ class Rollouts:
 
     def __init__(self, task: str, tool: str, seed: int = 0, workers: int = 1, env=None, sim_freq: float | None = None):
         self.task, self.tool, self.seed, self.workers = task, tool, seed, max(1, int(workers))
-        self.env = env if env is not None else make_direct_env(task, tool, seed, sim_freq)
+        self.env = env if env is not None else make_direct_env(task, tool, seed, sim_freq, robot=False)
         # One single-process pool per worker, chunk i always to worker i: a worker's scene keeps PhysX
         # contact caches from its previous rollouts, so a free-for-all pool (chunks to whichever process
         # is idle) would make plans depend on scheduling; pinned, a plan is the same in every run.

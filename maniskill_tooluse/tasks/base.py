@@ -83,7 +83,7 @@ class ToolUseEnv(BaseEnv):
     """
 
     task_name: str = ""
-    SUPPORTED_ROBOTS = ["panda", "xarm7_suction"]
+    SUPPORTED_ROBOTS = ["panda", "xarm7_suction", "none"]
     SUPPORTED_REWARD_MODES = ("normalized_dense", "dense", "sparse", "none")
     tool_body_type = "kinematic"
     """PhysX body type of the tool: kinematic (moved by the robot or directly) or static (hooks)."""
@@ -229,7 +229,7 @@ class ToolUseEnv(BaseEnv):
         for c in self.obj.links:
             c.set_angular_damping(self.object_angular_damping)
 
-        robot_links = [link._objs[0] for link in self.agent.robot.links]
+        robot_links = [] if self.agent is None else [link._objs[0] for link in self.agent.robot.links]
         if self.tool_control == "direct":
             for c in robot_links:
                 sim_build.set_collision_types(c, 0, 0)
@@ -297,6 +297,8 @@ class ToolUseEnv(BaseEnv):
         self._initialize_task(rng)
 
     def _initialize_robot(self, rng) -> None:
+        if self.agent is None:   # a direct-control scene built without the robot (robot_uids="none")
+            return
         robot = self.agent.robot._objs[0]
         qpos = np.asarray(self.agent.keyframes["rest"].qpos, dtype=np.float32).copy()
         noise = rng.normal(size=qpos.shape) * self.robot_init_qpos_noise
@@ -418,7 +420,11 @@ class ToolUseEnv(BaseEnv):
 
     def _direct_pose(self, values: np.ndarray) -> np.ndarray:
         """World pose (4x4) of the directly driven body for direct-control variable values."""
-        return self.task_spec.tool_space.pose(values)[0]
+        return self._direct_poses(np.asarray(values, dtype=float)[None])[0]
+
+    def _direct_poses(self, values: np.ndarray) -> np.ndarray:
+        """World poses (B, 4, 4) of the directly driven body for direct-control values (B, k)."""
+        return self.task_spec.tool_space.pose(values)
 
     def _direct_values(self, pose: np.ndarray) -> np.ndarray:
         """Direct-control variable values of a pose of the driven body (inverse of ``_direct_pose``)."""
@@ -458,13 +464,30 @@ class ToolUseEnv(BaseEnv):
 
     def set_driven_pose_target(self, pose: np.ndarray, n_substeps: int | None = None) -> None:
         """Direct mode: like :meth:`set_driven_target` with a world pose (4x4)."""
+        self._plan.clear()
+        self._queue_driven_poses(np.asarray(pose, dtype=float)[None], n_substeps)
+
+    def set_driven_path(self, values, n_substeps: int | None = None) -> None:
+        """Direct mode: queue a whole path of configurations (S, k) at once: the same substep targets as
+        calling :meth:`set_driven_target` with ``values[t]`` at the start of each of the next S control
+        periods of ``n_substeps`` substeps (the planner's rollouts use this: one batched computation
+        instead of S)."""
+        self._plan.clear()
+        self._queue_driven_poses(self._direct_poses(np.atleast_2d(np.asarray(values, dtype=float))), n_substeps)
+
+    def _queue_driven_poses(self, poses: np.ndarray, n_substeps: int | None) -> None:
+        """Append to the substep plan the linear/slerp interpolation from the current target through
+        ``poses`` (S, 4, 4), ``n_substeps`` substeps per pose."""
         n = self._sim_steps_per_control if n_substeps is None else int(n_substeps)
         start = self._driven_target if self._driven_target is not None else self._driven.root_pose()
-        s = np.arange(1, n + 1) / n
-        p = start[:3, 3][None] + s[:, None] * (pose[:3, 3] - start[:3, 3])[None]
-        q = slerp(matrix_to_quat(start[:3, :3]), matrix_to_quat(pose[:3, :3]), s)
-        self._plan = deque(sapien.Pose(p=pi.astype(np.float32), q=qi.astype(np.float32)) for pi, qi in zip(p, q))
-        self._driven_target = np.asarray(pose, dtype=float).copy()
+        ends = np.concatenate([start[None], poses])
+        quats = np.stack([matrix_to_quat(t[:3, :3]) for t in ends])
+        s = np.tile(np.arange(1, n + 1) / n, len(poses))
+        a, b = np.repeat(np.arange(len(poses)), n), np.repeat(np.arange(1, len(ends)), n)
+        p = ends[a, :3, 3] + s[:, None] * (ends[b, :3, 3] - ends[a, :3, 3])
+        q = slerp(quats[a], quats[b], s)
+        self._plan.extend(sapien.Pose(p=pi, q=qi) for pi, qi in zip(p.astype(np.float32), q.astype(np.float32)))
+        self._driven_target = poses[-1].copy()
 
     def _apply_direct_action(self, action: np.ndarray) -> None:
         self.set_driven_target(self.action_to_values(action))
@@ -594,7 +617,19 @@ class ToolUseEnv(BaseEnv):
         self._after_control_step()
         return action
 
+    def get_state_dict(self):
+        if self.agent is None:
+            return self.scene.get_sim_state()
+        return super().get_state_dict()
+
     def set_state_dict(self, state: dict, env_idx: torch.Tensor = None):
+        if self.agent is None:
+            # A robot-less direct scene (the planner's rollouts) takes a full scene's state: the robot's
+            # articulation and controller entries have nothing to restore here.
+            known = self.scene.state_dict_registry.articulations
+            state = {k: v for k, v in state.items() if k != "controller"}
+            if "articulations" in state:
+                state["articulations"] = {k: v for k, v in state["articulations"].items() if k in known}
         super().set_state_dict(state, env_idx)
         self._plan.clear()
         self._forces.clear()
@@ -612,6 +647,9 @@ class ToolUseEnv(BaseEnv):
         out = {"tool_reachable": self.tool_reachable}
         out.update(self._evaluate())
         return {k: torch.tensor([v], device=self.device) for k, v in out.items()}
+
+    def _get_obs_agent(self):
+        return {} if self.agent is None else super()._get_obs_agent()
 
     def _get_obs_extra(self, info: dict):
         root, joints = self.object_state()

@@ -32,7 +32,7 @@ class FishScoopingEnv(ToolUseEnv):
     """
 
     task_name = "FishScooping"
-    SUPPORTED_ROBOTS = ["panda"]
+    SUPPORTED_ROBOTS = ["panda", "none"]
 
     def _read_scene(self, node):
         self.object_start = self._read_object_start(node.node("object_start"))

@@ -50,7 +50,7 @@ class ScissorsHangingEnv(ToolUseEnv):
     """
 
     task_name = "ScissorsHanging"
-    SUPPORTED_ROBOTS = ["xarm7_suction"]
+    SUPPORTED_ROBOTS = ["xarm7_suction", "none"]
     tool_body_type = "static"
     holds_tool = False
     _direct_extra_dims = 1
@@ -103,9 +103,9 @@ class ScissorsHangingEnv(ToolUseEnv):
     def _direct_bounds(self):
         return self.cup_bounds[:, 0].copy(), self.cup_bounds[:, 1].copy()
 
-    def _direct_pose(self, values):
-        v = np.asarray(values, dtype=float).reshape(6)
-        return make_pose(v[:3], euler_to_quat(*v[3:]))
+    def _direct_poses(self, values):
+        v = np.asarray(values, dtype=float).reshape(-1, 6)
+        return make_pose(v[:, :3], euler_to_quat(v[:, 3], v[:, 4], v[:, 5]))
 
     def _direct_values(self, pose):
         return _pose_values(pose, POSE_VARIABLES)

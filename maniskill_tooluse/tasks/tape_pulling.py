@@ -30,7 +30,7 @@ class TapePullingEnv(ToolUseEnv):
     """
 
     task_name = "TapePulling"
-    SUPPORTED_ROBOTS = ["panda"]
+    SUPPORTED_ROBOTS = ["panda", "none"]
     max_tilt = np.radians(10.0)
 
     def _read_scene(self, node):
