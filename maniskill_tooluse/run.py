@@ -48,6 +48,27 @@ def _log_plan(rec, plan, spec):
                                                                                      if isinstance(v, (int, float, str))})
 
 
+def _followable(ex, q, reason, times) -> bool:
+    """Whether joints ``q`` (or None) with the executor's ``reason`` can be executed: moderate joint-speed
+    excesses are retimed by the executor, larger ones (an IK branch jump) are not."""
+    return q is not None and (not reason or reason.startswith("joint speed") and ex.speed_ratio(q, times).max() < 3.0)
+
+
+def _tool_trajectory(ex, traj):
+    """Robot mode, a held tool placed at the plan's first pose: the plan as it is when the arm can follow
+    it from there; else the joints of the best of several IK chains (:meth:`SimExecutor.path_joints`,
+    e.g. an elbow branch that does not flip mid-pull), the arm placed at that chain's first joints."""
+    from .planning.timed_trajectory import TimedTrajectory
+
+    if _followable(ex, *ex.plan_joints(traj), traj.times):
+        return traj
+    q_path, why = ex.path_joints(traj)
+    if not _followable(ex, q_path, why, traj.times):
+        return traj         # no better: let the executor report why
+    ex.place_arm(q_path[0])
+    return TimedTrajectory(traj.times, traj.poses, traj.frame, q_path, list(traj.events))
+
+
 def _suction_trajectory(ex, traj, control):
     """The executed version of a suction plan: a lead from where the cup is to the plan's first pose,
     then the plan. In robot mode, when the arm cannot follow the plan from where it stands (it runs into
@@ -69,15 +90,10 @@ def _suction_trajectory(ex, traj, control):
     full = joined(lead.poses)
     if control != "robot":
         return full
-    def followable(q, reason, times):
-        # moderate joint-speed excesses are retimed by the executor
-        return q is not None and (not reason or reason.startswith("joint speed")
-                                  and ex.speed_ratio(q, times).max() < 3.0)
-
-    if followable(*ex.plan_joints(full), full.times):
+    if _followable(ex, *ex.plan_joints(full), full.times):
         return full
     q_path, why = ex.path_joints(traj)
-    if not followable(q_path, why, traj.times):
+    if not _followable(ex, q_path, why, traj.times):
         return full         # no better: let the executor report why
     lead_q, lead_poses = ex.joint_lead(q_path[0])
     lead_poses[-1] = traj.poses[0]
@@ -105,6 +121,8 @@ def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, me
             ex.close()
             raise RuntimeError(f"the robot cannot reach the plan's first tool pose {traj.poses[0][:3, 3].round(3)}")
         env.step_physics(1)
+        if control == "robot":
+            traj = _tool_trajectory(ex, traj)
     else:
         traj = _suction_trajectory(ex, traj, control)
     rec.body("object", obj_body)

@@ -165,14 +165,26 @@ class SimExecutor(Executor):
         names = [j.name for j in robot.get_active_joints()]
         self._arm_index = np.array([next(i for i, n in enumerate(names) if n == a or n.endswith("_" + a))
                                     for a in self.reach.kin.arm_names])
-        # the grasp the env holds the tool with (it picks one of the two equivalent ones at placement)
-        self._grasp = 0
-        if self.frame == "tool":
-            held = np.asarray(env._grasp, dtype=float)
-            d = [np.abs(g - held).max() for g in self.reach.grasps]
-            self._grasp = int(np.argmin(d))
-            if d[self._grasp] > 1e-6:
-                raise RuntimeError(f"{self.spec.name}: the env's grasp frame matches neither of the tool's grasps")
+        self._grasp   # the env's grasp must be one of the tool's
+
+    @property
+    def _grasp(self) -> int:
+        """Index (in ``reach.grasps``) of the grasp the env holds the tool with: it picks one of the two
+        equivalent ones whenever the hand is placed (``set_tool_pose``), so it is read every time."""
+        if self.frame != "tool":
+            return 0
+        held = np.asarray(self._env._grasp, dtype=float)
+        d = [np.abs(g - held).max() for g in self.reach.grasps]
+        i = int(np.argmin(d))
+        if d[i] > 1e-6:
+            raise RuntimeError(f"{self.spec.name}: the env's grasp frame matches neither of the tool's grasps")
+        return i
+
+    def place_arm(self, q: np.ndarray) -> None:
+        """Simulator only: teleport the arm to joints ``q`` (arm joints, rad), at rest, the held tool
+        with the hand (a start the approach of which is not simulated)."""
+        self._require_connected()
+        self._env.set_arm_joints(np.asarray(q, dtype=float), self._arm_index)
 
     def close(self) -> None:
         if self._gym_env is not None:

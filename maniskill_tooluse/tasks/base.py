@@ -355,6 +355,19 @@ class ToolUseEnv(BaseEnv):
                              f"({', '.join(names) or 'none'}), got {len(values)}")
         return self.set_tool_pose(self.task_spec.tool_space.pose(values)[0])
 
+    def set_arm_joints(self, q: np.ndarray, index) -> None:
+        """Teleport the robot's joints ``index`` (positions in its qpos) to ``q`` (rad), every velocity
+        zero and the joint targets reset there; a held tool moves with the hand."""
+        robot = self.agent.robot._objs[0]
+        qpos = np.asarray(robot.get_qpos(), dtype=float).reshape(-1).copy()
+        qpos[np.asarray(index)] = q
+        robot.set_qpos(qpos.astype(np.float32))
+        robot.set_qvel(np.zeros(robot.dof, dtype=np.float32))
+        self.agent.controller.reset()
+        self._plan.clear()
+        if self._hand is not None:
+            self.tool.set_state(pose_matrix(self._hand.entity_pose) @ invert(self._grasp))
+
     def set_tool_pose(self, pose: np.ndarray) -> bool:
         """Teleport the tool frame to ``pose`` (4x4 world), velocities zero, pending tool motion dropped.
 
@@ -374,36 +387,44 @@ class ToolUseEnv(BaseEnv):
         return True
 
     def _place_hand(self, tool_pose: np.ndarray) -> bool:
-        """IK for the hand holding the tool at ``tool_pose``; a parallel gripper's grasp turned by 180°
-        about its approach axis is the same grasp, so both are tried and the better one kept."""
+        """IK for the hand holding the tool at ``tool_pose``, by the planner's own reach solver
+        (:class:`~.reach.ReachChecker`: batched LM from several seeds, both grasps — a parallel gripper's
+        grasp turned by 180° about its approach axis is the same grasp — and Pinocchio's CLIK as a second
+        opinion), so that a keyframe the planner found reachable is placed here too. The solution is
+        judged by this robot's own forward kinematics at the tool frame."""
         robot = self.agent.robot._objs[0]
-        base_inv = invert(pose_matrix(robot.get_root_pose()))
-        q0 = np.asarray(self.agent.keyframes["rest"].qpos, dtype=float)
-        mask = np.zeros(robot.dof, dtype=int)
-        arm = [i for i, j in enumerate(robot.get_active_joints()) if j.name.endswith(tuple(self.agent.arm_joint_names))]
-        mask[arm] = 1
+        reach = self._hand_reach()
+        q, _, _, _, g = reach.solve(np.asarray(tool_pose, dtype=float)[None])
         lim = np.asarray(robot.get_qlimit(), dtype=float)
-        best = None
-        for grasp in (self.grasp_frame, self.grasp_frame @ make_pose(q=(0.0, 0.0, 0.0, 1.0))):
-            target = tool_pose @ grasp
-            q, _, _ = self._pin.compute_inverse_kinematics(self._hand_index, to_sapien_pose(base_inv @ target),
-                                                          initial_qpos=q0, active_qmask=mask, max_iterations=300)
-            q = np.clip(np.asarray(q, dtype=float), lim[:, 0], lim[:, 1])
-            # judge the clipped solution by forward kinematics, not by the solver's own flag
-            self._pin.compute_forward_kinematics(q)
-            got = pose_matrix(self._pin.get_link_pose(self._hand_index))
-            target_b = base_inv @ target
-            dp = float(np.linalg.norm(got[:3, 3] - target_b[:3, 3]))
-            dr = float(np.arccos(np.clip((np.trace(got[:3, :3].T @ target_b[:3, :3]) - 1) / 2, -1, 1)))
-            err = dp + 0.1 * dr
-            if best is None or err < best[0]:
-                best = (err, q, grasp, dp, dr)
-        _, q, self._grasp, dp, dr = best
+        qpos = np.clip(reach.kin.full_qpos(q[0]), lim[:, 0], lim[:, 1])
+        self._grasp = reach.grasps[int(g[0])]
         self._inv_grasp = to_sapien_pose(invert(self._grasp))
-        robot.set_qpos(q.astype(np.float32))
+        self._pin.compute_forward_kinematics(qpos)
+        got = pose_matrix(self._pin.get_link_pose(self._hand_index)) @ invert(self._grasp)
+        target = invert(pose_matrix(robot.get_root_pose())) @ tool_pose
+        dp = float(np.linalg.norm(got[:3, 3] - target[:3, 3]))
+        dr = float(np.arccos(np.clip((np.trace(got[:3, :3].T @ target[:3, :3]) - 1) / 2, -1, 1)))
+        robot.set_qpos(qpos.astype(np.float32))
         robot.set_qvel(np.zeros(robot.dof, dtype=np.float32))
         self.agent.controller.reset()
         return bool(dp < self.ik_tolerance[0] and dr < self.ik_tolerance[1])
+
+    def _hand_reach(self):
+        """The reach solver of this robot and tool, rooted where the robot stands (built once per tool)."""
+        from .reach import ReachChecker
+
+        cached = getattr(self, "_hand_reach_cache", None)
+        if cached is None or cached.tool != self.tool_name:
+            cached = ReachChecker(self.task_spec, self.tool_name)
+            names = [j.name for j in self.agent.robot._objs[0].get_active_joints()]
+            # ManiSkill prefixes the names with the scene and robot ("scene-0-panda_panda_joint1")
+            if len(names) != len(cached.kin.joint_names) or not all(
+                    n.endswith(m) for n, m in zip(names, cached.kin.joint_names)):
+                raise RuntimeError(f"{self.task_name}: the reach model's joints {cached.kin.joint_names} differ "
+                                   f"from the robot's {names}")
+            self._hand_reach_cache = cached
+        cached.set_root_pose(pose_matrix(self.agent.robot._objs[0].get_root_pose()))
+        return cached
 
     # --- direct control -------------------------------------------------------------------------
     _direct_extra_dims = 0

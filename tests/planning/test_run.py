@@ -27,6 +27,19 @@ def test_scissors_run_succeeds_and_its_recording_tells_the_story(tmp_path, capsy
     assert report["verdict"] == "success"
 
 
+@pytest.mark.parametrize("task,tools", [("TapePulling", ("umbrella",)), ("FishScooping", ("shovel", "wide_shovel", "fish_slice"))])
+def test_tool_task_run_succeeds_with_the_robot_holding_the_tool(task, tools, tmp_path, capsys):
+    """The Panda holds the selected tool and follows the plan (reduced budgets); the recording tells it."""
+    code = run_main(["--task", task, "--budget-scale", "0.2", "--no-progress", "--workers", "1",
+                     "--logs-dir", str(tmp_path), "--run-id", "run"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "success     True" in out
+    report = analyse(read_recording(tmp_path / "run.rrd"))
+    assert report["success"]["value"] is True and report["verdict"] == "success"
+    assert report["tool"]["chosen"] in tools
+
+
 @pytest.mark.parametrize("argv,message", [
     (["--task", "Juggling"], "unknown task 'Juggling'; allowed: FishScooping, ScissorsHanging, TapePulling"),
     (["--task", "TapePulling", "--tools", "umbrella,spoon"], "unknown tool 'spoon' for TapePulling; allowed: cloth_hanger, umbrella, mug_tree"),
