@@ -48,23 +48,36 @@ def _log_plan(rec, plan, spec):
                                                                                      if isinstance(v, (int, float, str))})
 
 
+MAX_RETIME = 8.0
+"""Largest joint-speed excess (× the limits) that a path may have and still be handed to the executor,
+which slows the trajectory down locally until the joints keep their limits (and refuses it otherwise).
+A near-singular stretch of a pull needs 3–6× locally; an IK branch flip needs far more."""
+
+
 def _followable(ex, q, reason, times) -> bool:
     """Whether joints ``q`` (or None) with the executor's ``reason`` can be executed: moderate joint-speed
     excesses are retimed by the executor, larger ones (an IK branch jump) are not."""
-    return q is not None and (not reason or reason.startswith("joint speed") and ex.speed_ratio(q, times).max() < 3.0)
+    return q is not None and (not reason or reason.startswith("joint speed") and ex.speed_ratio(q, times).max() < MAX_RETIME)
 
 
 def _tool_trajectory(ex, traj):
     """Robot mode, a held tool placed at the plan's first pose: the plan as it is when the arm can follow
-    it from there; else the joints of the best of several IK chains (:meth:`SimExecutor.path_joints`,
-    e.g. an elbow branch that does not flip mid-pull), the arm placed at that chain's first joints."""
+    it from there; else whichever is slower to exceed the joint-speed limits of that and the best of
+    several IK chains (:meth:`SimExecutor.path_joints`, e.g. an elbow branch that does not jump
+    mid-pull), the arm placed at the chain's first joints when the chain wins."""
     from .planning.timed_trajectory import TimedTrajectory
 
-    if _followable(ex, *ex.plan_joints(traj), traj.times):
+    q, why = ex.plan_joints(traj)
+    if not why:
         return traj
-    q_path, why = ex.path_joints(traj)
-    if not _followable(ex, q_path, why, traj.times):
-        return traj         # no better: let the executor report why
+    q_path, why_path = ex.path_joints(traj)
+    excess = {}
+    if _followable(ex, q, why, traj.times):
+        excess["plan"] = float(ex.speed_ratio(q, traj.times).max())
+    if _followable(ex, q_path, why_path, traj.times):
+        excess["chain"] = float(ex.speed_ratio(q_path, traj.times).max()) if why_path else 0.0
+    if not excess or min(excess, key=excess.get) == "plan":
+        return traj         # the plan as it is (the executor retimes it, or reports why it cannot)
     ex.place_arm(q_path[0])
     return TimedTrajectory(traj.times, traj.poses, traj.frame, q_path, list(traj.events))
 

@@ -220,6 +220,15 @@ def _lost(summary: dict) -> str:
     return f"{round(summary['escaped_fraction'] * summary['episodes'])}/{summary['episodes']}"
 
 
+def _order(values: dict) -> str:
+    """"MEE < PCC = NoRob": methods by increasing value, equal values (to 1e-9) joined by "="."""
+    ks = sorted(values, key=lambda k: values[k])
+    out = LABEL.get(ks[0], ks[0])
+    for a, b in zip(ks, ks[1:]):
+        out += (" = " if abs(values[b] - values[a]) <= 1e-9 else " < ") + LABEL.get(b, b)
+    return out
+
+
 def _primary_pulse(runs: dict) -> str | None:
     return next((r.plan["pulse"] for r in runs.values() if r.plan and r.plan.get("pulse")), None)
 
@@ -252,18 +261,20 @@ def differences(task: str, runs: dict, args: dict, per_tool: dict | None) -> lis
         if r.error:
             out.append(f"**{LABEL.get(k, k)} has no result:** {r.error}")
     if len(done) >= 2 and all(k in paper for k in done):
-        ours = sorted(done, key=lambda k: done[k].summary["end_deviation_mean_m"])
-        theirs = sorted(done, key=lambda k: paper[k][0])
-        if ours == theirs:
-            out.append("**Ordering.** Same as the paper: " + " < ".join(LABEL[k] for k in ours) + " (end-point deviation).")
-        else:
-            out.append("**Ordering differs.** Ours (end-point deviation): " + " < ".join(LABEL[k] for k in ours)
-                       + "; paper: " + " < ".join(LABEL[k] for k in theirs) + ".")
-        ratios = []
-        for k in done:
-            m = done[k].summary["end_deviation_mean_m"]
-            ratios.append(f"{LABEL[k]} {m / paper[k][0]:.2g}×")
-        out.append("**Magnitudes** (our end-point mean / the paper's mean): " + ", ".join(ratios) + ".")
+        readings = [("", {k: r.summary for k, r in done.items()})]
+        readings += [(f", {PULSE_SHORT[p]}", {k: r.readings[p]["summary"] for k, r in done.items() if p in r.readings})
+                     for p in _alt_pulses(done)]
+        for tag, sums in readings:
+            if len(sums) < 2:
+                continue
+            ours = _order({k: s["end_deviation_mean_m"] for k, s in sums.items()})
+            theirs = _order({k: paper[k][0] for k in sums})
+            if ours == theirs:
+                out.append(f"**Ordering{tag}.** Same as the paper: {ours} (end-point deviation).")
+            else:
+                out.append(f"**Ordering differs{tag}.** Ours (end-point deviation): {ours}; paper: {theirs}.")
+            ratios = [f"{LABEL[k]} {s['end_deviation_mean_m'] / paper[k][0]:.2g}×" for k, s in sums.items()]
+            out.append(f"**Magnitudes{tag}** (our end-point mean / the paper's mean): " + ", ".join(ratios) + ".")
     for k, r in done.items():
         want = PAPER_TOOLS.get(task, {}).get(k)
         if want and r.plan["tool"] != want:
@@ -278,9 +289,12 @@ def differences(task: str, runs: dict, args: dict, per_tool: dict | None) -> lis
                        "deviations then measure how disturbances change a failing motion.")
         s = r.summary
         if s and s["escaped_fraction"] > 0:
+            end = np.array([e["end_m"] for e in r.episodes], float)
+            lost = np.array([bool(e["escaped"]) for e in r.episodes])
+            share = float(end[lost].sum() / end.sum()) if end.sum() > 0 else 0.0
             out.append(f"**{LABEL[k]}:** the object ends outside the tool's escape region in "
                        f"{round(s['escaped_fraction'] * s['episodes'])} of {s['episodes']} episodes (it was lost); "
-                       "these dominate the mean deviation.")
+                       f"those episodes make up {share:.0%} of the summed end-point deviation.")
         if r.plan and r.plan.get("undisturbed_repeat_max_deviation_m", 0) != 0:
             out.append(f"**Determinism:** an undisturbed repeat of {LABEL[k]}'s plan deviated by "
                        f"{r.plan['undisturbed_repeat_max_deviation_m']:.2e} m (expected 0).")
