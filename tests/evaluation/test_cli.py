@@ -87,7 +87,7 @@ def test_fish_mee_plan_deviates_less_than_norob_with_the_same_forces():
         pytest.skip("needs the learned FishScooping MEE models (tooluse-train); missing: " + ", ".join(missing))
     from maniskill_tooluse.evaluation.study import run_method
 
-    runs = {m: run_method("FishScooping", m, runs=0, episodes=20, seed=0, budget_scale=0.3, workers=2, plan_seed=0,
+    runs = {m: run_method("FishScooping", m, runs=0, episodes=20, seed=0, budget_scale=0.5, workers=2, plan_seed=0,
                           pulses=["physics_step", "plan_step"]) for m in ("mee", "norob")}
     for m, r in runs.items():
         assert r.error is None, f"{m}: {r.error}"
