@@ -85,6 +85,6 @@ disturbance:
   kind: rim
   magnitude: weight        # m g
   # how long each step's force acts: the whole plan step (plan_step, our reading of the paper) or one
-  # physics substep at its start (physics_step); bench/disturbance_pulse.py compares the two
+  # physics substep at its start (physics_step); `tooluse-eval --pulses plan_step,physics_step` reports both
   pulse: plan_step
   rim_points: 4

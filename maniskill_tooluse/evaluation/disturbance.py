@@ -1,6 +1,7 @@
 """The paper's disturbance protocol (§VII, Implementation Details), as seeded force sequences.
 
-At each of the plan's steps one force acts on the object for that step:
+At each of the plan's steps one force acts on the object, for the whole step (``pulse: plan_step``) or
+for one physics substep at its start (``pulse: physics_step``):
 
 * ``rim`` (TapePulling): magnitude = the object's weight m g, applied at one of ``rim_points`` equally
   spaced points of the roll's outer rim (4: +x, +y, -x, -y — right, top, left, bottom seen from above),

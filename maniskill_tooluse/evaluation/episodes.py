@@ -12,7 +12,10 @@ are the plan's duration / 100, e.g. 20.7 ms) to 10 ms control periods.
 Disturbances follow :class:`~.disturbance.DisturbanceProtocol` (the task's ``disturbance`` section), one
 force per **plan step**: ``protocol.episode(seed, episode, S)``. The force of plan step k acts during
 every control period that starts inside that step, ``t_j ∈ [t_k, t_{k+1})`` (so each plan step's force
-lasts its step's duration, rounded to whole 10 ms periods; every period carries exactly one force). The
+lasts its step's duration, rounded to whole 10 ms periods; every period carries exactly one force) —
+``pulse: plan_step``, the shipped reading. With ``pulse: physics_step`` (``tooluse-eval --pulses``) the
+force of plan step k acts for one physics substep only, at the start of the step's first control period
+(the paper gives one force per execution step and no duration; the reports show both readings). The
 force is re-expressed in the world at the start of each period from the object's state then
 (``EpisodeForces.world``: a rim point and its outward radial direction turn with the roll). Where it acts:
 
