@@ -116,7 +116,6 @@ def _suction_trajectory(ex, traj, control):
 def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, metric_model=None):
     """Run ``plan`` in the simulator with the recorder attached; returns (result, per-step robustness)."""
     from .execution.sim import SimExecutor
-    from .planning.timed_trajectory import TimedTrajectory
     from .geometry.registry import load_object, load_tool
     from .robustness.problem import EscapeProblem
     from .planning.rollout import states_from_poses

@@ -436,7 +436,7 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
                  "the fish's centre of mass (from its 10 links)."),
               "  *End-point deviation* (primary): at the plan's last sample. *Mean-over-steps deviation*: averaged "
               "over the control samples of the execution. Both: mean ± standard deviation over episodes.",
-              f"- **Determinism check:** an undisturbed repeat deviates by " + ", ".join(
+              "- **Determinism check:** an undisturbed repeat deviates by " + ", ".join(
                   f"{LABEL.get(m, m)} {r.plan['undisturbed_repeat_max_deviation_m']:.1g} m" for m, r in runs.items()
                   if r.plan and "undisturbed_repeat_max_deviation_m" in r.plan) + " (must be 0).",
               ""]

@@ -165,7 +165,7 @@ class SimExecutor(Executor):
         names = [j.name for j in robot.get_active_joints()]
         self._arm_index = np.array([next(i for i, n in enumerate(names) if n == a or n.endswith("_" + a))
                                     for a in self.reach.kin.arm_names])
-        self._grasp   # the env's grasp must be one of the tool's
+        _ = self._grasp   # raises if the env holds the tool by neither of its grasps
 
     @property
     def _grasp(self) -> int:
