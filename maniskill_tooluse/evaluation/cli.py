@@ -26,35 +26,31 @@ from pathlib import Path
 from ..config import USER_ERRORS, user_error
 
 
+def _comma_list(text: str, flag: str, allowed, what: str) -> list[str]:
+    """A comma-separated option: at least one entry, each in ``allowed``, none twice (errors name ``flag``
+    and the allowed values; ``what`` is one entry's name in the messages)."""
+    out = [m.strip().lower() for m in text.split(",") if m.strip()]
+    if not out:
+        raise ValueError(f"{flag} needs at least one of {', '.join(allowed)}")
+    for m in out:
+        if m not in allowed:
+            raise ValueError(f"unknown {what} {m!r}; allowed: {', '.join(allowed)}")
+    if len(set(out)) != len(out):
+        raise ValueError(f"{flag} lists a {what} twice: {text}")
+    return out
+
+
 def _methods(text: str) -> list[str]:
     from ..planning.objective import METHODS
 
-    out = [m.strip().lower() for m in text.split(",") if m.strip()]
-    if not out:
-        raise ValueError(f"--methods needs at least one of {', '.join(METHODS)}")
-    for m in out:
-        if m not in METHODS:
-            raise ValueError(f"unknown method {m!r}; allowed: {', '.join(METHODS)}")
-    if len(set(out)) != len(out):
-        raise ValueError(f"--methods lists a method twice: {text}")
-    return out
+    return _comma_list(text, "--methods", METHODS, "method")
 
 
 def _pulses(text: str | None, configured: str) -> list[str]:
     """``--pulses``: comma-separated force timings, the first being the primary reading."""
     from .disturbance import PULSES
 
-    if text is None:
-        return [configured]
-    out = [p.strip() for p in text.split(",") if p.strip()]
-    if not out:
-        raise ValueError(f"--pulses needs at least one of {', '.join(PULSES)}")
-    for p in out:
-        if p not in PULSES:
-            raise ValueError(f"unknown --pulses entry {p!r}; allowed: {', '.join(PULSES)}")
-    if len(set(out)) != len(out):
-        raise ValueError(f"--pulses lists a timing twice: {text}")
-    return out
+    return [configured] if text is None else _comma_list(text, "--pulses", PULSES, "timing")
 
 
 def _check_models(task: str, methods: list[str], tools: list[str]) -> None:

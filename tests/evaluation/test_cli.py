@@ -17,7 +17,7 @@ from maniskill_tooluse.evaluation.cli import main
     (["--task", "TapePulling", "--threshold"], "--threshold is the ScissorsHanging test"),
     (["--task", "TapePulling", "--notes", "/nonexistent/notes.md"], "--notes: no file at"),
     (["--task", "TapePulling", "--pulses", "plan_step,forever"],
-     "unknown --pulses entry 'forever'; allowed: plan_step, physics_step"),
+     "unknown timing 'forever'; allowed: plan_step, physics_step"),
     (["--task", "FishScooping", "--pulses", "plan_step,plan_step"], "--pulses lists a timing twice"),
     (["--task", "ScissorsHanging", "--pulses", "plan_step"], "--pulses belongs to the disturbed episodes"),
 ])

@@ -10,6 +10,11 @@ from maniskill_tooluse.planning.rollout import make_direct_env, play
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 
+def start_position(env, start):
+    env.set_state_dict(start)
+    return env.object_state()[0][:3, 3]
+
+
 def _stepwise(env, start, values, n):
     env.set_state_dict(start)
     roots = []
@@ -30,11 +35,13 @@ def test_robotless_batched_rollout_equals_the_full_scene_stepped_by_hand(task, t
     assert bare.agent is None and "panda" not in bare.get_state_dict().get("articulations", {})
     assert "panda" in start["articulations"]
     rng = np.random.default_rng(1)
-    # a pull toward the robot (−x) with small random wiggles, 40 steps of 8 substeps
-    values = q0 + np.cumsum(rng.normal(0, 0.003, (40, len(q0))), axis=0)
-    values[:, 0] -= np.linspace(0.0, 0.12, 40)
+    # a 12 cm push along +x into the object (the roll / the fish lies ahead of the tool at reset), with
+    # small random wiggles, 40 steps of 8 substeps: the comparison runs through contact
+    values = q0 + np.cumsum(rng.normal(0, 0.001, (40, len(q0))), axis=0)
+    values[:, 0] += np.linspace(0.0, 0.12, 40)
     want = _stepwise(full, start, values, 8)
     got = play(bare, start, values[None], np.array([8 / 250]))
     np.testing.assert_array_equal(got.obj_roots[0, 1:], want)
+    assert np.linalg.norm(want[-1, :3, 3] - start_position(full, start)) > 5e-3   # the tool did push it
     full.close()
     bare.close()
