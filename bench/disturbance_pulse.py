@@ -22,24 +22,23 @@ def main():
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    from maniskill_tooluse.evaluation.episodes import DisturbedEpisodes, summarize
     from maniskill_tooluse.evaluation.report import machine_info
+    from maniskill_tooluse.evaluation.study import MethodRun, evaluate_plan
     from maniskill_tooluse.planning.planner import Planner
 
     m = machine_info()
     print(f"machine: {m['cpu']}, {m['cores']} cores, {platform.python_implementation()} {m['python']}; "
           f"task {args.task}, VP-STO budget x{args.budget_scale}, {args.episodes} episodes per cell")
+    pulses = ["plan_step", "physics_step"]
     rows = []
     for method in args.methods.split(","):
         t0 = time.perf_counter()
         plan = Planner(args.task, method, seed=args.seed, workers=args.workers, budget_scale=args.budget_scale).plan()
         print(f"{method}: planned with {plan.tool} in {time.perf_counter() - t0:.0f} s", flush=True)
-        cells = {}
-        for pulse in ("plan_step", "physics_step"):
-            with DisturbedEpisodes.from_plan(plan, seed=args.seed) as de:
-                de.protocol.pulse = pulse
-                de.reference()
-                cells[pulse] = summarize(de.run_many(args.episodes))
+        # the same mechanism as `tooluse-eval --pulses`: one reference, every reading on the same forces
+        run = evaluate_plan(MethodRun(method), plan, episodes=args.episodes, seed=args.seed, pulses=pulses)
+        cells = {pulses[0]: run.summary, **{p: r["summary"] for p, r in run.readings.items()}}
+        for pulse in pulses:
             s = cells[pulse]
             print(f"  {pulse:12s} end deviation {s['end_deviation_mean_m']:.3f} ± {s['end_deviation_std_m']:.3f} m, "
                   f"lost {s['escaped_fraction']:.0%}", flush=True)

@@ -46,11 +46,12 @@ def _methods(text: str) -> list[str]:
     return _comma_list(text, "--methods", METHODS, "method")
 
 
-def _pulses(text: str | None, configured: str) -> list[str]:
-    """``--pulses``: comma-separated force timings, the first being the primary reading."""
-    from .disturbance import PULSES
+def _pulses(text: str | None, spec) -> list[str]:
+    """``--pulses``: comma-separated force timings, the first being the primary reading (default: the
+    task's configured one)."""
+    from .disturbance import PULSES, configured_pulse
 
-    return [configured] if text is None else _comma_list(text, "--pulses", PULSES, "timing")
+    return [configured_pulse(spec)] if text is None else _comma_list(text, "--pulses", PULSES, "timing")
 
 
 def _check_models(task: str, methods: list[str], tools: list[str]) -> None:
@@ -167,7 +168,7 @@ def main(argv=None) -> int:
             notes = p.read_text()
         progress = not args.no_progress
         if not threshold:
-            args.pulses = _pulses(args.pulses, spec.section("disturbance").opt("pulse", "plan_step", str))
+            args.pulses = _pulses(args.pulses, spec)
         elif args.pulses:
             raise ValueError("--pulses belongs to the disturbed episodes; the ScissorsHanging threshold test ramps a force")
         out_dir = Path(args.out) / spec.name

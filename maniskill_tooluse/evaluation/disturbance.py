@@ -51,6 +51,15 @@ class EpisodeForces:
         return self.magnitudes[step] * d, point
 
 
+def _read_pulse(node) -> str:
+    return node.opt("pulse", "plan_step", str, choices=PULSES)
+
+
+def configured_pulse(spec) -> str:
+    """The task's ``disturbance.pulse`` (default ``plan_step``)."""
+    return _read_pulse(spec.section("disturbance"))
+
+
 class DisturbanceProtocol:
     def __init__(self, kind: str, weight: float, *, rim_radius: float = 0.0, rim_points: int = 4,
                  compensation: tuple[float, float] | None = None, pulse: str = "plan_step"):
@@ -75,7 +84,7 @@ class DisturbanceProtocol:
         kind = node.req("kind", str, choices=KINDS)
         node.req("magnitude", str, choices=("weight",))
         weight = obj_body.mass * spec.energy.gravity
-        pulse = node.opt("pulse", "plan_step", str, choices=PULSES)
+        pulse = _read_pulse(node)
         if kind == "rim":
             pts = np.concatenate([p.mesh[0] for _, p in obj_body.pieces])
             radius = float(np.linalg.norm(pts[:, :2], axis=1).max())

@@ -199,6 +199,9 @@ class DisturbedEpisodes:
         forces = np.zeros((n - 1, 3))
         points = np.zeros((n - 1, 3))
         comp = np.zeros(3) if ef is None else scale * ef.compensation
+        # how long each plan step's force acts (see the module docstring): fixed for the episode
+        pulsed = self.protocol.pulse == "physics_step"
+        duration = 1.0 / env.sim_freq if pulsed else ex.dt
         rec = recorder
         if rec is not None:
             rec.body("object", body)
@@ -224,8 +227,6 @@ class DisturbedEpisodes:
             s = int(schedule[k])
             f, at = ef.world(s, root, com)
             f = scale * np.asarray(f, float)
-            pulsed = self.protocol.pulse == "physics_step"
-            duration = 1.0 / env.sim_freq if pulsed else ex.dt
             if pulsed and k > 0 and int(schedule[k - 1]) == s:
                 f = np.zeros(3)   # one physics substep at the plan step's first control sample only
             forces[k], points[k] = f, at

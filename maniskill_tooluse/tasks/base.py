@@ -243,9 +243,6 @@ class ToolUseEnv(BaseEnv):
             self._hand = self.agent.robot.find_link_by_name(self.grasp_link_name)._objs[0]
             self._grasp = self.grasp_frame
             self._inv_grasp = to_sapien_pose(invert(self.grasp_frame))
-            self._pin = self.agent.robot._objs[0].create_pinocchio_model()
-            names = [lk.name for lk in self.agent.robot._objs[0].get_links()]
-            self._hand_index = next(i for i, n in enumerate(names) if n.endswith(self.grasp_link_name))
         self._lo, self._hi = self._direct_bounds()
 
     def _clear(self):
@@ -390,24 +387,19 @@ class ToolUseEnv(BaseEnv):
         """IK for the hand holding the tool at ``tool_pose``, by the planner's own reach solver
         (:class:`~.reach.ReachChecker`: batched LM from several seeds, both grasps — a parallel gripper's
         grasp turned by 180° about its approach axis is the same grasp — and Pinocchio's CLIK as a second
-        opinion), so that a keyframe the planner found reachable is placed here too. The solution is
-        judged by this robot's own forward kinematics at the tool frame."""
+        opinion), so that a keyframe the planner found reachable is placed here too. The solver judges
+        its solution by forward kinematics at the tool frame, within ``ik_tolerance``."""
         robot = self.agent.robot._objs[0]
         reach = self._hand_reach()
-        q, _, _, _, g = reach.solve(np.asarray(tool_pose, dtype=float)[None])
+        q, violation, _, _, g = reach.solve(np.asarray(tool_pose, dtype=float)[None])
         lim = np.asarray(robot.get_qlimit(), dtype=float)
         qpos = np.clip(reach.kin.full_qpos(q[0]), lim[:, 0], lim[:, 1])
         self._grasp = reach.grasps[int(g[0])]
         self._inv_grasp = to_sapien_pose(invert(self._grasp))
-        self._pin.compute_forward_kinematics(qpos)
-        got = pose_matrix(self._pin.get_link_pose(self._hand_index)) @ invert(self._grasp)
-        target = invert(pose_matrix(robot.get_root_pose())) @ tool_pose
-        dp = float(np.linalg.norm(got[:3, 3] - target[:3, 3]))
-        dr = float(np.arccos(np.clip((np.trace(got[:3, :3].T @ target[:3, :3]) - 1) / 2, -1, 1)))
         robot.set_qpos(qpos.astype(np.float32))
         robot.set_qvel(np.zeros(robot.dof, dtype=np.float32))
         self.agent.controller.reset()
-        return bool(dp < self.ik_tolerance[0] and dr < self.ik_tolerance[1])
+        return bool(violation[0] == 0.0)
 
     def _hand_reach(self):
         """The reach solver of this robot and tool, rooted where the robot stands (built once per tool)."""
@@ -415,7 +407,7 @@ class ToolUseEnv(BaseEnv):
 
         cached = getattr(self, "_hand_reach_cache", None)
         if cached is None or cached.tool != self.tool_name:
-            cached = ReachChecker(self.task_spec, self.tool_name)
+            cached = ReachChecker(self.task_spec, self.tool_name, tolerance=self.ik_tolerance)
             names = [j.name for j in self.agent.robot._objs[0].get_active_joints()]
             # ManiSkill prefixes the names with the scene and robot ("scene-0-panda_panda_joint1")
             if len(names) != len(cached.kin.joint_names) or not all(
