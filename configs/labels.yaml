@@ -14,6 +14,16 @@ search:
   max_nodes: 30000
   time_cap: 120 s           # safety cap only; never reached with the budgets above
 
+# MEE only: before the roadmap, walks that never rise above the start's energy, each heading its own
+# horizontal way (tilted down by `down`). Most random starts are not held: a walk that reaches the escaped
+# region proves Q_mee = 0 in a few thousand evaluations, where the roadmap needs up to 10^5 and sometimes
+# settles on a higher escape. A held start sends every walk into a dead end and costs ~7 k evaluations.
+walk:
+  steps: 80                 # steps per walk
+  walkers: 8
+  candidates: 16            # candidates per walk and step (half of them only translate)
+  down: 0.1
+
 pcc:
   tol: 0.5 mm               # ε_min must be this much below the start clearance to count as partially caged
 

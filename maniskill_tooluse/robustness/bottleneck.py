@@ -29,7 +29,6 @@ cage label q_c = 1 (no path within the budget, not a proof).
 from __future__ import annotations
 
 import dataclasses
-import heapq
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -37,6 +36,7 @@ from typing import Callable
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import minimax_kernel as mk
 from .cspace import Box
 
 
@@ -57,6 +57,10 @@ class CostField:
     #: (cost == lower_bound wherever valid, as for MEE) edges are checked by certified margins.
     free: Callable[[np.ndarray, float], np.ndarray] | None = None
     exact_lower: bool = False
+    #: Whether walks that never rise above the start's cost are worth trying before the roadmap
+    #: (``SearchParams.probe_steps``): true for energies, where such walks are the object sliding or
+    #: dropping off the tool.
+    walkable: bool = False
 
 
 @dataclass
@@ -82,6 +86,11 @@ class SearchParams:
     angular_boost: float = 3.0        # rotation/joint step multiplier in local samples (see sample_near)
     explore_below: float = 0.0        # extra share of round_samples exploring below the incumbent
     restarts: int = 1                 # independent searches sharing the budget; the best answer wins
+    probe_steps: int = 0              # steps of the downhill walks before the roadmap (0: no walks)
+    probe_walkers: int = 8            # walks, each heading a different way (see _probe)
+    probe_candidates: int = 16        # candidates per walk and step
+    probe_down: float = 0.5           # downward component of each walk's heading (horizontal part: 1)
+    sublevel_rounds: int = 0          # first rounds exploring only below the start's cost (see run)
 
 
 @dataclass
@@ -120,15 +129,13 @@ class BottleneckSearch:
         self.goal = np.asarray(self.escaped_fn(start), bool).reshape(1)
         self.clear = np.full(1, np.nan)
         self.x = self.space.embed(self.states)
-        self.nbrs: list[list[int]] = [[]]
         self._indexed = 1                 # nodes [0, _indexed) have their neighbour lists
-        self.edge_cache: dict[tuple[int, int], float] = {}   # checked edges: their true cost
-        self.edge_lb: dict[tuple[int, int], float] = {}      # unchecked edges: a lower bound
-        # The same edges as arrays (u < v), for the vectorized reachability flood.
+        # Roadmap edges (u < v), numbered in the order they were added: their lower bounds and, once
+        # checked, their true costs (NaN while unchecked; inf when not free).
         self._eu = np.zeros(0, np.int64)
         self._ev = np.zeros(0, np.int64)
         self._elb = np.zeros(0)
-        self._est = np.zeros(0)                              # flood's view: -1 unchecked, else cost
+        self._ew = np.zeros(0)
         self._reached = np.ones(1, bool)                     # flood state (the start), kept across rounds
         self.cost_evals = 1
         self.edges_checked = 0
@@ -147,15 +154,19 @@ class BottleneckSearch:
         keep = np.isfinite(c) & (c < threshold)
         if not keep.any():
             return 0
-        self.states = np.concatenate([self.states, samples[keep]])
-        self.costs = np.concatenate([self.costs, c[keep]])
-        self.goal = np.concatenate([self.goal, np.asarray(self.escaped_fn(samples[keep]), bool)])
-        self.clear = np.concatenate([self.clear, np.full(int(keep.sum()), np.nan)])
-        self.x = np.concatenate([self.x, self.space.embed(samples[keep])])
+        self._append(samples[keep], c[keep])
         return int(keep.sum())
 
-    def _neighbours(self) -> list[list[int]]:
-        """Neighbour lists, extended incrementally: only nodes added since the last call are queried
+    def _append(self, states: np.ndarray, costs: np.ndarray) -> None:
+        """New roadmap nodes (valid states and their costs)."""
+        self.states = np.concatenate([self.states, states])
+        self.costs = np.concatenate([self.costs, costs])
+        self.goal = np.concatenate([self.goal, np.asarray(self.escaped_fn(states), bool)])
+        self.clear = np.concatenate([self.clear, np.full(len(states), np.nan)])
+        self.x = np.concatenate([self.x, self.space.embed(states)])
+
+    def _neighbours(self) -> None:
+        """Roadmap edges, extended incrementally: only nodes added since the last call are queried
         (their k nearest among all nodes); edges are symmetric."""
         n = len(self.states)
         if self._indexed < n:
@@ -163,16 +174,11 @@ class BottleneckSearch:
             k = min(self.p.k + 1, n)
             _, idx = cKDTree(x).query(x[self._indexed:], k=k)
             idx = np.asarray(idx).reshape(n - self._indexed, -1)
-            nbrs = self.nbrs
-            nbrs.extend([] for _ in range(n - len(nbrs)))
             rows = np.repeat(np.arange(self._indexed, n), idx.shape[1])
             cols = idx.reshape(-1)
             ok = (cols != rows) & (cols < n)
             # Every edge touching a new node is new; a pair found from both ends is kept once.
             pairs = np.unique(np.stack([np.minimum(rows[ok], cols[ok]), np.maximum(rows[ok], cols[ok])], 1), axis=0)
-            for a_, b_ in pairs.tolist():
-                nbrs[a_].append(b_)
-                nbrs[b_].append(a_)
             self._indexed = n
             if len(pairs):
                 us, vs = pairs[:, 0], pairs[:, 1]
@@ -182,28 +188,26 @@ class BottleneckSearch:
                     # over all its check points, so this is a lower bound, and usually tight (the
                     # check computes the exact value; the search requeues the edge if it is higher).
                     lb = self._edge_lower(us, vs, interior=3)
-                    self.edge_lb.update(zip(zip(us.tolist(), vs.tolist()), lb.tolist()))
                 else:
                     lb = np.maximum(self.costs[us], self.costs[vs])
                 self._eu = np.concatenate([self._eu, us])
                 self._ev = np.concatenate([self._ev, vs])
                 self._elb = np.concatenate([self._elb, lb])
-                self._est = np.concatenate([self._est, np.full(len(us), -1.0)])
-        return self.nbrs
+                self._ew = np.concatenate([self._ew, np.full(len(us), np.nan)])
 
-    def _flood(self) -> np.ndarray:
-        """Nodes connected to the start by checked collision-free edges (any cost): the reachable set
-        while no escape is known. Grows the previous round's set, checking for each unreached node
-        next to it one edge at a time (the cheapest by lower bound), all such nodes in one batch, so
-        an edge is checked only if it may connect a new node. Returns the reached mask."""
+    def _flood(self, level: float = np.inf) -> np.ndarray:
+        """Nodes connected to the start by checked collision-free edges of cost at most ``level``: the
+        reachable set while no escape is known. Grows the previous round's set (so ``level`` may only
+        rise from call to call), checking for each unreached node next to it one edge at a time (the
+        cheapest by lower bound), all such nodes in one batch, so an edge is checked only if it may
+        connect a new node. Returns the reached mask."""
         self._neighbours()
         n = len(self.states)
         reached = np.zeros(n, bool)
         reached[: len(self._reached)] = self._reached
         eu, ev, elb = self._eu, self._ev, self._elb
-        cache = self.edge_cache
-        status = self._est   # the flood runs only before any escape is known: it made every check
-        bad = np.isinf(status)
+        status = self._ew
+        bad = np.isinf(status) | (status > level) | (elb > level)
         stop_at = self.p.max_evals * (1 - self.p.refine_fraction)
         while not reached[self.goal].any() and self.cost_evals < stop_at:
             ru, rv = reached[eu], reached[ev]
@@ -212,7 +216,7 @@ class BottleneckSearch:
                 break
             tgt = np.where(ru[cross], ev[cross], eu[cross])
             src = np.where(ru[cross], eu[cross], ev[cross])
-            ok = status[cross] >= 0
+            ok = np.isfinite(status[cross]) & (status[cross] <= level)
             if ok.any():
                 # Already known to be free: joins without a check (fixed point first).
                 reached[tgt[ok]] = True
@@ -221,11 +225,10 @@ class BottleneckSearch:
             first = order[np.r_[True, tgt[order][1:] != tgt[order][:-1]]]
             pick = cross[first]
             w = self._check_edges(src[first], tgt[first])
-            for k, wi in zip(zip(eu[pick].tolist(), ev[pick].tolist()), w.tolist()):
-                cache[k] = wi
             status[pick] = w
-            bad[pick] = ~np.isfinite(w)
-            reached[tgt[first][np.isfinite(w)]] = True
+            through = np.isfinite(w) & (w <= level)
+            bad[pick] = ~through
+            reached[tgt[first][through]] = True
         self._reached = reached
         return reached
 
@@ -385,96 +388,13 @@ class BottleneckSearch:
         checked ``prefetch`` at a time (one per target node) to batch the collision queries; that
         speculation never changes the result, only how many edges get checked. Returns (bottleneck,
         node path, reached mask) of the first escaped node reached below ``incumbent``, or
-        (inf, None, reached)."""
-        n = len(self.states)
-        nbrs = self._neighbours()
-        costs = self.costs.tolist()
-        goal = self.goal.tolist()
-        intree = [False] * n
-        level = [np.inf] * n
-        parent = [-1] * n
-        cache, lbs = self.edge_cache, self.edge_lb
-        heap: list = []
-        push, pop = heapq.heappush, heapq.heappop
-        batch_max = max(int(self.p.prefetch), 1)
+        (inf, None, reached).
 
-        def enter(u: int, lev: float, par: int) -> bool:
-            intree[u] = True
-            level[u] = lev
-            parent[u] = par
-            if goal[u]:
-                return True
-            cu = costs[u]
-            for v in nbrs[u]:
-                if intree[v]:
-                    continue
-                key = (u, v) if u < v else (v, u)
-                w = cache.get(key)
-                if w is None:
-                    w = lbs.get(key)
-                    if w is None:
-                        cv = costs[v]
-                        w = cu if cu > cv else cv
-                    checked = False
-                else:
-                    checked = True
-                k = lev if lev > w else w
-                if k < incumbent:
-                    push(heap, (k, 0 if checked else 1, w, u, v))
-            return False
-
-        def result(v: int):
-            path = [v]
-            while parent[path[-1]] >= 0:
-                path.append(parent[path[-1]])
-            return level[v], np.array(path[::-1]), np.array(intree)
-
-        if enter(0, costs[0], -1):
-            return result(0)
-        while heap:
-            k, unchecked, w, u, v = pop(heap)
-            checked = not unchecked
-            if intree[v]:
-                continue
-            if not checked:
-                # Checked meanwhile (a duplicate entry, or a speculative batch): use the true cost.
-                wc = cache.get((u, v) if u < v else (v, u))
-                if wc is not None:
-                    if wc < np.inf:
-                        kc = k if k > wc else wc
-                        if kc > k:
-                            push(heap, (kc, 0, wc, u, v))
-                        elif enter(v, k, u):
-                            return result(v)
-                    continue
-            else:
-                if enter(v, k, u):
-                    return result(v)
-                continue
-            batch, targets, deferred = [(u, v)], {v}, []
-            while len(batch) < batch_max and heap:
-                item = pop(heap)
-                iu, iv = item[3], item[4]
-                if intree[iv]:
-                    continue
-                if not item[1] or iv in targets or ((iu, iv) if iu < iv else (iv, iu)) in cache:
-                    deferred.append(item)
-                    continue
-                batch.append((iu, iv))
-                targets.add(iv)
-            bu = np.array([b[0] for b in batch])
-            bv = np.array([b[1] for b in batch])
-            weights = self._check_edges(bu, bv).tolist()
-            for (u_, v_), w_ in zip(batch, weights):
-                cache[(u_, v_) if u_ < v_ else (v_, u_)] = w_
-                if w_ < np.inf:
-                    lev = level[u_]
-                    k_ = lev if lev > w_ else w_
-                    if k_ < incumbent:
-                        push(heap, (k_, 0, w_, u_, v_))
-            for item in deferred:
-                push(heap, item)
-        return np.inf, None, np.array(intree)
+        Runs compiled (:func:`.minimax_kernel.bottleneck_dijkstra`); this method supplies the roadmap and
+        the edge checks."""
+        self._neighbours()
+        return mk.bottleneck_dijkstra(self._eu, self._ev, self._elb, self._ew, self.goal, float(self.costs[0]),
+                                      float(incumbent), self._check_edges, batch_max=max(int(self.p.prefetch), 1))
 
     # --- path descent -----------------------------------------------------------------------
     def _profile(self, path: np.ndarray):
@@ -655,8 +575,100 @@ class BottleneckSearch:
         return dataclasses.replace(best, seconds=time.perf_counter() - t0, cost_evals=evals, edges_checked=edges,
                                    rounds=rounds, history=history)
 
+    def _probe(self, level: float | None = None) -> tuple[list[int], float] | None:
+        """Walks from the start that never rise above the start's cost, each heading its own way.
+
+        Walk w heads along d_w: a horizontal direction (evenly spread over the walks, randomly turned)
+        tilted down by ``probe_down`` (horizontal only for planar objects). Each step draws candidates
+        around the walk's current node at about its clearance, keeps the valid ones no costlier than
+        the start as roadmap nodes, checks the edges to the few that advance most along d_w and moves
+        to the one advancing most whose edge stays below that level too; a walk that finds nothing
+        retries with smaller steps and stops when even small steps fail. The first walk to reach the
+        escaped region proves the answer is the start's own cost (no escape is cheaper than where it
+        starts), with a fully checked path. The nodes the walks added stay in the roadmap either way.
+
+        Most random starts are not held at all: the object can move aside at its height and drop.
+        The roadmap finds that answer too, but only once it has sampled a connected route below the
+        start's cost in the full C-space, which in 7–15 dimensions can take many rounds; a walk that
+        slides sideways and down follows such a route directly. Walks cannot climb, so an object that
+        is held sends every walk into a dead end, and the roadmap search takes over."""
+        p = self.p
+        if p.probe_steps <= 0 or not self.field.walkable:
+            return None
+        if self.goal[0]:
+            return [0], float(self.costs[0])
+        level = self.costs[0] + p.tol_abs if level is None else level
+        r = getattr(self.space, "radius", 0.05)
+        planar = getattr(self.space, "base", "r3") == "se2"
+        nw, nc = max(int(p.probe_walkers), 1), max(int(p.probe_candidates), 1)
+        ang = 2 * np.pi * (np.arange(nw) + self.rng.random()) / nw
+        if planar:
+            head = np.stack([np.cos(ang), np.sin(ang)], 1)
+        else:
+            head = np.stack([np.cos(ang), np.sin(ang), np.full(nw, -p.probe_down)], 1)
+            head /= np.linalg.norm(head, axis=1, keepdims=True)
+        dim = head.shape[1]
+        cur = np.zeros(nw, np.int64)
+        shrink = np.ones(nw)
+        top = np.full(nw, float(self.costs[0]))
+        trail = [[0] for _ in range(nw)]
+        for _ in range(p.probe_steps):
+            alive = np.flatnonzero(shrink >= 1 / 16)
+            if len(alive) == 0:
+                return None
+            if self.field.clearance is not None:
+                self._ensure_clearance(cur[alive])
+                base = np.clip(1.5 * self.clear[cur[alive]], 2 * p.resolution, 0.5 * r)
+            else:
+                base = np.full(len(alive), 0.1 * r)
+            owner = np.repeat(alive, nc)
+            centres, scale = self.states[cur[owner]], np.repeat(base * shrink[alive], nc)
+            # Half the candidates only translate (in contact, most turns and joint moves collide).
+            half = np.arange(len(owner)) % 2 == 0
+            cand = np.empty_like(centres)
+            cand[half] = self.space.sample_near(centres[half], scale[half], self.rng, 0.0)
+            cand[~half] = self.space.sample_near(centres[~half], scale[~half], self.rng, p.angular_boost)
+            # Which candidates _add keeps (valid, not above the level) is recomputed here, so each new
+            # node is known by its walk.
+            n0 = len(self.states)
+            c = self.field.cost(cand)
+            keep = np.isfinite(c) & (c <= level)
+            self.cost_evals += len(cand)
+            if keep.any():
+                self._append(cand[keep], c[keep])
+            nodes, owner = np.arange(n0, len(self.states)), owner[keep]
+            adv = np.einsum("ij,ij->i", self.states[nodes, :dim] - self.states[cur[owner], :dim], head[owner])
+            # Per walk, the 4 candidates advancing most (and advancing at all) get their edges checked.
+            order = np.lexsort((-adv, owner))
+            rank = np.arange(len(order)) - np.searchsorted(owner[order], owner[order])
+            pick = order[(rank < 4) & (adv[order] > 0)]
+            w = self._check_edges(cur[owner[pick]], nodes[pick]) if len(pick) else np.zeros(0)
+            ok = pick[w <= level]
+            w_ok = w[w <= level]
+            moved = np.zeros(nw, bool)
+            for k in np.argsort(-adv[ok], kind="stable"):
+                wk = owner[ok[k]]
+                if moved[wk]:
+                    continue
+                moved[wk] = True
+                cur[wk] = nodes[ok[k]]
+                top[wk] = max(top[wk], float(w_ok[k]))
+                trail[wk].append(int(cur[wk]))
+                if self.goal[cur[wk]]:
+                    return trail[wk], float(top[wk])
+            shrink[moved] = 1.0
+            shrink[alive[~moved[alive]]] /= 2
+        return None
+
     def _run_once(self) -> SearchResult:
         p, t0 = self.p, time.perf_counter()
+        walk = self._probe()
+        if walk is not None:
+            nodes, top = walk
+            return SearchResult(escaped=True, bottleneck=top, start_cost=float(self.costs[0]), path=self.states[nodes],
+                                seconds=time.perf_counter() - t0, rounds=0, nodes=len(self.states),
+                                edges_checked=self.edges_checked, cost_evals=self.cost_evals,
+                                history=[(time.perf_counter() - t0, top, self.cost_evals)])
         r = getattr(self.space, "radius", 0.05)
         scales = np.array([2 * p.resolution, 0.1 * r, 0.3 * r, r])
         self._add(self.space.sample_uniform(p.initial_uniform, self.box, self.rng), np.inf)
@@ -664,7 +676,10 @@ class BottleneckSearch:
         incumbent, path, history, stale, rounds = np.inf, None, [], 0, 0
         while True:
             rounds += 1
-            if path is None and not self._flood()[self.goal[: len(self._reached)]].any():
+            # The first rounds may explore only below the start's cost: most starts are not held, and
+            # the downhill escape is found faster in that smaller set (the answer is then exact).
+            level = self.costs[0] + p.tol_abs if rounds <= p.sublevel_rounds else np.inf
+            if path is None and not self._flood(level)[self.goal[: len(self._reached)]].any():
                 # No escape connected yet: the flood's reachable set is all the round needs.
                 c, new_path, reached = np.inf, None, self._reached
             else:
@@ -683,6 +698,8 @@ class BottleneckSearch:
                 break
             if path is not None and rounds >= p.min_rounds and stale >= p.patience:
                 break
+            if path is not None and incumbent <= self.costs[0] + p.tol_abs:
+                break   # the path never rises above the start: no escape can be cheaper
             m = p.round_samples
             if path is not None:
                 # Around the path, most samples near its highest nodes; the rest uniform below the
@@ -713,7 +730,8 @@ class BottleneckSearch:
                 else:
                     batch = [self._extend(reach, m // 2), self._adaptive(reach, m // 4, rank ** 2),
                              self.space.sample_uniform(m - m // 2 - m // 4, self.box, self.rng)]
-            self._add(np.concatenate(batch), incumbent)
+            self._add(np.concatenate(batch), min(incumbent, self.costs[0] + p.tol_abs if rounds < p.sublevel_rounds
+                                                 else np.inf))
         if path is not None:
             budget = int(max(p.max_evals - self.cost_evals, p.refine_fraction * min(p.max_evals, 10**6)))
             path, refined = self._descend(path, budget)

@@ -36,6 +36,8 @@ SEARCH_KEYS = {
     "resolution": float, "k": int, "initial_uniform": int, "initial_local": int, "round_samples": int,
     "patience": int, "min_rounds": int, "tol_rel": float, "max_evals": int, "max_nodes": int,
 }
+#: The walks below the start's energy that MEE labels try before the roadmap (``BottleneckSearch._probe``).
+WALK_KEYS = {"steps": int, "walkers": int, "candidates": int, "down": float}
 
 
 @dataclass
@@ -68,6 +70,9 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
         node.done()
     tasks.done()
     values.update(overrides.get(task, {}))
+    w = c.node("walk")
+    walk = {k: w.req(k, kind, min=0) for k, kind in WALK_KEYS.items()}
+    w.done()
     p = c.node("pcc")
     tol = p.req("tol", float, min=0)
     p.done()
@@ -75,8 +80,9 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     draws = sm.req("max_draws", int, min=1)
     sm.done()
     c.done()
-    raw = dict(values, time_cap=time_cap, pcc_tol=tol, max_draws=draws)
-    return LabelConfig(SearchParams(time_budget=time_cap, **values), tol, draws, raw)
+    raw = dict(values, time_cap=time_cap, pcc_tol=tol, max_draws=draws, walk=walk)
+    params = SearchParams(time_budget=time_cap, **values, **{f"probe_{k}": v for k, v in walk.items()})
+    return LabelConfig(params, tol, draws, raw)
 
 
 def dataset_path(task: str, tool: str, metric: str, root: str | os.PathLike | None = None) -> Path:
@@ -193,7 +199,7 @@ class LabelJob:
         self.rows: dict[int, dict] = {}
         self.meta = {
             "task": self.task, "tool": self.tool, "metric": metric, "seed": seed, "method": "roadmap",
-            "budget": self.cfg.raw, "code_version": code_version(),
+            "budget": self.budget(), "code_version": code_version(),
             "configs": {name: (config_dir() / rel).read_text() for name, rel in self._config_files(spec).items()},
         }
         if self.path.exists():
@@ -207,6 +213,12 @@ class LabelJob:
                     if meta.get(k) != self.meta[k]:
                         raise ValueError(f"{self.path}: cannot resume, its {k} {meta.get(k)!r} differs from {self.meta[k]!r}")
                 self.rows = {r["index"]: r for r in table.to_pylist()}
+
+    def budget(self) -> dict:
+        """The budget this metric's labels depend on (PCC searches take no walks: see CostField.walkable)."""
+        if self.metric == "mee":
+            return self.cfg.raw
+        return {k: v for k, v in self.cfg.raw.items() if k != "walk"}
 
     def _config_files(self, spec) -> dict[str, str]:
         return {"task": f"tasks/{Path(spec.file).name}", "tool": f"tools/{self.tool}.yaml",

@@ -93,7 +93,7 @@ class EscapeProblem:
     def mee_field(self) -> CostField:
         """Energy where collision-free, inf in collision; the energy alone is the cheap lower bound."""
         return CostField(self.mee_cost, self.energy, self.clearance,
-                         free=lambda s, m: ~self.collides(s, m), exact_lower=True)
+                         free=lambda s, m: ~self.collides(s, m), exact_lower=True, walkable=True)
 
     def clearance_field(self) -> CostField:
         """Minus the clearance (metres) where collision-free: a minimax path on it maximizes the

@@ -1,0 +1,143 @@
+"""How repeatable the shipped MEE labels are, and how close the networks come to that floor (prints a
+table, gates nothing).
+
+Each label is the best escape one randomized search found: an upper bound of the true minimum escape
+energy, with an error that depends on the search's luck. Relabelling the same configurations with an
+independent generator measures that error directly. For each pair, the rows of the network's held-out
+test split (the split ``tooluse-train`` used) are relabelled with the shipped budget and a second
+search generator (``default_rng([seed, index, 1])``; the start is redrawn exactly as the dataset drew
+it and checked against the stored row). Reported, over the rows both labels call escaping, in mJ and
+divided by the standard deviation of the shipped labels:
+
+- ``repeat MAE``: |Q1 - Q2|, the labels' own repeatability;
+- ``net MAE``: the shipped network against the shipped label Q1 (the training report's figure);
+- ``net vs min``: the network against min(Q1, Q2), the better of the two upper bounds;
+- ``Q1 > Q2`` / ``Q2 > Q1``: the share of rows where each search found the cheaper escape.
+
+A network cannot beat the repeatability of its labels by much: its MAE against Q1 includes the label
+noise of Q1. Results are cached per pair under ``logs/bench/label_repeatability/`` (interrupt and rerun
+to continue; ``--fresh`` to start over).
+
+    python bench/label_repeatability.py                      # the six pairs with escape energies
+    python bench/label_repeatability.py --pairs FishScooping/shovel --rows 40 --workers 2
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+PAIRS = ("TapePulling/umbrella", "FishScooping/shovel", "FishScooping/wide_shovel", "ScissorsHanging/coat_hook",
+         "ScissorsHanging/treble_hook", "ScissorsHanging/slatwall_hook")
+CACHE = ROOT / "logs" / "bench" / "label_repeatability"
+_W: dict = {}
+
+
+def machine() -> str:
+    try:
+        load = "load %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:
+        load = "load ?"
+    return f"{platform.node()} {platform.machine()} {os.cpu_count()} CPUs, {load} (shared machine)"
+
+
+def _init(task: str, tool: str) -> None:
+    from maniskill_tooluse.geometry.registry import load_object, load_tool
+    from maniskill_tooluse.robustness.dataset import load_label_config
+    from maniskill_tooluse.robustness.problem import EscapeProblem
+    from maniskill_tooluse.tasks.spec import load_task
+
+    spec = load_task(task)
+    _W.update(problem=EscapeProblem(spec, load_object(spec.object), load_tool(tool)), cfg=load_label_config(spec.name))
+
+
+def _relabel(args) -> dict:
+    from maniskill_tooluse.robustness.dataset import sample_start
+    from maniskill_tooluse.robustness.labels import label_mee
+
+    seed, index, stored = args
+    pr, cfg = _W["problem"], _W["cfg"]
+    tool, start = sample_start(pr, np.random.default_rng([seed, index]), cfg.max_draws)
+    if not np.allclose(np.concatenate([tool, start]), stored, atol=1e-12):
+        raise RuntimeError(f"row {index}: the redrawn start differs from the stored one (a changed config?)")
+    lab = label_mee(pr, start, cfg.search, np.random.default_rng([seed, index, 1]))
+    return {"index": index, "value": lab.value, "caged": lab.caged, "seconds": lab.seconds}
+
+
+def run_pair(pair: str, rows: int | None, workers: int, fresh: bool) -> dict:
+    from tqdm import tqdm
+
+    from maniskill_tooluse.metric.query import RobustnessModel
+    from maniskill_tooluse.metric.train import load_arrays, load_train_config, split_indices
+    from maniskill_tooluse.robustness.dataset import dataset_path, read_dataset
+
+    task, tool = pair.split("/")
+    table, meta = read_dataset(dataset_path(task, tool, "mee"))
+    fm, x, caged, value, _ = load_arrays(task, tool, "mee")
+    cols = table.to_pydict()
+    idx = np.asarray(cols["index"])
+    _, _, test = split_indices(len(x), load_train_config().split, load_train_config().seed)
+    test = test[:rows] if rows else test
+    stored = np.stack([cols[c] for c in fm.tool_cols + fm.obj_cols], 1)
+    cache = CACHE / f"{task}_{tool}.jsonl"
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    if fresh and cache.exists():
+        cache.unlink()
+    done = {}
+    if cache.exists():
+        for line in cache.read_text().splitlines():
+            r = json.loads(line)
+            done[r["index"]] = r
+    todo = [(int(meta["seed"]), int(idx[i]), stored[i]) for i in test if int(idx[i]) not in done]
+    with open(cache, "a") as f, ProcessPoolExecutor(workers, initializer=_init, initargs=(task, tool)) as ex:
+        for r in tqdm(ex.map(_relabel, todo), total=len(todo), desc=pair, unit="label"):
+            f.write(json.dumps(r) + "\n")
+            f.flush()
+            done[r["index"]] = r
+    q1 = value[test]
+    q2 = np.array([done[int(idx[i])]["value"] for i in test])
+    model = RobustnessModel.for_pair(task, tool, "mee")
+    tv, ov = stored[test, : len(fm.tool_cols)], stored[test, len(fm.tool_cols):]
+    pred = model(tv, ov).value
+    both = np.isfinite(q1) & np.isfinite(q2)
+    std = float(value[np.isfinite(value)].std())
+    q1b, q2b, pb = q1[both], q2[both], pred[both]
+    return {
+        "pair": pair, "rows": int(len(test)), "both": int(both.sum()), "std": std,
+        "repeat": float(np.abs(q1b - q2b).mean()), "net": float(np.abs(pb - q1b).mean()),
+        "net_min": float(np.abs(pb - np.minimum(q1b, q2b)).mean()),
+        "q1_higher": float((q1b > q2b + 1e-6).mean()), "q2_higher": float((q2b > q1b + 1e-6).mean()),
+        "caged_agree": float((np.isinf(q1) == np.isinf(q2)).mean()),
+        "seconds": float(np.median([done[int(idx[i])]["seconds"] for i in test])),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--pairs", nargs="*", default=list(PAIRS), help="task/tool")
+    ap.add_argument("--rows", type=int, default=None, help="first N rows of each test split (default: all)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--fresh", action="store_true", help="ignore cached relabels")
+    a = ap.parse_args()
+    print(f"# machine: {machine()}")
+    out = [run_pair(p, a.rows, a.workers, a.fresh) for p in a.pairs]
+    print(f"\n{'pair':32s} {'rows':>4s} {'std mJ':>7s} {'repeat MAE mJ (/std)':>21s} {'net MAE mJ (/std)':>18s} "
+          f"{'net vs min (/std)':>18s} {'Q1>Q2':>6s} {'Q2>Q1':>6s} {'caged agree':>11s} {'s/label':>7s}")
+    for r in out:
+        s = r["std"]
+        print(f"{r['pair']:32s} {r['both']:4d} {1e3 * s:7.2f} {1e3 * r['repeat']:12.2f} ({r['repeat'] / s:4.2f}) "
+              f"{1e3 * r['net']:10.2f} ({r['net'] / s:4.2f}) {1e3 * r['net_min']:10.2f} ({r['net_min'] / s:4.2f}) "
+              f"{r['q1_higher']:6.2f} {r['q2_higher']:6.2f} {r['caged_agree']:11.2f} {r['seconds']:7.2f}")
+
+
+if __name__ == "__main__":
+    main()
