@@ -9,6 +9,9 @@ budget (evaluations and nodes; an independent generator), for MEE and PCC. Repor
 - relative error of the value against the long run, |Q - Q10| / max(|Q10|, floor), median and p75,
   over the configurations that both runs label as escaping (MEE: floor 1 mJ on Q_mee; PCC: floor
   0.5 mm on ε_min, the clearance of the best escape);
+- the same median over the configurations either run finds held (MEE: Q or Q10 above 1 mJ; PCC: either
+  partially caged), where the searches have real work to do: most random starts are not held, both
+  runs answer 0 there, and the plain median is 0 whatever happens on the held ones;
 - agreement of the caged flag (q_c for MEE, q_pc for PCC) between the two runs;
 - how often the long run found a lower value (every value is an upper bound, so lower is better).
 
@@ -87,7 +90,7 @@ def main() -> None:
     print(f"# machine: {machine()}")
     print(f"# n={a.n} seed={a.seed} long run = {a.mult:g}x max_evals and max_nodes")
     header = (f"{'task':16s} {'tool':14s} {'metric':4s} {'med s':>6s} {'p75 s':>6s} {'p90 s':>6s} "
-              f"{'med 10x s':>9s} {'relerr med':>10s} {'p75':>6s} {'caged agree':>11s} {'caged':>6s} "
+              f"{'med 10x s':>9s} {'relerr med':>10s} {'p75':>6s} {'held':>5s} {'held med':>8s} {'caged agree':>11s} {'caged':>6s} "
               f"{'10x lower':>9s} {'evals med':>9s}")
     rows = []
     for task in a.tasks:
@@ -102,7 +105,7 @@ def main() -> None:
                 base = cfg.search
                 long = dataclasses.replace(base, max_evals=int(base.max_evals * a.mult),
                                            max_nodes=int(base.max_nodes * a.mult), time_budget=base.time_budget * a.mult)
-                secs, secs10, err, agree, caged, lower, evals = [], [], [], [], [], [], []
+                secs, secs10, err, agree, caged, lower, evals, held_err = [], [], [], [], [], [], [], []
                 for i in range(a.n):
                     lab = run_one(problem, cfg, metric, a.seed, i, base)
                     ref = run_one(problem, cfg, metric, a.seed, i, long, search_seed=1)
@@ -114,12 +117,16 @@ def main() -> None:
                     caged.append(lab.caged)
                     if np.isfinite(q) and np.isfinite(q10):
                         err.append(abs(q - q10) / max(abs(q10), FLOOR[metric]))
+                        held = max(q, q10) > FLOOR[metric] if metric == "mee" else (lab.caged or ref.caged)
+                        if held:
+                            held_err.append(err[-1])
                         lower.append(q10 < q - 1e-12 if metric == "mee" else q10 > q + 1e-12)
                     if a.verbose:
                         print(f"  {task} {tool} {metric} #{i}: Q={q:.6g} ({lab.seconds:.2f} s, {lab.evals} evals, "
                               f"caged={lab.caged})  Q10={q10:.6g} ({ref.seconds:.2f} s, caged={ref.caged})", flush=True)
                 row = (f"{task:16s} {tool:14s} {metric:4s} {np.median(secs):6.2f} {pct(secs, 75):6.2f} {pct(secs, 90):6.2f} "
-                       f"{np.median(secs10):9.2f} {pct(err, 50):10.4f} {pct(err, 75):6.4f} {np.mean(agree):11.2f} "
+                       f"{np.median(secs10):9.2f} {pct(err, 50):10.4f} {pct(err, 75):6.4f} {len(held_err) / a.n:5.2f} "
+                       f"{pct(held_err, 50):8.4f} {np.mean(agree):11.2f} "
                        f"{np.mean(caged):6.2f} {np.mean(lower) if lower else float('nan'):9.2f} {np.median(evals):9.0f}")
                 rows.append(row)
                 print(header + "\n" + row, flush=True)

@@ -25,6 +25,11 @@ play the search is a pure function of its inputs and its random generator (repro
 
 If no escape is found before the budget runs out, ``escaped`` is False: for MEE that is the complete-
 cage label q_c = 1 (no path within the budget, not a proof).
+
+Before the roadmap, fields marked ``walkable`` (energies) get a few walks that never rise above the
+start's cost (``_probe``): one reaching the escaped region proves the answer is the start's own cost,
+which is the case for most random starts of an object on a tool. The Dijkstra runs compiled
+(:mod:`.minimax_kernel`), with the edge checks handed back to Python in batches.
 """
 from __future__ import annotations
 
@@ -89,8 +94,7 @@ class SearchParams:
     probe_steps: int = 0              # steps of the downhill walks before the roadmap (0: no walks)
     probe_walkers: int = 8            # walks, each heading a different way (see _probe)
     probe_candidates: int = 16        # candidates per walk and step
-    probe_down: float = 0.5           # downward component of each walk's heading (horizontal part: 1)
-    sublevel_rounds: int = 0          # first rounds exploring only below the start's cost (see run)
+    probe_down: float = 0.1           # downward component of each walk's heading (horizontal part: 1)
 
 
 @dataclass
@@ -195,19 +199,18 @@ class BottleneckSearch:
                 self._elb = np.concatenate([self._elb, lb])
                 self._ew = np.concatenate([self._ew, np.full(len(us), np.nan)])
 
-    def _flood(self, level: float = np.inf) -> np.ndarray:
-        """Nodes connected to the start by checked collision-free edges of cost at most ``level``: the
-        reachable set while no escape is known. Grows the previous round's set (so ``level`` may only
-        rise from call to call), checking for each unreached node next to it one edge at a time (the
-        cheapest by lower bound), all such nodes in one batch, so an edge is checked only if it may
-        connect a new node. Returns the reached mask."""
+    def _flood(self) -> np.ndarray:
+        """Nodes connected to the start by checked collision-free edges (any cost): the reachable set
+        while no escape is known. Grows the previous round's set, checking for each unreached node
+        next to it one edge at a time (the cheapest by lower bound), all such nodes in one batch, so
+        an edge is checked only if it may connect a new node. Returns the reached mask."""
         self._neighbours()
         n = len(self.states)
         reached = np.zeros(n, bool)
         reached[: len(self._reached)] = self._reached
         eu, ev, elb = self._eu, self._ev, self._elb
         status = self._ew
-        bad = np.isinf(status) | (status > level) | (elb > level)
+        bad = np.isinf(status)
         stop_at = self.p.max_evals * (1 - self.p.refine_fraction)
         while not reached[self.goal].any() and self.cost_evals < stop_at:
             ru, rv = reached[eu], reached[ev]
@@ -216,7 +219,7 @@ class BottleneckSearch:
                 break
             tgt = np.where(ru[cross], ev[cross], eu[cross])
             src = np.where(ru[cross], eu[cross], ev[cross])
-            ok = np.isfinite(status[cross]) & (status[cross] <= level)
+            ok = np.isfinite(status[cross])
             if ok.any():
                 # Already known to be free: joins without a check (fixed point first).
                 reached[tgt[ok]] = True
@@ -226,9 +229,8 @@ class BottleneckSearch:
             pick = cross[first]
             w = self._check_edges(src[first], tgt[first])
             status[pick] = w
-            through = np.isfinite(w) & (w <= level)
-            bad[pick] = ~through
-            reached[tgt[first][through]] = True
+            bad[pick] = ~np.isfinite(w)
+            reached[tgt[first][np.isfinite(w)]] = True
         self._reached = reached
         return reached
 
@@ -676,10 +678,7 @@ class BottleneckSearch:
         incumbent, path, history, stale, rounds = np.inf, None, [], 0, 0
         while True:
             rounds += 1
-            # The first rounds may explore only below the start's cost: most starts are not held, and
-            # the downhill escape is found faster in that smaller set (the answer is then exact).
-            level = self.costs[0] + p.tol_abs if rounds <= p.sublevel_rounds else np.inf
-            if path is None and not self._flood(level)[self.goal[: len(self._reached)]].any():
+            if path is None and not self._flood()[self.goal[: len(self._reached)]].any():
                 # No escape connected yet: the flood's reachable set is all the round needs.
                 c, new_path, reached = np.inf, None, self._reached
             else:
@@ -730,8 +729,7 @@ class BottleneckSearch:
                 else:
                     batch = [self._extend(reach, m // 2), self._adaptive(reach, m // 4, rank ** 2),
                              self.space.sample_uniform(m - m // 2 - m // 4, self.box, self.rng)]
-            self._add(np.concatenate(batch), min(incumbent, self.costs[0] + p.tol_abs if rounds < p.sublevel_rounds
-                                                 else np.inf))
+            self._add(np.concatenate(batch), incumbent)
         if path is not None:
             budget = int(max(p.max_evals - self.cost_evals, p.refine_fraction * min(p.max_evals, 10**6)))
             path, refined = self._descend(path, budget)

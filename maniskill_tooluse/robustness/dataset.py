@@ -26,7 +26,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..config import REPO_ROOT, ConfigNode, config_dir, load_yaml
+from ..config import REPO_ROOT, config_dir, load_yaml
 from ..tasks.spec import load_task
 from .bottleneck import SearchParams
 from .labels import METRICS, label_mee, label_pcc

@@ -45,7 +45,13 @@ def write_summary(root=None) -> Path:
         "One Parquet file per object–tool pair and metric: `<task>/<tool>/<metric>.parquet`, one row per",
         "sample (`index`, the tool's configuration `tool_*`, the object's state `obj_*`, `caged`, `value`,",
         "`seconds`, search statistics), provenance (configs, seed, budget, code version) in the file's",
-        "metadata. Regenerate with `tooluse-label --all --n 1000 --resume` (then `tooluse-label --summary`).",
+        "metadata. Regenerate with `tooluse-label --all --n 1000 --resume`; the FishScooping MEE sets have",
+        "5000 rows (held fish are rare): `tooluse-label --task FishScooping --all --metric mee --n 5000 --resume`",
+        "(then `tooluse-label --summary`).",
+        "",
+        "An MEE label first tries walks that never rise above the start's energy (`configs/labels.yaml`,",
+        "`walk`): one that reaches the escaped region proves Q_mee = 0 with a checked path. Otherwise the",
+        "minimax roadmap search answers; its value is the cheapest escape it found, an upper bound.",
         "",
         "MEE: `caged` is q_c (no escape found within the budget), `value` is Q_mee in J (inf when caged).",
         "PCC: `caged` is q_pc (partially caged), `value` is Q_pcc = -ε_min in m (NaN when not partially caged).",
@@ -66,7 +72,7 @@ def write_summary(root=None) -> Path:
             if metric == "mee":
                 pos = m["values"][m["values"] > 1e-4]
                 share = len(pos) / max(len(m["values"]), 1)
-                cells += [f"{share:.0%}", _q(pos, unit, fmt), f"{pos.max() / unit:.1f}" if len(pos) else "—"]
+                cells += [f"{share:.1%}", _q(pos, unit, fmt), f"{pos.max() / unit:.1f}" if len(pos) else "—"]
             cells.append(f"{m['seconds']:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
     root = Path(root) if root is not None else REPO_ROOT / "data" / "labels"
