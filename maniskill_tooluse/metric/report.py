@@ -10,6 +10,7 @@ import torch
 
 from ..config import REPO_ROOT
 from ..tasks.spec import load_task, task_names
+from ..robustness.dataset import dataset_path, read_dataset
 from .train import model_path
 
 UNITS = {"mee": (1e-3, "mJ"), "pcc": (1e-3, "mm")}
@@ -17,6 +18,21 @@ UNITS = {"mee": (1e-3, "mJ"), "pcc": (1e-3, "mm")}
 
 def _load_info(path: Path) -> dict:
     return torch.load(path, map_location="cpu", weights_only=False)["info"]
+
+
+def _provenance(info: dict, task: str, tool: str, metric: str) -> str:
+    """The labels a network was trained on, and whether they are the shipped dataset's (same rows and
+    search budget; a dataset's code version is refreshed by every resumed run, so it is shown, not
+    compared)."""
+    d = info.get("dataset", {})
+    rows, version = d.get("rows", "?"), d.get("code_version", "?")
+    text = f"{rows} rows, {version}"
+    path = dataset_path(task, tool, metric)
+    if path.exists():
+        _, meta = read_dataset(path)
+        if (meta.get("rows"), meta.get("budget")) != (rows, d.get("budget")):
+            text += f" — **not the shipped labels** ({meta.get('rows', '?')} rows, {meta.get('code_version', '?')})"
+    return text
 
 
 def write_report(root=None) -> Path:
@@ -33,10 +49,11 @@ def write_report(root=None) -> Path:
         "on the shipped label datasets (80/10/10 seeded split). Status accuracy is of q̂ ≥ 0.5 against the",
         "label; the value MAE is over the test rows whose value is defined (MEE: not completely caged; PCC:",
         "partially caged), next to the standard deviation of those labels (MAE/std: 1 = no better than",
-        "predicting the mean).",
+        "predicting the mean). `trained on` gives the labels a network learned from (rows, and the code",
+        "version that produced them); a network trained on other labels than the shipped dataset says so.",
         "",
-        "| task | tool | metric | test rows | status acc. | caged frac. | value rows | value MAE | label std | MAE/std |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| task | tool | metric | test rows | status acc. | caged frac. | value rows | value MAE | label std | MAE/std | trained on |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     figures = []
     for task in task_names():
@@ -55,7 +72,7 @@ def write_report(root=None) -> Path:
                 std_s = f"{std / unit:.2f} {uname}" if np.isfinite(std) else "—"
                 lines.append(
                     f"| {task} | {tool} | {metric.upper()} | {s['n']} | {s['status_accuracy']:.3f} | {s['caged_fraction']:.2f} | "
-                    f"{s['value_n']} | {mae_s} | {std_s} | {ratio} |")
+                    f"{s['value_n']} | {mae_s} | {std_s} | {ratio} | {_provenance(info, task, tool, metric)} |")
                 errs[(tool, metric)] = np.asarray(s["abs_errors"]) / unit
         for metric in ("mee", "pcc"):
             data = [(tool, e) for (tool, m), e in errs.items() if m == metric and len(e) > 1]
