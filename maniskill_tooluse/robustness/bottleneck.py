@@ -27,7 +27,7 @@ If no escape is found before the budget runs out, ``escaped`` is False: for MEE 
 cage label q_c = 1 (no path within the budget, not a proof).
 
 Before the roadmap, fields marked ``walkable`` (energies) get a few walks that never rise above the
-start's cost (``_probe``): one reaching the escaped region proves the answer is the start's own cost,
+start's cost (``_walk``): one reaching the escaped region proves the answer is the start's own cost,
 which is the case for most random starts of an object on a tool. The Dijkstra runs compiled
 (:mod:`.minimax_kernel`), with the edge checks handed back to Python in batches.
 """
@@ -63,7 +63,7 @@ class CostField:
     free: Callable[[np.ndarray, float], np.ndarray] | None = None
     exact_lower: bool = False
     #: Whether walks that never rise above the start's cost are worth trying before the roadmap
-    #: (``SearchParams.probe_steps``): true for energies, where such walks are the object sliding or
+    #: (``SearchParams.walk_steps``): true for energies, where such walks are the object sliding or
     #: dropping off the tool.
     walkable: bool = False
 
@@ -91,10 +91,10 @@ class SearchParams:
     angular_boost: float = 3.0        # rotation/joint step multiplier in local samples (see sample_near)
     explore_below: float = 0.0        # extra share of round_samples exploring below the incumbent
     restarts: int = 1                 # independent searches sharing the budget; the best answer wins
-    probe_steps: int = 0              # steps of the downhill walks before the roadmap (0: no walks)
-    probe_walkers: int = 8            # walks, each heading a different way (see _probe)
-    probe_candidates: int = 16        # candidates per walk and step
-    probe_down: float = 0.1           # downward component of each walk's heading (horizontal part: 1)
+    walk_steps: int = 0               # steps of the walks below the start's cost before the roadmap (0: none)
+    walks: int = 8                    # walks, each heading a different way (see _walk)
+    walk_candidates: int = 16         # candidates per walk and step
+    walk_down: float = 0.1            # downward component of each walk's heading (horizontal part: 1)
 
 
 @dataclass
@@ -577,11 +577,11 @@ class BottleneckSearch:
         return dataclasses.replace(best, seconds=time.perf_counter() - t0, cost_evals=evals, edges_checked=edges,
                                    rounds=rounds, history=history)
 
-    def _probe(self, level: float | None = None) -> tuple[list[int], float] | None:
+    def _walk(self) -> tuple[list[int], float] | None:
         """Walks from the start that never rise above the start's cost, each heading its own way.
 
         Walk w heads along d_w: a horizontal direction (evenly spread over the walks, randomly turned)
-        tilted down by ``probe_down`` (horizontal only for planar objects). Each step draws candidates
+        tilted down by ``walk_down`` (horizontal only for planar objects). Each step draws candidates
         around the walk's current node at about its clearance, keeps the valid ones no costlier than
         the start as roadmap nodes, checks the edges to the few that advance most along d_w and moves
         to the one advancing most whose edge stays below that level too; a walk that finds nothing
@@ -595,26 +595,26 @@ class BottleneckSearch:
         slides sideways and down follows such a route directly. Walks cannot climb, so an object that
         is held sends every walk into a dead end, and the roadmap search takes over."""
         p = self.p
-        if p.probe_steps <= 0 or not self.field.walkable:
+        if p.walk_steps <= 0 or not self.field.walkable:
             return None
         if self.goal[0]:
             return [0], float(self.costs[0])
-        level = self.costs[0] + p.tol_abs if level is None else level
+        level = self.costs[0] + p.tol_abs
         r = getattr(self.space, "radius", 0.05)
         planar = getattr(self.space, "base", "r3") == "se2"
-        nw, nc = max(int(p.probe_walkers), 1), max(int(p.probe_candidates), 1)
+        nw, nc = max(int(p.walks), 1), max(int(p.walk_candidates), 1)
         ang = 2 * np.pi * (np.arange(nw) + self.rng.random()) / nw
         if planar:
             head = np.stack([np.cos(ang), np.sin(ang)], 1)
         else:
-            head = np.stack([np.cos(ang), np.sin(ang), np.full(nw, -p.probe_down)], 1)
+            head = np.stack([np.cos(ang), np.sin(ang), np.full(nw, -p.walk_down)], 1)
             head /= np.linalg.norm(head, axis=1, keepdims=True)
         dim = head.shape[1]
         cur = np.zeros(nw, np.int64)
         shrink = np.ones(nw)
         top = np.full(nw, float(self.costs[0]))
         trail = [[0] for _ in range(nw)]
-        for _ in range(p.probe_steps):
+        for _ in range(p.walk_steps):
             alive = np.flatnonzero(shrink >= 1 / 16)
             if len(alive) == 0:
                 return None
@@ -664,7 +664,7 @@ class BottleneckSearch:
 
     def _run_once(self) -> SearchResult:
         p, t0 = self.p, time.perf_counter()
-        walk = self._probe()
+        walk = self._walk()
         if walk is not None:
             nodes, top = walk
             return SearchResult(escaped=True, bottleneck=top, start_cost=float(self.costs[0]), path=self.states[nodes],

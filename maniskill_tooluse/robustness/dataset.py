@@ -36,8 +36,9 @@ SEARCH_KEYS = {
     "resolution": float, "k": int, "initial_uniform": int, "initial_local": int, "round_samples": int,
     "patience": int, "min_rounds": int, "tol_rel": float, "max_evals": int, "max_nodes": int,
 }
-#: The walks below the start's energy that MEE labels try before the roadmap (``BottleneckSearch._probe``).
+#: The walks below the start's energy that MEE labels try before the roadmap (``BottleneckSearch._walk``).
 WALK_KEYS = {"steps": int, "walkers": int, "candidates": int, "down": float}
+WALK_KEYS_PARAMS = {"steps": "walk_steps", "walkers": "walks", "candidates": "walk_candidates", "down": "walk_down"}
 
 
 @dataclass
@@ -81,7 +82,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     sm.done()
     c.done()
     raw = dict(values, time_cap=time_cap, pcc_tol=tol, max_draws=draws, walk=walk)
-    params = SearchParams(time_budget=time_cap, **values, **{f"probe_{k}": v for k, v in walk.items()})
+    params = SearchParams(time_budget=time_cap, **values, **{WALK_KEYS_PARAMS[k]: v for k, v in walk.items()})
     return LabelConfig(params, tol, draws, raw)
 
 

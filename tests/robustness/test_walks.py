@@ -1,4 +1,4 @@
-"""The walks below the start's energy that MEE labels try first (``BottleneckSearch._probe``).
+"""The walks below the start's energy that MEE labels try first (``BottleneckSearch._walk``).
 
 A walk's escape is a proof that Q_mee = 0, so it must be a real one: here each is re-checked
 independently — by hand-written geometry on an analytic case, and on the tasks by FCL (exact
@@ -19,7 +19,7 @@ from maniskill_tooluse.robustness.problem import EscapeProblem
 from maniskill_tooluse.tasks.spec import load_task
 from test_reference_cases import ball, box_distance, shell_distance
 
-WALKS = dict(probe_steps=80, probe_walkers=8, probe_candidates=16, probe_down=0.1)
+WALKS = dict(walk_steps=80, walks=8, walk_candidates=16, walk_down=0.1)
 
 
 def dense(space, path, step):
@@ -49,7 +49,7 @@ def test_a_ball_on_a_table_rolls_off_the_edge_at_zero_energy():
     start = np.array([0.05, -0.03, r + 1e-3])
     box = Box(np.array([-0.5, -0.5, -0.3]), np.array([0.5, 0.5, 0.3]))
     for seed in range(3):
-        params = SearchParams(resolution=res, time_budget=20.0, **dict(WALKS, probe_steps=200))
+        params = SearchParams(resolution=res, time_budget=20.0, **dict(WALKS, walk_steps=200))
         field = CostField(cost, lambda s: s[:, 2], lambda s: box_distance(s, lo, hi) - r, walkable=True)
         res_ = BottleneckSearch(space, field, escaped, box, start, params, np.random.default_rng(seed)).run()
         assert res_.escaped and res_.rounds == 0          # the walks answered
@@ -93,7 +93,7 @@ def test_walk_escapes_in_the_tasks_are_collision_free_and_never_climb(task, tool
         rng = np.random.default_rng([7, i])
         _, start = sample_start(pr, rng, cfg.max_draws)
         s = BottleneckSearch(pr.space, pr.mee_field(), pr.escaped, pr.search_box(), start, params, rng)
-        walk = s._probe()
+        walk = s._walk()
         if walk is None:
             continue
         proved += 1
