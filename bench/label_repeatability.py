@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -40,14 +38,6 @@ PAIRS = ("TapePulling/umbrella", "FishScooping/shovel", "FishScooping/wide_shove
          "ScissorsHanging/treble_hook", "ScissorsHanging/slatwall_hook")
 CACHE = ROOT / "logs" / "bench" / "label_repeatability"
 _W: dict = {}
-
-
-def machine() -> str:
-    try:
-        load = "load %.2f %.2f %.2f" % os.getloadavg()
-    except OSError:
-        load = "load ?"
-    return f"{platform.node()} {platform.machine()} {os.cpu_count()} CPUs, {load} (shared machine)"
 
 
 def _init(task: str, tool: str) -> None:
@@ -128,7 +118,9 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--fresh", action="store_true", help="ignore cached relabels")
     a = ap.parse_args()
-    print(f"# machine: {machine()}")
+    from maniskill_tooluse.evaluation.report import machine_line
+
+    print(f"# machine: {machine_line()}")
     out = [run_pair(p, a.rows, a.workers, a.fresh) for p in a.pairs]
     print(f"\n{'pair':32s} {'rows':>4s} {'std mJ':>7s} {'repeat MAE mJ (/std)':>21s} {'net MAE mJ (/std)':>18s} "
           f"{'net vs min (/std)':>18s} {'Q1>Q2':>6s} {'Q2>Q1':>6s} {'caged agree':>11s} {'s/label':>7s}")

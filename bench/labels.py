@@ -26,8 +26,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -37,6 +35,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from maniskill_tooluse.evaluation.report import machine_line  # noqa: E402
 from maniskill_tooluse.geometry.registry import load_object, load_tool  # noqa: E402
 from maniskill_tooluse.robustness.dataset import load_label_config, sample_start  # noqa: E402
 from maniskill_tooluse.robustness.labels import label_mee, label_pcc  # noqa: E402
@@ -45,14 +44,6 @@ from maniskill_tooluse.tasks.spec import load_task  # noqa: E402
 
 TASKS = ("TapePulling", "FishScooping", "ScissorsHanging")
 FLOOR = {"mee": 1e-3, "pcc": 5e-4}   # J, m
-
-
-def machine() -> str:
-    try:
-        load = "load %.2f %.2f %.2f" % os.getloadavg()
-    except OSError:
-        load = "load ?"
-    return f"{platform.node()} {platform.machine()} {os.cpu_count()} CPUs, {load} (shared machine)"
 
 
 def scalar(metric: str, lab) -> float:
@@ -87,7 +78,7 @@ def main() -> None:
     ap.add_argument("--bitstar-seconds", type=float, default=3.0)
     ap.add_argument("--verbose", action="store_true", help="one line per configuration")
     a = ap.parse_args()
-    print(f"# machine: {machine()}")
+    print(f"# machine: {machine_line()}")
     print(f"# n={a.n} seed={a.seed} long run = {a.mult:g}x max_evals and max_nodes")
     header = (f"{'task':16s} {'tool':14s} {'metric':4s} {'med s':>6s} {'p75 s':>6s} {'p90 s':>6s} "
               f"{'med 10x s':>9s} {'relerr med':>10s} {'p75':>6s} {'held':>5s} {'held med':>8s} {'caged agree':>11s} {'caged':>6s} "

@@ -39,6 +39,16 @@ LABEL = {"mee": "MEE", "pcc": "PCC", "norob": "NoRob"}
 # ---------------------------------------------------------------------------------------------- #
 # Machine
 # ---------------------------------------------------------------------------------------------- #
+def machine_line() -> str:
+    """One line for a benchmark's output: CPU, cores and the load average (the machine is shared)."""
+    m = machine_info()
+    try:
+        load = "load %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:
+        load = "load ?"
+    return f"{m['cpu'] or platform.machine()}, {m['cores']} cores, {load} (shared machine)"
+
+
 def machine_info() -> dict:
     """CPU, cores, OS and package versions of this run."""
     from importlib import metadata
