@@ -10,7 +10,7 @@ import torch
 
 from ..config import REPO_ROOT
 from ..tasks.spec import load_task, task_names
-from ..robustness.dataset import dataset_path, read_dataset
+from ..robustness.dataset import dataset_path, read_metadata
 from .train import model_path
 
 UNITS = {"mee": (1e-3, "mJ"), "pcc": (1e-3, "mm")}
@@ -29,7 +29,7 @@ def _provenance(info: dict, task: str, tool: str, metric: str) -> str:
     text = f"{rows} rows, {version}"
     path = dataset_path(task, tool, metric)
     if path.exists():
-        _, meta = read_dataset(path)
+        meta = read_metadata(path)
         if (meta.get("rows"), meta.get("budget")) != (rows, d.get("budget")):
             text += f" — **not the shipped labels** ({meta.get('rows', '?')} rows, {meta.get('code_version', '?')})"
     return text

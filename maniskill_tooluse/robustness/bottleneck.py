@@ -219,11 +219,6 @@ class BottleneckSearch:
                 break
             tgt = np.where(ru[cross], ev[cross], eu[cross])
             src = np.where(ru[cross], eu[cross], ev[cross])
-            ok = np.isfinite(status[cross])
-            if ok.any():
-                # Already known to be free: joins without a check (fixed point first).
-                reached[tgt[ok]] = True
-                continue
             order = np.lexsort((elb[cross], tgt))
             first = order[np.r_[True, tgt[order][1:] != tgt[order][:-1]]]
             pick = cross[first]
@@ -685,7 +680,7 @@ class BottleneckSearch:
                 c, new_path, reached = self._dijkstra(incumbent)
             if new_path is not None:
                 improved = incumbent - c
-                incumbent, path = c, self.states[new_path]
+                incumbent, path, path_costs = c, self.states[new_path], self.costs[new_path]
                 tol = p.tol_abs + p.tol_rel * abs(c - self.costs[0])
                 stale = 0 if improved > tol else stale + 1
             else:
@@ -703,8 +698,7 @@ class BottleneckSearch:
             if path is not None:
                 # Around the path, most samples near its highest nodes; the rest uniform below the
                 # incumbent (rejected cheaply when the cost has a lower bound).
-                pc = self.field.cost(path)
-                top = path[np.argsort(pc)[-max(1, len(path) // 3):]]
+                top = path[np.argsort(path_costs)[-max(1, len(path) // 3):]]
                 seg = np.median(self.space.distance(path[:-1], path[1:])) if len(path) > 1 else r
                 loc = np.array([seg / 4, seg / 2, seg, 2 * seg])
                 batch = [self._local(top, m // 2, loc), self._local(path, m // 4, loc),

@@ -37,8 +37,8 @@ SEARCH_KEYS = {
     "patience": int, "min_rounds": int, "tol_rel": float, "max_evals": int, "max_nodes": int,
 }
 #: The walks below the start's energy that MEE labels try before the roadmap (``BottleneckSearch._walk``).
-WALK_KEYS = {"steps": int, "walkers": int, "candidates": int, "down": float}
-WALK_KEYS_PARAMS = {"steps": "walk_steps", "walkers": "walks", "candidates": "walk_candidates", "down": "walk_down"}
+WALK_KEYS = {"steps": ("walk_steps", int), "walkers": ("walks", int), "candidates": ("walk_candidates", int),
+             "down": ("walk_down", float)}   # config key: (SearchParams field, type)
 
 
 @dataclass
@@ -72,7 +72,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     tasks.done()
     values.update(overrides.get(task, {}))
     w = c.node("walk")
-    walk = {k: w.req(k, kind, min=0) for k, kind in WALK_KEYS.items()}
+    walk = {k: w.req(k, kind, min=0) for k, (_, kind) in WALK_KEYS.items()}
     w.done()
     p = c.node("pcc")
     tol = p.req("tol", float, min=0)
@@ -82,7 +82,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     sm.done()
     c.done()
     raw = dict(values, time_cap=time_cap, pcc_tol=tol, max_draws=draws, walk=walk)
-    params = SearchParams(time_budget=time_cap, **values, **{WALK_KEYS_PARAMS[k]: v for k, v in walk.items()})
+    params = SearchParams(time_budget=time_cap, **values, **{WALK_KEYS[k][0]: v for k, v in walk.items()})
     return LabelConfig(params, tol, draws, raw)
 
 
@@ -171,11 +171,15 @@ def _save(path: Path, rows: dict[int, dict], meta: dict) -> None:
     os.replace(tmp, path)
 
 
+def read_metadata(path: str | os.PathLike) -> dict:
+    """A saved dataset's provenance dict, without reading its rows."""
+    return json.loads((pq.read_schema(path).metadata or {}).get(b"tooluse", b"{}"))
+
+
 def read_dataset(path: str | os.PathLike):
     """(pyarrow Table, provenance dict) of a saved dataset."""
     t = pq.read_table(path)
-    meta = json.loads((t.schema.metadata or {}).get(b"tooluse", b"{}"))
-    return t, meta
+    return t, read_metadata(path)
 
 
 class LabelJob:

@@ -27,8 +27,8 @@ from . import collision  # noqa: F401  (sets numba's on-disk cache directory bef
 EXHAUSTED, FOUND, BATCH, GROW = 0, 1, 2, 3
 START, RESUME, CONTINUE = 0, 1, 2
 # Slots of the int64 ``state`` array.
-HEAP_SIZE, BATCH_SIZE, FOUND_NODE, STAMP, POPS = 0, 1, 2, 3, 4
-STATE_LEN = 5
+HEAP_SIZE, BATCH_SIZE, FOUND_NODE, STAMP = 0, 1, 2, 3
+STATE_LEN = 4
 
 
 @njit(cache=True, inline="always")
@@ -70,14 +70,11 @@ def _push(h, state, k, unchecked, w, u, v, e):
 def _pop(h, state, out):
     """Move the smallest row into ``out`` (length 6) and restore the heap."""
     n = state[HEAP_SIZE] - 1
-    for c in range(6):
-        out[c] = h[0, c]
+    out[:] = h[0]
     state[HEAP_SIZE] = n
-    state[POPS] += 1
     if n == 0:
         return
-    for c in range(6):
-        h[0, c] = h[n, c]
+    h[0] = h[n]
     i = 0
     while True:
         a = 2 * i + 1
@@ -123,7 +120,6 @@ def minimax_dijkstra(phase, indptr, adj, eid, weight, lower, goal, start_cost, i
     item = np.empty(6)
     if phase == START:
         state[HEAP_SIZE] = 0
-        state[POPS] = 0
         if _enter(0, start_cost, -1, indptr, adj, eid, weight, lower, goal, incumbent, h, state, intree, level,
                   parent):
             state[FOUND_NODE] = 0
@@ -184,17 +180,14 @@ def minimax_dijkstra(phase, indptr, adj, eid, weight, lower, goal, start_cost, i
                 continue
             ie = np.int64(item[5])
             if item[1] == 0.0 or mark[iv] == stamp or not np.isnan(weight[ie]):
-                for c in range(6):
-                    h[cap - 1 - nd, c] = item[c]
+                h[cap - 1 - nd] = item
                 nd += 1
                 continue
             batch[nb, 0], batch[nb, 1], batch[nb, 2] = np.int64(item[3]), iv, ie
             nb += 1
             mark[iv] = stamp
         for i in range(nd - 1, -1, -1):
-            r = cap - 1 - i
-            for c in range(6):
-                item[c] = h[r, c]
+            item[:] = h[cap - 1 - i]
             _push(h, state, item[0], item[1], item[2], np.int64(item[3]), np.int64(item[4]), np.int64(item[5]))
         state[BATCH_SIZE] = nb
         return BATCH

@@ -88,7 +88,7 @@ def test_random_roadmaps_match_union_find(batch_max):
         level, path, tree = bottleneck_dijkstra(eu, ev, lower, weight, goal, float(cost[0]), np.inf, oracle,
                                                 batch_max=batch_max)
         ref = union_find_bottleneck(n, eu, ev, true, goal, float(cost[0]))
-        assert level == pytest.approx(ref, abs=0), trial
+        assert level == ref, trial
         if path is None:
             assert np.isinf(ref)
             continue
