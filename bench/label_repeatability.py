@@ -1,4 +1,4 @@
-"""How repeatable the shipped MEE labels are, and how close the networks come to that floor (prints a
+"""How repeatable the shipped labels are, and how close the networks come to that floor (prints a
 table, gates nothing).
 
 Each label is the best escape one randomized search found: an upper bound of the true minimum escape
@@ -12,7 +12,15 @@ divided by the standard deviation of the shipped labels:
 - ``repeat MAE``: |Q1 - Q2|, the labels' own repeatability;
 - ``net MAE``: the shipped network against the shipped label Q1 (the training report's figure);
 - ``net vs min``: the network against min(Q1, Q2), the better of the two upper bounds;
-- ``Q1 > Q2`` / ``Q2 > Q1``: the share of rows where each search found the cheaper escape.
+- ``Q1 > Q2`` / ``Q2 > Q1``: the share of rows where each search found the cheaper escape;
+- ``held``: the rows the shipped labels call held (MEE: an escape above the start's energy; PCC:
+  partially caged), ``kept`` the share of them that the second search calls held too, and ``corr``
+  the correlation of Q1 and Q2 over the rows both call held: whether the labels that carry the
+  information the planner needs repeat.
+
+With ``--metric pcc`` the same is done for the partial caging clearances: the value is -ε_min, defined
+only where a label is partially caged, so the MAE columns cover the rows both searches call partially
+caged.
 
 A network cannot beat the repeatability of its labels by much: its MAE against Q1 includes the label
 noise of Q1. Results are cached per pair under ``logs/bench/label_repeatability/`` (interrupt and rerun
@@ -20,6 +28,7 @@ to continue; ``--fresh`` to start over).
 
     python bench/label_repeatability.py                      # the six pairs with escape energies
     python bench/label_repeatability.py --pairs FishScooping/shovel --rows 40 --workers 2
+    python bench/label_repeatability.py --metric pcc --pairs ScissorsHanging/coat_hook ScissorsHanging/slatwall_hook
 """
 from __future__ import annotations
 
@@ -40,30 +49,40 @@ CACHE = ROOT / "logs" / "bench" / "label_repeatability"
 _W: dict = {}
 
 
-def _init(task: str, tool: str) -> None:
+def _init(task: str, tool: str, metric: str) -> None:
     from maniskill_tooluse.geometry.registry import load_object, load_tool
     from maniskill_tooluse.robustness.dataset import load_label_config
     from maniskill_tooluse.robustness.problem import EscapeProblem
     from maniskill_tooluse.tasks.spec import load_task
 
     spec = load_task(task)
-    _W.update(problem=EscapeProblem(spec, load_object(spec.object), load_tool(tool)), cfg=load_label_config(spec.name))
+    _W.update(problem=EscapeProblem(spec, load_object(spec.object), load_tool(tool)), cfg=load_label_config(spec.name),
+              metric=metric)
 
 
 def _relabel(args) -> dict:
     from maniskill_tooluse.robustness.dataset import sample_start
-    from maniskill_tooluse.robustness.labels import label_mee
+    from maniskill_tooluse.robustness.labels import label_mee, label_pcc
 
     seed, index, stored = args
     pr, cfg = _W["problem"], _W["cfg"]
     tool, start = sample_start(pr, np.random.default_rng([seed, index]), cfg.max_draws)
     if not np.allclose(np.concatenate([tool, start]), stored, atol=1e-12):
         raise RuntimeError(f"row {index}: the redrawn start differs from the stored one (a changed config?)")
-    lab = label_mee(pr, start, cfg.search, np.random.default_rng([seed, index, 1]))
+    rng = np.random.default_rng([seed, index, 1])
+    if _W["metric"] == "pcc":
+        lab = label_pcc(pr, start, cfg.search, rng, cfg.pcc_tol)
+    else:
+        lab = label_mee(pr, start, cfg.search, rng)
     return {"index": index, "value": lab.value, "caged": lab.caged, "seconds": lab.seconds}
 
 
-def run_pair(pair: str, rows: int | None, workers: int, fresh: bool) -> dict:
+def _held(metric: str, value: np.ndarray) -> np.ndarray:
+    """The labels that say the object is held: an escape above the start (MEE), a partial cage (PCC)."""
+    return np.isfinite(value) if metric == "pcc" else np.isfinite(value) & (value > 1e-6)
+
+
+def run_pair(pair: str, metric: str, rows: int | None, workers: int, fresh: bool) -> dict:
     from tqdm import tqdm
 
     from maniskill_tooluse.metric.query import RobustnessModel
@@ -71,14 +90,14 @@ def run_pair(pair: str, rows: int | None, workers: int, fresh: bool) -> dict:
     from maniskill_tooluse.robustness.dataset import dataset_path, read_dataset
 
     task, tool = pair.split("/")
-    table, meta = read_dataset(dataset_path(task, tool, "mee"))
-    fm, x, caged, value, _ = load_arrays(task, tool, "mee")
+    table, meta = read_dataset(dataset_path(task, tool, metric))
+    fm, x, caged, value, _ = load_arrays(task, tool, metric)
     cols = table.to_pydict()
     idx = np.asarray(cols["index"])
     _, _, test = split_indices(len(x), load_train_config().split, load_train_config().seed)
     test = test[:rows] if rows else test
     stored = np.stack([cols[c] for c in fm.tool_cols + fm.obj_cols], 1)
-    cache = CACHE / f"{task}_{tool}.jsonl"
+    cache = CACHE / (f"{task}_{tool}.jsonl" if metric == "mee" else f"{task}_{tool}_{metric}.jsonl")
     cache.parent.mkdir(parents=True, exist_ok=True)
     if fresh and cache.exists():
         cache.unlink()
@@ -88,32 +107,38 @@ def run_pair(pair: str, rows: int | None, workers: int, fresh: bool) -> dict:
             r = json.loads(line)
             done[r["index"]] = r
     todo = [(int(meta["seed"]), int(idx[i]), stored[i]) for i in test if int(idx[i]) not in done]
-    with open(cache, "a") as f, ProcessPoolExecutor(workers, initializer=_init, initargs=(task, tool)) as ex:
+    with open(cache, "a") as f, ProcessPoolExecutor(workers, initializer=_init, initargs=(task, tool, metric)) as ex:
         for r in tqdm(ex.map(_relabel, todo), total=len(todo), desc=pair, unit="label"):
             f.write(json.dumps(r) + "\n")
             f.flush()
             done[r["index"]] = r
     q1 = value[test]
     q2 = np.array([done[int(idx[i])]["value"] for i in test])
-    model = RobustnessModel.for_pair(task, tool, "mee")
+    model = RobustnessModel.for_pair(task, tool, metric)
     tv, ov = stored[test, : len(fm.tool_cols)], stored[test, len(fm.tool_cols):]
     pred = model(tv, ov).value
     both = np.isfinite(q1) & np.isfinite(q2)
     std = float(value[np.isfinite(value)].std())
     q1b, q2b, pb = q1[both], q2[both], pred[both]
+    h1, h2 = _held(metric, q1), _held(metric, q2)
+    hb = h1 & h2
     return {
         "pair": pair, "rows": int(len(test)), "both": int(both.sum()), "std": std,
         "repeat": float(np.abs(q1b - q2b).mean()), "net": float(np.abs(pb - q1b).mean()),
         "net_min": float(np.abs(pb - np.minimum(q1b, q2b)).mean()),
         "q1_higher": float((q1b > q2b + 1e-6).mean()), "q2_higher": float((q2b > q1b + 1e-6).mean()),
-        "caged_agree": float((np.isinf(q1) == np.isinf(q2)).mean()),
+        "caged_agree": float((np.isinf(q1) == np.isinf(q2)).mean()) if metric == "mee" else float((h1 == h2).mean()),
+        "held": int(h1.sum()), "held_kept": float(hb.sum() / h1.sum()) if h1.any() else float("nan"),
+        "held_corr": float(np.corrcoef(q1[hb], q2[hb])[0, 1]) if hb.sum() > 2 else float("nan"),
         "seconds": float(np.median([done[int(idx[i])]["seconds"] for i in test])),
     }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--pairs", nargs="*", default=list(PAIRS), help="task/tool")
+    ap.add_argument("--metric", choices=("mee", "pcc"), default="mee")
+    ap.add_argument("--pairs", nargs="*", default=None, help="task/tool (default: the six pairs with escape energies, or "
+                    "with --metric pcc the three scissors pairs, the only ones with partial cages)")
     ap.add_argument("--rows", type=int, default=None, help="first N rows of each test split (default: all)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--fresh", action="store_true", help="ignore cached relabels")
@@ -121,14 +146,18 @@ def main() -> None:
     from maniskill_tooluse.evaluation.report import machine_line
 
     print(f"# machine: {machine_line()}")
-    out = [run_pair(p, a.rows, a.workers, a.fresh) for p in a.pairs]
-    print(f"\n{'pair':32s} {'rows':>4s} {'std mJ':>7s} {'repeat MAE mJ (/std)':>21s} {'net MAE mJ (/std)':>18s} "
-          f"{'net vs min (/std)':>18s} {'Q1>Q2':>6s} {'Q2>Q1':>6s} {'caged agree':>11s} {'s/label':>7s}")
+    pairs = a.pairs or (list(PAIRS) if a.metric == "mee" else [p for p in PAIRS if p.startswith("ScissorsHanging/")])
+    out = [run_pair(p, a.metric, a.rows, a.workers, a.fresh) for p in pairs]
+    unit = "mJ" if a.metric == "mee" else "mm"
+    print(f"\n{'pair':32s} {'rows':>4s} {'std ' + unit:>7s} {'repeat MAE ' + unit + ' (/std)':>21s} "
+          f"{'net MAE ' + unit + ' (/std)':>18s} {'net vs min (/std)':>18s} {'Q1>Q2':>6s} {'Q2>Q1':>6s} "
+          f"{'status agree':>12s} {'held':>5s} {'kept':>5s} {'corr':>5s} {'s/label':>7s}")
     for r in out:
         s = r["std"]
         print(f"{r['pair']:32s} {r['both']:4d} {1e3 * s:7.2f} {1e3 * r['repeat']:12.2f} ({r['repeat'] / s:4.2f}) "
               f"{1e3 * r['net']:10.2f} ({r['net'] / s:4.2f}) {1e3 * r['net_min']:10.2f} ({r['net_min'] / s:4.2f}) "
-              f"{r['q1_higher']:6.2f} {r['q2_higher']:6.2f} {r['caged_agree']:11.2f} {r['seconds']:7.2f}")
+              f"{r['q1_higher']:6.2f} {r['q2_higher']:6.2f} {r['caged_agree']:12.2f} {r['held']:5d} "
+              f"{r['held_kept']:5.2f} {r['held_corr']:5.2f} {r['seconds']:7.2f}")
 
 
 if __name__ == "__main__":

@@ -30,11 +30,16 @@ pcc:
 sampling:
   max_draws: 20000          # rejection draws per start before giving up on a collision-free one
 
-# Per-task overrides of the `search` keys.
+# Per-task overrides of the `search` keys (and, under `walk`, of the walk keys).
 tasks:
   TapePulling: {}
   FishScooping:
     resolution: 4 mm
+    # With one batch of 8 walks, most fish labels that came out held were not: of 52 shovel starts held
+    # in either of two such labellings, a zero-energy escape turned up for 38 in one of six labellings
+    # (other generators, more walks). Eight batches (64 walks) left 23 of the 52 held, 9 of them
+    # falsely; starts that escape stop at the first batch that gets out (median 0.04 s per label).
+    walk: {batches: 8}
   ScissorsHanging:
     resolution: 2 mm
     # Threaded rings need ~100-190 k evaluations before the first escape (bench/labels.py); the

@@ -95,6 +95,8 @@ class SearchParams:
     walks: int = 8                    # walks, each heading a different way (see _walk)
     walk_candidates: int = 16         # candidates per walk and step
     walk_down: float = 0.1            # downward component of each walk's heading (horizontal part: 1)
+    walk_batches: int = 1             # batches of ``walks`` walks, each with fresh headings; the next batch
+                                      # starts only when every walk of the previous one has stopped
 
 
 @dataclass
@@ -583,6 +585,8 @@ class BottleneckSearch:
         retries with smaller steps and stops when even small steps fail. The first walk to reach the
         escaped region proves the answer is the start's own cost (no escape is cheaper than where it
         starts), with a fully checked path. The nodes the walks added stay in the roadmap either way.
+        When every walk of a batch has stopped, the next of ``walk_batches`` batches sets out with
+        fresh headings (and the roadmap they grew so far).
 
         Most random starts are not held at all: the object can move aside at its height and drop.
         The roadmap finds that answer too, but only once it has sampled a connected route below the
@@ -594,6 +598,15 @@ class BottleneckSearch:
             return None
         if self.goal[0]:
             return [0], float(self.costs[0])
+        for _ in range(max(int(p.walk_batches), 1)):
+            found = self._walk_batch()
+            if found is not None:
+                return found
+        return None
+
+    def _walk_batch(self) -> tuple[list[int], float] | None:
+        """One batch of ``walks`` walks from the start (see :meth:`_walk`)."""
+        p = self.p
         level = self.costs[0] + p.tol_abs
         r = getattr(self.space, "radius", 0.05)
         planar = getattr(self.space, "base", "r3") == "se2"

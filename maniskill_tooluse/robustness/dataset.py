@@ -38,7 +38,8 @@ SEARCH_KEYS = {
 }
 #: The walks below the start's energy that MEE labels try before the roadmap (``BottleneckSearch._walk``).
 WALK_KEYS = {"steps": ("walk_steps", int), "walkers": ("walks", int), "candidates": ("walk_candidates", int),
-             "down": ("walk_down", float)}   # config key: (SearchParams field, type)
+             "down": ("walk_down", float), "batches": ("walk_batches", int)}   # config key: (SearchParams field, type)
+WALK_OPTIONAL = ("batches",)   # absent: 1 batch (and absent from the budget a dataset records)
 
 
 @dataclass
@@ -56,24 +57,34 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     values = {k: s.req(k, kind, min=0) for k, kind in SEARCH_KEYS.items()}
     time_cap = s.req("time_cap", float, min=0)
     s.done()
+    w = c.node("walk")
+    walk = {k: w.req(k, kind, min=0) for k, (_, kind) in WALK_KEYS.items() if k not in WALK_OPTIONAL or k in w}
+    w.done()
     tasks = c.node("tasks")
-    overrides: dict[str, dict] = {}
     for name in tasks.keys():
         node = tasks.node(name)
         try:
             canon = load_task(name).name
         except KeyError as e:
             raise tasks.error(name, str(e)) from None
+        search, walks = {}, {}
         for k in node.keys():
-            if k not in SEARCH_KEYS:
-                raise node.error(k, f"is not a search key; allowed: {', '.join(SEARCH_KEYS)}")
-        overrides[canon] = {k: node.req(k, SEARCH_KEYS[k], min=0) for k in node.keys()}
+            if k == "walk":
+                wn = node.node("walk")
+                for wk in wn.keys():
+                    if wk not in WALK_KEYS:
+                        raise wn.error(wk, f"is not a walk key; allowed: {', '.join(WALK_KEYS)}")
+                    walks[wk] = wn.req(wk, WALK_KEYS[wk][1], min=0)
+                wn.done()
+            elif k not in SEARCH_KEYS:
+                raise node.error(k, f"is not a search key; allowed: {', '.join(SEARCH_KEYS)}, walk")
+            else:
+                search[k] = node.req(k, SEARCH_KEYS[k], min=0)
         node.done()
+        if canon == task:
+            values.update(search)
+            walk.update(walks)
     tasks.done()
-    values.update(overrides.get(task, {}))
-    w = c.node("walk")
-    walk = {k: w.req(k, kind, min=0) for k, (_, kind) in WALK_KEYS.items()}
-    w.done()
     p = c.node("pcc")
     tol = p.req("tol", float, min=0)
     p.done()

@@ -126,3 +126,20 @@ def test_bad_arguments_are_clear_errors(tiny_config, tmp_path, capsys):
                        "--tool-at", "0.55,0.0,0.0", "--label-config", str(tiny_config)])
     assert code == 2
     assert "in collision" in capsys.readouterr().err
+
+
+def test_task_overrides_reach_search_and_walks_and_bad_keys_are_named(tmp_path):
+    from maniskill_tooluse.config import ConfigError
+    from maniskill_tooluse.robustness.dataset import load_label_config
+
+    p = tmp_path / "labels.yaml"
+    p.write_text(TINY.replace("tasks: {}", "tasks: {FishScooping: {resolution: 4 mm, walk: {batches: 3}}}"))
+    fish, tape = load_label_config("FishScooping", p), load_label_config("TapePulling", p)
+    assert (fish.search.resolution, fish.search.walk_batches, fish.search.walks) == (0.004, 3, 4)
+    assert (tape.search.resolution, tape.search.walk_batches) == (0.005, 1)
+    # An absent optional walk key is absent from the budget a dataset records (older datasets resume).
+    assert "batches" not in tape.raw["walk"] and fish.raw["walk"]["batches"] == 3
+    for bad, word in (("walk: {stride: 2}", "stride"), ("depth: 2", "depth")):
+        p.write_text(TINY.replace("tasks: {}", "tasks: {FishScooping: {" + bad + "}}"))
+        with pytest.raises(ConfigError, match=word):
+            load_label_config("FishScooping", p)
