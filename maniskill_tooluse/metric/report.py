@@ -35,6 +35,33 @@ def _provenance(info: dict, task: str, tool: str, metric: str) -> str:
     return text
 
 
+HELD = 1e-4   # J: an MEE label above this is an escape above the start (as in data/labels/README.md)
+
+
+def _held_mae(task: str, tool: str, info: dict, root: Path) -> str:
+    """MAE (and its count) over the MEE test rows whose label is held (Q_mee > 0.1 mJ): most starts
+    are not held at all, so the all-rows MAE can be small while these, the rows that steer the
+    planner, are missed. Recomputed from the shipped dataset and the network's own split."""
+    from .query import RobustnessModel
+    from .train import load_arrays, split_indices
+
+    path = dataset_path(task, tool, "mee")
+    d = info.get("dataset", {})
+    if not path.exists() or read_metadata(path).get("rows") != d.get("rows"):
+        return "—"
+    _, x, _, value, _ = load_arrays(task, tool, "mee")
+    cfg = info.get("train_config", {})
+    _, _, test = split_indices(len(x), cfg.get("split", (0.8, 0.1, 0.1)), cfg.get("seed", 0))
+    held = test[np.isfinite(value[test]) & (value[test] > HELD)]
+    if not len(held):
+        return "— (0 rows)"
+    model = RobustnessModel.for_pair(task, tool, "mee", root)
+    _, v = model.predict_features(x[held])
+    unit, uname = UNITS["mee"]
+    return (f"{np.abs(v - value[held]).mean() / unit:.2f} {uname} ({len(held)} rows, labels "
+            f"{np.median(value[held]) / unit:.1f} {uname} median)")
+
+
 def write_report(root=None) -> Path:
     import matplotlib
 
@@ -51,9 +78,11 @@ def write_report(root=None) -> Path:
         "partially caged), next to the standard deviation of those labels (MAE/std: 1 = no better than",
         "predicting the mean). `trained on` gives the labels a network learned from (rows, and the code",
         "version that produced them); a network trained on other labels than the shipped dataset says so.",
+        "`held MAE` (MEE) is the MAE over the test rows whose label says held (Q_mee > 0.1 mJ): in most",
+        "pairs few starts are held, and these are the rows that steer the planner.",
         "",
-        "| task | tool | metric | test rows | status acc. | caged frac. | value rows | value MAE | label std | MAE/std | trained on |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| task | tool | metric | test rows | status acc. | caged frac. | value rows | value MAE | label std | MAE/std | held MAE | trained on |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     figures = []
     for task in task_names():
@@ -72,7 +101,8 @@ def write_report(root=None) -> Path:
                 std_s = f"{std / unit:.2f} {uname}" if np.isfinite(std) else "—"
                 lines.append(
                     f"| {task} | {tool} | {metric.upper()} | {s['n']} | {s['status_accuracy']:.3f} | {s['caged_fraction']:.2f} | "
-                    f"{s['value_n']} | {mae_s} | {std_s} | {ratio} | {_provenance(info, task, tool, metric)} |")
+                    f"{s['value_n']} | {mae_s} | {std_s} | {ratio} | "
+                    f"{_held_mae(task, tool, info, root) if metric == 'mee' else '—'} | {_provenance(info, task, tool, metric)} |")
                 errs[(tool, metric)] = np.asarray(s["abs_errors"]) / unit
         for metric in ("mee", "pcc"):
             data = [(tool, e) for (tool, m), e in errs.items() if m == metric and len(e) > 1]
