@@ -26,9 +26,9 @@ play the search is a pure function of its inputs and its random generator (repro
 If no escape is found before the budget runs out, ``escaped`` is False: for MEE that is the complete-
 cage label q_c = 1 (no path within the budget, not a proof).
 
-Before the roadmap, fields marked ``walkable`` (energies) get a few walks that never rise above the
-start's cost (``_walk``): one reaching the escaped region proves the answer is the start's own cost,
-which is the case for most random starts of an object on a tool. The Dijkstra runs compiled
+Before the roadmap, fields marked ``walkable`` get a few walks that never rise above the start's cost
+(plus the field's ``start_slack``; ``_walk``): one reaching the escaped region settles the answer, which
+is the case for most random starts of an object on a tool. The Dijkstra runs compiled
 (:mod:`.minimax_kernel`), with the edge checks handed back to Python in batches.
 """
 from __future__ import annotations
@@ -64,8 +64,14 @@ class CostField:
     exact_lower: bool = False
     #: Whether walks that never rise above the start's cost are worth trying before the roadmap
     #: (``SearchParams.walk_steps``): true for energies, where such walks are the object sliding or
-    #: dropping off the tool.
+    #: dropping off the tool, and for the clearance, where they are the object moving off without
+    #: coming closer to the tool than it starts.
     walkable: bool = False
+    #: An escape that never rises more than this above the start's cost settles the answer: the walks
+    #: may go this high, and the search stops once it has such an escape. 0 for MEE (nothing is lower
+    #: than the start); PCC's tolerance for the clearance (an escape keeping ε_col − tol is no partial
+    #: cage, whatever its exact clearance).
+    start_slack: float = 0.0
 
 
 @dataclass
@@ -567,7 +573,7 @@ class BottleneckSearch:
                         for h in res.history]
             if best is None or (res.escaped and (not best.escaped or res.bottleneck < best.bottleneck)):
                 best = res
-            if best.escaped and best.bottleneck <= best.start_cost + p.tol_abs:
+            if best.escaped and best.bottleneck <= best.start_cost + p.tol_abs + self.field.start_slack:
                 break
             if time.perf_counter() - t0 >= p.time_budget:
                 break
@@ -607,7 +613,7 @@ class BottleneckSearch:
     def _walk_batch(self) -> tuple[list[int], float] | None:
         """One batch of ``walks`` walks from the start (see :meth:`_walk`)."""
         p = self.p
-        level = self.costs[0] + p.tol_abs
+        level = self.costs[0] + p.tol_abs + self.field.start_slack
         r = getattr(self.space, "radius", 0.05)
         planar = getattr(self.space, "base", "r3") == "se2"
         nw, nc = max(int(p.walks), 1), max(int(p.walk_candidates), 1)
@@ -705,8 +711,8 @@ class BottleneckSearch:
                 break
             if path is not None and rounds >= p.min_rounds and stale >= p.patience:
                 break
-            if path is not None and incumbent <= self.costs[0] + p.tol_abs:
-                break   # the path never rises above the start: no escape can be cheaper
+            if path is not None and incumbent <= self.costs[0] + p.tol_abs + self.field.start_slack:
+                break   # the path never rises above the start (or its slack): that settles the answer
             m = p.round_samples
             if path is not None:
                 # Around the path, most samples near its highest nodes; the rest uniform below the

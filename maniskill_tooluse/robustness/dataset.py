@@ -36,7 +36,8 @@ SEARCH_KEYS = {
     "resolution": float, "k": int, "initial_uniform": int, "initial_local": int, "round_samples": int,
     "patience": int, "min_rounds": int, "tol_rel": float, "max_evals": int, "max_nodes": int,
 }
-#: The walks below the start's energy that MEE labels try before the roadmap (``BottleneckSearch._walk``).
+#: The walks that labels try before the roadmap (``BottleneckSearch._walk``): below the start's energy
+#: (MEE), or never closer to the tool than the start's clearance less the PCC tolerance (PCC).
 WALK_KEYS = {"steps": ("walk_steps", int), "walkers": ("walks", int), "candidates": ("walk_candidates", int),
              "down": ("walk_down", float), "batches": ("walk_batches", int)}   # config key: (SearchParams field, type)
 WALK_OPTIONAL = ("batches",)   # absent: 1 batch (and absent from the budget a dataset records)
@@ -231,10 +232,8 @@ class LabelJob:
                 self.rows = {r["index"]: r for r in table.to_pylist()}
 
     def budget(self) -> dict:
-        """The budget this metric's labels depend on (PCC searches take no walks: see CostField.walkable)."""
-        if self.metric == "mee":
-            return self.cfg.raw
-        return {k: v for k, v in self.cfg.raw.items() if k != "walk"}
+        """The budget this metric's labels depend on."""
+        return self.cfg.raw
 
     def _config_files(self, spec) -> dict[str, str]:
         return {"task": f"tasks/{Path(spec.file).name}", "tool": f"tools/{self.tool}.yaml",

@@ -70,7 +70,7 @@ def label_pcc(problem: EscapeProblem, start: np.ndarray, params: SearchParams, r
     check_start(problem, start)
     t0 = time.perf_counter()
     eps_col = float(problem.clearance(start[None])[0])
-    r = BottleneckSearch(problem.space, problem.clearance_field(), problem.escaped, problem.search_box(), start,
+    r = BottleneckSearch(problem.space, problem.clearance_field(tol), problem.escaped, problem.search_box(), start,
                          params, rng).run()
     eps_min = -r.bottleneck if r.escaped else 0.0
     partial = eps_min < eps_col - tol

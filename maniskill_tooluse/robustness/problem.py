@@ -95,13 +95,18 @@ class EscapeProblem:
         return CostField(self.mee_cost, self.energy, self.clearance,
                          free=lambda s, m: ~self.collides(s, m), exact_lower=True, walkable=True)
 
-    def clearance_field(self) -> CostField:
+    def clearance_field(self, settle_tol: float | None = None) -> CostField:
         """Minus the clearance (metres) where collision-free: a minimax path on it maximizes the
-        smallest clearance along the escape."""
+        smallest clearance along the escape. For a partial-caging label give ``settle_tol``: an escape
+        that keeps the start's clearance less that tolerance settles the label (no partial cage), so
+        walks are tried and may go that close. Without it (the largest clearance itself is wanted,
+        as for an insertion path) there are no walks and no settling."""
         def cost(states):
             d = self.clearance(states)
             return np.where(d > 0, -d, np.inf)
-        return CostField(cost, None, self.clearance)
+        if settle_tol is None:
+            return CostField(cost, None, self.clearance)
+        return CostField(cost, None, self.clearance, walkable=True, start_slack=settle_tol)
 
     def search_box(self) -> Box:
         """Root-position sampling bounds (world) that contain the tool's neighbourhood and the escape

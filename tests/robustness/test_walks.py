@@ -105,3 +105,34 @@ def test_walk_escapes_in_the_tasks_are_collision_free_and_never_climb(task, tool
         assert e.max() <= e[0] + params.tol_abs
         assert pr.escaped(path[-1:])[0]
     assert proved >= 3   # most random starts are not held: the test must have checked some walks
+
+
+@pytest.mark.parametrize("task,tool", [("TapePulling", "umbrella"), ("ScissorsHanging", "slatwall_hook")])
+def test_pcc_walk_escapes_keep_the_start_clearance_less_the_tolerance(task, tool):
+    """A PCC walk that gets out settles the label as no partial cage, so it must never come closer to
+    the tool than the start's clearance less the tolerance: checked by FCL distances at a quarter of
+    the search's resolution."""
+    spec = load_task(task)
+    cfg = load_label_config(spec.name)
+    pr = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
+    fcl = FclCollisionChecker(pr.obj, pr.tool)
+    params = dataclasses.replace(cfg.search, **WALKS)
+    field = pr.clearance_field(cfg.pcc_tol)
+    assert field.walkable and not pr.clearance_field().walkable   # insertion paths take no walks
+    proved = 0
+    for i in range(12):
+        rng = np.random.default_rng([8, i])
+        _, start = sample_start(pr, rng, cfg.max_draws)
+        s = BottleneckSearch(pr.space, field, pr.escaped, pr.search_box(), start, params, rng)
+        walk = s._walk()
+        if walk is None:
+            continue
+        proved += 1
+        pts = dense(pr.space, s.states[walk[0]], params.resolution / 4)
+        lp = pr.obj.fk(pr.space.root_poses(pts), pr.space.joints(pts) if pr.space.dof else None)
+        # No state closer to the tool than the start's clearance less the tolerance, by FCL's signed
+        # distance (which agrees with the numba checker's to ~0.1 mm: test_collision_agreement).
+        eps_col = float(pr.clearance(start[None])[0])
+        assert not fcl.collides(lp, pr.tool_pose, margin=eps_col - cfg.pcc_tol - 2e-4).any()
+        assert pr.escaped(pts[-1:])[0]
+    assert proved >= 3
