@@ -14,10 +14,12 @@ search:
   max_nodes: 30000
   time_cap: 120 s           # safety cap only; never reached with the budgets above
 
-# MEE only: before the roadmap, walks that never rise above the start's energy, each heading its own
-# horizontal way (tilted down by `down`). Most random starts are not held: a walk that reaches the escaped
-# region proves Q_mee = 0 in a few thousand evaluations, where the roadmap needs up to 10^5 and sometimes
-# settles on a higher escape. A held start sends every walk into a dead end and costs ~7 k evaluations.
+# Before the roadmap, walks that never rise above the start's energy (MEE) or never come closer to the
+# tool than the start's clearance less pcc.tol (PCC), each heading its own horizontal way (tilted down
+# by `down`). Most random starts are not held: a walk that reaches the escaped region proves Q_mee = 0
+# (or no partial cage) in a few thousand evaluations, where the roadmap needs up to 10^5 and sometimes
+# settles on a higher escape. A held start sends every walk into a dead end and costs ~7 k evaluations
+# per batch. With walks, the scissors' PCC labels take 0.06-0.08 s (median) instead of 1.1-1.7 s.
 walk:
   steps: 80                 # steps per walk
   walkers: 8
