@@ -122,11 +122,14 @@ def run_pair(pair: str, metric: str, rows: int | None, workers: int, fresh: bool
     q1b, q2b, pb = q1[both], q2[both], pred[both]
     h1, h2 = _held(metric, q1), _held(metric, q2)
     hb = h1 & h2
+    def mean(a):
+        return float(np.mean(a)) if len(a) else float("nan")
+
     return {
         "pair": pair, "rows": int(len(test)), "both": int(both.sum()), "std": std,
-        "repeat": float(np.abs(q1b - q2b).mean()), "net": float(np.abs(pb - q1b).mean()),
-        "net_min": float(np.abs(pb - np.minimum(q1b, q2b)).mean()),
-        "q1_higher": float((q1b > q2b + 1e-6).mean()), "q2_higher": float((q2b > q1b + 1e-6).mean()),
+        "repeat": mean(np.abs(q1b - q2b)), "net": mean(np.abs(pb - q1b)),
+        "net_min": mean(np.abs(pb - np.minimum(q1b, q2b))),
+        "q1_higher": mean(q1b > q2b + 1e-6), "q2_higher": mean(q2b > q1b + 1e-6),
         "caged_agree": float((np.isinf(q1) == np.isinf(q2)).mean()) if metric == "mee" else float((h1 == h2).mean()),
         "held": int(h1.sum()), "held_kept": float(hb.sum() / h1.sum()) if h1.any() else float("nan"),
         "held_corr": float(np.corrcoef(q1[hb], q2[hb])[0, 1]) if hb.sum() > 2 else float("nan"),
