@@ -589,8 +589,10 @@ class BottleneckSearch:
         the start as roadmap nodes, checks the edges to the few that advance most along d_w and moves
         to the one advancing most whose edge stays below that level too; a walk that finds nothing
         retries with smaller steps and stops when even small steps fail. The first walk to reach the
-        escaped region proves the answer is the start's own cost (no escape is cheaper than where it
-        starts), with a fully checked path. The nodes the walks added stay in the roadmap either way.
+        escaped region settles the answer with a fully checked path: for MEE it is the start's own cost
+        (no escape is cheaper than where it starts); with the field's ``start_slack`` (PCC) the walk
+        may rise that much, and any escape within it settles the label. The nodes the walks added
+        stay in the roadmap either way.
         When every walk of a batch has stopped, the next of ``walk_batches`` batches sets out with
         fresh headings (and the roadmap they grew so far).
 
