@@ -21,7 +21,9 @@ pcc: {tol: 0.5 mm}
 sampling: {max_draws: 5000}
 tasks: {}
 """
-TASK, TOOL, N = "TapePulling", "umbrella", 200
+# N: enough rows that the interrupts land mid-run: with 200 (~3 s of labelling after the first save),
+# a test process starved by other jobs on the 2 cores once sent its SIGINT after every row was done.
+TASK, TOOL, N = "TapePulling", "umbrella", 400
 
 
 @pytest.fixture(scope="module")
