@@ -77,11 +77,6 @@ def _relabel(args) -> dict:
     return {"index": index, "value": lab.value, "caged": lab.caged, "seconds": lab.seconds}
 
 
-def _held(metric: str, value: np.ndarray) -> np.ndarray:
-    """The labels that say the object is held: an escape above the start (MEE), a partial cage (PCC)."""
-    return np.isfinite(value) if metric == "pcc" else np.isfinite(value) & (value > 1e-6)
-
-
 def run_pair(pair: str, metric: str, rows: int | None, workers: int, fresh: bool) -> dict:
     from tqdm import tqdm
 
@@ -120,7 +115,9 @@ def run_pair(pair: str, metric: str, rows: int | None, workers: int, fresh: bool
     both = np.isfinite(q1) & np.isfinite(q2)
     std = float(value[np.isfinite(value)].std())
     q1b, q2b, pb = q1[both], q2[both], pred[both]
-    h1, h2 = _held(metric, q1), _held(metric, q2)
+    from maniskill_tooluse.robustness.labels import is_held
+
+    h1, h2 = is_held(metric, q1), is_held(metric, q2)
     hb = h1 & h2
     def mean(a):
         return float(np.mean(a)) if len(a) else float("nan")

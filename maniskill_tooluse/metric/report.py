@@ -11,6 +11,7 @@ import torch
 from ..config import REPO_ROOT
 from ..tasks.spec import load_task, task_names
 from ..robustness.dataset import dataset_path, read_metadata
+from ..robustness.labels import is_held
 from .train import model_path
 
 UNITS = {"mee": (1e-3, "mJ"), "pcc": (1e-3, "mm")}
@@ -35,9 +36,6 @@ def _provenance(info: dict, task: str, tool: str, metric: str) -> str:
     return text
 
 
-HELD = 1e-4   # J: an MEE label above this is an escape above the start (as in data/labels/README.md)
-
-
 def _held_mae(task: str, tool: str, info: dict, root: Path) -> str:
     """MAE (and its count) over the MEE test rows whose label is held (Q_mee > 0.1 mJ): most starts
     are not held at all, so the all-rows MAE can be small while these, the rows that steer the
@@ -52,7 +50,7 @@ def _held_mae(task: str, tool: str, info: dict, root: Path) -> str:
     _, x, _, value, _ = load_arrays(task, tool, "mee")
     cfg = info.get("train_config", {})
     _, _, test = split_indices(len(x), cfg.get("split", (0.8, 0.1, 0.1)), cfg.get("seed", 0))
-    held = test[np.isfinite(value[test]) & (value[test] > HELD)]
+    held = test[is_held("mee", value[test])]
     if not len(held):
         return "— (0 rows)"
     model = RobustnessModel.for_pair(task, tool, "mee", root)

@@ -573,12 +573,19 @@ class BottleneckSearch:
                         for h in res.history]
             if best is None or (res.escaped and (not best.escaped or res.bottleneck < best.bottleneck)):
                 best = res
-            if best.escaped and best.bottleneck <= best.start_cost + p.tol_abs + self.field.start_slack:
+            if best.escaped and self._settles(best.bottleneck):
                 break
             if time.perf_counter() - t0 >= p.time_budget:
                 break
         return dataclasses.replace(best, seconds=time.perf_counter() - t0, cost_evals=evals, edges_checked=edges,
                                    rounds=rounds, history=history)
+
+    def _settle_level(self) -> float:
+        """The highest escape that settles the answer: the start's cost (plus the field's slack)."""
+        return float(self.costs[0]) + self.p.tol_abs + self.field.start_slack
+
+    def _settles(self, bottleneck: float) -> bool:
+        return bottleneck <= self._settle_level()
 
     def _walk(self) -> tuple[list[int], float] | None:
         """Walks from the start that never rise above the start's cost, each heading its own way.
@@ -615,7 +622,7 @@ class BottleneckSearch:
     def _walk_batch(self) -> tuple[list[int], float] | None:
         """One batch of ``walks`` walks from the start (see :meth:`_walk`)."""
         p = self.p
-        level = self.costs[0] + p.tol_abs + self.field.start_slack
+        level = self._settle_level()
         r = getattr(self.space, "radius", 0.05)
         planar = getattr(self.space, "base", "r3") == "se2"
         nw, nc = max(int(p.walks), 1), max(int(p.walk_candidates), 1)
@@ -713,7 +720,7 @@ class BottleneckSearch:
                 break
             if path is not None and rounds >= p.min_rounds and stale >= p.patience:
                 break
-            if path is not None and incumbent <= self.costs[0] + p.tol_abs + self.field.start_slack:
+            if path is not None and self._settles(incumbent):
                 break   # the path never rises above the start (or its slack): that settles the answer
             m = p.round_samples
             if path is not None:

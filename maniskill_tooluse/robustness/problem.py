@@ -104,9 +104,7 @@ class EscapeProblem:
         def cost(states):
             d = self.clearance(states)
             return np.where(d > 0, -d, np.inf)
-        if settle_tol is None:
-            return CostField(cost, None, self.clearance)
-        return CostField(cost, None, self.clearance, walkable=True, start_slack=settle_tol)
+        return CostField(cost, None, self.clearance, walkable=settle_tol is not None, start_slack=settle_tol or 0.0)
 
     def search_box(self) -> Box:
         """Root-position sampling bounds (world) that contain the tool's neighbourhood and the escape

@@ -9,6 +9,7 @@ import numpy as np
 from ..config import REPO_ROOT
 from ..tasks.spec import load_task, task_names
 from .dataset import dataset_path, read_dataset
+from .labels import is_held
 
 
 def _q(v: np.ndarray, unit: float, fmt: str) -> str:
@@ -70,7 +71,7 @@ def write_summary(root=None) -> Path:
                 continue
             cells += [str(m["n"]), f"{m['caged']:.0%}", _q(m["values"], unit, fmt)]
             if metric == "mee":
-                pos = m["values"][m["values"] > 1e-4]
+                pos = m["values"][is_held("mee", m["values"])]
                 share = len(pos) / max(len(m["values"]), 1)
                 cells += [f"{share:.1%}", _q(pos, unit, fmt), f"{pos.max() / unit:.1f}" if len(pos) else "—"]
             cells.append(f"{m['seconds']:.2f}")
