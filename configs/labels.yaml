@@ -32,7 +32,8 @@ pcc:
 sampling:
   max_draws: 20000          # rejection draws per start before giving up on a collision-free one
 
-# Per-task overrides of the `search` keys (and, under `walk`, of the walk keys).
+# Per-task overrides of the `search` keys (and, under `walk`, of the walk keys; under `descent`, of the
+# descent's: `fails` before its step halves (default 1), `sweeps` (1), `split` moves (false)).
 tasks:
   TapePulling: {}
   FishScooping:
@@ -47,3 +48,8 @@ tasks:
     # Threaded rings need ~100-190 k evaluations before the first escape (bench/labels.py); the
     # default 150 k would label some of them caged. Easy starts stop early by patience either way.
     max_evals: 300000
+    # The roadmap's best path over a threaded ring is far from the cheapest escape; the descent that
+    # lowers it needs moves that only translate or only turn (a mixed move in contact collides), and
+    # more than one failure before it shrinks its step. On held starts this lowered Q_mee 1.5-4x
+    # (treble hook: 33 and 20 mJ to 7.5 and 7.8 mJ from two generators) for ~50 k more evaluations.
+    descent: {fails: 3, sweeps: 3, split: true}

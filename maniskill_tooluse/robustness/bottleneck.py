@@ -90,6 +90,9 @@ class SearchParams:
     min_rounds: int = 2
     refine_fraction: float = 0.25     # share of max_evals kept for the final path descent
     refine_candidates: int = 48       # candidates per descent step
+    descent_fails: int = 1            # failed descent steps at a scale before the scale is halved
+    descent_sweeps: int = 1           # descents from the first scale again while a sweep still lowers the path
+    descent_split: bool = False       # descent candidates in thirds: translate only, turn/joints only, both
     prefetch: int = 64                # unchecked queue entries whose edges are checked in one batch
     coarse_stride: int = 4            # first-stage spacing (in resolution steps) of an edge check
     margins: tuple = (16.0, 4.0)      # certified-free margins (× resolution) tried before the fine check
@@ -436,54 +439,79 @@ class BottleneckSearch:
         np.maximum.at(out, rep, c)
         return out
 
+    def _descent_candidates(self, centre: np.ndarray, scale: float) -> np.ndarray:
+        """``refine_candidates`` perturbations of one path vertex. With ``descent_split``, a third only
+        translate, a third only turn (about the root frame) and move joints, a third do both: in
+        contact, as for a ring threaded on a hook, a mixed move usually collides where one of its parts
+        alone would be free."""
+        n = self.p.refine_candidates
+        c = np.repeat(centre[None], n, 0)
+        if not self.p.descent_split:
+            return self.space.sample_near(c, scale, self.rng)
+        k = n // 3
+        pos = 2 if getattr(self.space, "base", "r3") == "se2" else 3
+        move = self.space.sample_near(c[:k], scale, self.rng, 0.0)
+        turn = self.space.sample_near(c[k:2 * k], scale, self.rng, self.p.angular_boost)
+        turn[:, :pos] = c[k:2 * k, :pos]
+        both = self.space.sample_near(c[2 * k:], scale, self.rng)
+        return np.concatenate([move, turn, both])
+
     def _descend(self, path: np.ndarray, budget: int) -> tuple[np.ndarray, float]:
         """Lower a path's bottleneck by local moves of its worst vertex (an elastic-band-like descent):
         the worst point (a vertex, or an edge's interior peak inserted as a vertex) is replaced by the
-        best nearby candidate whose two edges stay below the current bottleneck. Every accepted path is
-        fully checked, so the result remains an upper bound."""
+        best nearby candidate whose two edges stay below the current bottleneck. The step scale starts
+        at half the path's median edge and is halved after ``descent_fails`` failed steps in a row; a
+        sweep ends below a quarter of the resolution, and up to ``descent_sweeps`` sweeps run while each
+        still lowers the path. Every accepted path is fully checked, so the result remains an upper
+        bound."""
         stop_at = self.cost_evals + budget
         seg = float(np.median(self.space.distance(path[:-1], path[1:]))) if len(path) > 1 else self.p.resolution
-        scale, floor = seg / 2, self.p.resolution / 4
+        floor = self.p.resolution / 4
         vc, em, ept, pts = self._profile(path)
         best = float(em.max()) if len(em) else float(vc.max())
-        while self.cost_evals < stop_at and scale >= floor and len(path) > 1:
-            e = int(np.argmax(em))
-            if ept[e] >= 0:
-                # The edge peaks inside: make that point a vertex so it can move.
-                path = np.concatenate([path[: e + 1], pts[ept[e]][None], path[e + 1:]])
-                vc, em, ept, pts = self._profile(path)
-                continue
-            i = e if vc[e] >= vc[e + 1] else e + 1
-            if i == 0:
-                i = 1 if len(path) > 2 else None
-                if i is None or vc[0] >= em.max():
-                    break  # the start itself is the bottleneck: nothing to lower
-            cand = self.space.sample_near(np.repeat(path[i:i + 1], self.p.refine_candidates, 0), scale, self.rng)
-            cc = self.field.cost(cand)
-            self.cost_evals += len(cand)
-            ok = np.isfinite(cc) & (cc < best)
-            if i == len(path) - 1:
-                ok &= np.asarray(self.escaped_fn(cand), bool)
-            cand, cc = cand[ok], cc[ok]
-            accepted = False
-            if len(cand):
-                order = np.argsort(cc)[:8]
-                cand, cc = cand[order], cc[order]
-                worst = np.maximum(cc, self._edge_max(np.repeat(path[i - 1:i], len(cand), 0), cand))
-                if i + 1 < len(path):
-                    worst = np.maximum(worst, self._edge_max(cand, np.repeat(path[i + 1:i + 2], len(cand), 0)))
-                j = int(np.argmin(worst))
-                local = max(em[i - 1], em[i] if i < len(em) else -np.inf)
-                if worst[j] < local:
-                    trial = path.copy()
-                    trial[i] = cand[j]
-                    tvc, tem, tept, tpts = self._profile(trial)
-                    if tem.max() <= best:
-                        path, vc, em, ept, pts = trial, tvc, tem, tept, tpts
-                        best = float(em.max())
-                        accepted = True
-            if not accepted:
-                scale /= 2
+        for _ in range(max(int(self.p.descent_sweeps), 1)):
+            scale, fails, sweep_start = seg / 2, 0, best
+            while self.cost_evals < stop_at and scale >= floor and len(path) > 1:
+                e = int(np.argmax(em))
+                if ept[e] >= 0:
+                    # The edge peaks inside: make that point a vertex so it can move.
+                    path = np.concatenate([path[: e + 1], pts[ept[e]][None], path[e + 1:]])
+                    vc, em, ept, pts = self._profile(path)
+                    continue
+                i = e if vc[e] >= vc[e + 1] else e + 1
+                if i == 0:
+                    i = 1 if len(path) > 2 else None
+                    if i is None or vc[0] >= em.max():
+                        return path, best  # the start itself is the bottleneck: nothing to lower
+                cand = self._descent_candidates(path[i], scale)
+                cc = self.field.cost(cand)
+                self.cost_evals += len(cand)
+                ok = np.isfinite(cc) & (cc < best)
+                if i == len(path) - 1:
+                    ok &= np.asarray(self.escaped_fn(cand), bool)
+                cand, cc = cand[ok], cc[ok]
+                accepted = False
+                if len(cand):
+                    order = np.argsort(cc)[:8]
+                    cand, cc = cand[order], cc[order]
+                    worst = np.maximum(cc, self._edge_max(np.repeat(path[i - 1:i], len(cand), 0), cand))
+                    if i + 1 < len(path):
+                        worst = np.maximum(worst, self._edge_max(cand, np.repeat(path[i + 1:i + 2], len(cand), 0)))
+                    j = int(np.argmin(worst))
+                    local = max(em[i - 1], em[i] if i < len(em) else -np.inf)
+                    if worst[j] < local:
+                        trial = path.copy()
+                        trial[i] = cand[j]
+                        tvc, tem, tept, tpts = self._profile(trial)
+                        if tem.max() <= best:
+                            path, vc, em, ept, pts = trial, tvc, tem, tept, tpts
+                            best = float(em.max())
+                            accepted = True
+                fails = 0 if accepted else fails + 1
+                if fails >= max(int(self.p.descent_fails), 1):
+                    scale, fails = scale / 2, 0
+            if best >= sweep_start or self.cost_evals >= stop_at:
+                break
         return path, best
 
     # --- sampling strategy ------------------------------------------------------------------

@@ -41,6 +41,10 @@ SEARCH_KEYS = {
 WALK_KEYS = {"steps": ("walk_steps", int), "walkers": ("walks", int), "candidates": ("walk_candidates", int),
              "down": ("walk_down", float), "batches": ("walk_batches", int)}   # config key: (SearchParams field, type)
 WALK_OPTIONAL = ("batches",)   # absent: 1 batch (and absent from the budget a dataset records)
+#: The descent that lowers the roadmap's best path (``BottleneckSearch._descend``), all keys optional:
+#: absent, the descent halves its step after each failure, runs one sweep and mixes every move, and the
+#: key is absent from the budget a dataset records.
+DESCENT_KEYS = {"fails": ("descent_fails", int), "sweeps": ("descent_sweeps", int), "split": ("descent_split", bool)}
 
 
 @dataclass
@@ -61,6 +65,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     w = c.node("walk")
     walk = {k: w.req(k, kind, min=0) for k, (_, kind) in WALK_KEYS.items() if k not in WALK_OPTIONAL or k in w}
     w.done()
+    descent = _descent_keys(c.node("descent", optional=True))
     tasks = c.node("tasks")
     for name in tasks.keys():
         node = tasks.node(name)
@@ -68,9 +73,11 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
             canon = load_task(name).name
         except KeyError as e:
             raise tasks.error(name, str(e)) from None
-        search, walks = {}, {}
+        search, walks, descents = {}, {}, {}
         for k in node.keys():
-            if k == "walk":
+            if k == "descent":
+                descents = _descent_keys(node.node("descent"))
+            elif k == "walk":
                 wn = node.node("walk")
                 for wk in wn.keys():
                     if wk not in WALK_KEYS:
@@ -78,13 +85,14 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
                     walks[wk] = wn.req(wk, WALK_KEYS[wk][1], min=0)
                 wn.done()
             elif k not in SEARCH_KEYS:
-                raise node.error(k, f"is not a search key; allowed: {', '.join(SEARCH_KEYS)}, walk")
+                raise node.error(k, f"is not a search key; allowed: {', '.join(SEARCH_KEYS)}, walk, descent")
             else:
                 search[k] = node.req(k, SEARCH_KEYS[k], min=0)
         node.done()
         if canon == task:
             values.update(search)
             walk.update(walks)
+            descent.update(descents)
     tasks.done()
     p = c.node("pcc")
     tol = p.req("tol", float, min=0)
@@ -94,8 +102,24 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     sm.done()
     c.done()
     raw = dict(values, time_cap=time_cap, pcc_tol=tol, max_draws=draws, walk=walk)
-    params = SearchParams(time_budget=time_cap, **values, **{WALK_KEYS[k][0]: v for k, v in walk.items()})
+    if descent:
+        raw["descent"] = descent
+    params = SearchParams(time_budget=time_cap, **values, **{WALK_KEYS[k][0]: v for k, v in walk.items()},
+                          **{DESCENT_KEYS[k][0]: v for k, v in descent.items()})
     return LabelConfig(params, tol, draws, raw)
+
+
+def _descent_keys(node) -> dict:
+    """The descent keys of a ``descent`` node (absent node: none)."""
+    if node is None:
+        return {}
+    out = {}
+    for k in node.keys():
+        if k not in DESCENT_KEYS:
+            raise node.error(k, f"is not a descent key; allowed: {', '.join(DESCENT_KEYS)}")
+        out[k] = node.req(k, DESCENT_KEYS[k][1], **({} if DESCENT_KEYS[k][1] is bool else {"min": 1}))
+    node.done()
+    return out
 
 
 def dataset_path(task: str, tool: str, metric: str, root: str | os.PathLike | None = None) -> Path:

@@ -135,13 +135,18 @@ def test_task_overrides_reach_search_and_walks_and_bad_keys_are_named(tmp_path):
     from maniskill_tooluse.robustness.dataset import load_label_config
 
     p = tmp_path / "labels.yaml"
-    p.write_text(TINY.replace("tasks: {}", "tasks: {FishScooping: {resolution: 4 mm, walk: {batches: 3}}}"))
+    p.write_text(TINY.replace("tasks: {}", "tasks: {FishScooping: {resolution: 4 mm, walk: {batches: 3}, "
+                                           "descent: {fails: 3, split: true}}}"))
     fish, tape = load_label_config("FishScooping", p), load_label_config("TapePulling", p)
     assert (fish.search.resolution, fish.search.walk_batches, fish.search.walks) == (0.004, 3, 4)
+    assert (fish.search.descent_fails, fish.search.descent_sweeps, fish.search.descent_split) == (3, 1, True)
     assert (tape.search.resolution, tape.search.walk_batches) == (0.005, 1)
-    # An absent optional walk key is absent from the budget a dataset records (older datasets resume).
+    assert (tape.search.descent_fails, tape.search.descent_split) == (1, False)
+    # An absent optional key is absent from the budget a dataset records (older datasets resume).
     assert "batches" not in tape.raw["walk"] and fish.raw["walk"]["batches"] == 3
-    for bad, word in (("walk: {stride: 2}", "stride"), ("depth: 2", "depth")):
+    assert "descent" not in tape.raw and fish.raw["descent"] == {"fails": 3, "split": True}
+    for bad, word in (("walk: {stride: 2}", "stride"), ("depth: 2", "depth"), ("descent: {tries: 2}", "tries"),
+                      ("descent: {fails: 0}", "fails")):
         p.write_text(TINY.replace("tasks: {}", "tasks: {FishScooping: {" + bad + "}}"))
         with pytest.raises(ConfigError, match=word):
             load_label_config("FishScooping", p)
