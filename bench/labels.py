@@ -15,6 +15,10 @@ budget (evaluations and nodes; an independent generator), for MEE and PCC. Repor
 - agreement of the caged flag (q_c for MEE, q_pc for PCC) between the two runs;
 - how often the long run found a lower value (every value is an upper bound, so lower is better).
 
+With ``--refs K`` the long run is repeated with K independent generators and the best of them (the
+lowest Q_mee, the highest ε_min: each is a checked path, so the best is the tightest bound known) is
+the reference: one long run can stall on a worse route than the configured run finds.
+
 ``--bitstar K`` also labels the first K configurations' MEE with OMPL BIT* (``--bitstar-seconds``, the
 paper's 3 s) and compares it with the long run.
 
@@ -74,12 +78,13 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--mult", type=float, default=10.0)
+    ap.add_argument("--refs", type=int, default=1, help="long runs per configuration (independent generators); the best is the reference")
     ap.add_argument("--bitstar", type=int, default=0, help="configurations also labelled with BIT*")
     ap.add_argument("--bitstar-seconds", type=float, default=3.0)
     ap.add_argument("--verbose", action="store_true", help="one line per configuration")
     a = ap.parse_args()
     print(f"# machine: {machine_line()}")
-    print(f"# n={a.n} seed={a.seed} long run = {a.mult:g}x max_evals and max_nodes")
+    print(f"# n={a.n} seed={a.seed} long run = {a.mult:g}x max_evals and max_nodes, best of {a.refs}")
     header = (f"{'task':16s} {'tool':14s} {'metric':4s} {'med s':>6s} {'p75 s':>6s} {'p90 s':>6s} "
               f"{'med 10x s':>9s} {'relerr med':>10s} {'p75':>6s} {'held':>5s} {'held med':>8s} {'caged agree':>11s} {'caged':>6s} "
               f"{'10x lower':>9s} {'evals med':>9s}")
@@ -99,10 +104,11 @@ def main() -> None:
                 secs, secs10, err, agree, caged, lower, evals, held_err = [], [], [], [], [], [], [], []
                 for i in range(a.n):
                     lab = run_one(problem, cfg, metric, a.seed, i, base)
-                    ref = run_one(problem, cfg, metric, a.seed, i, long, search_seed=1)
+                    refs = [run_one(problem, cfg, metric, a.seed, i, long, search_seed=1 + k) for k in range(max(a.refs, 1))]
+                    ref = min(refs, key=lambda r: scalar(metric, r) if metric == "mee" else -scalar(metric, r))
                     q, q10 = scalar(metric, lab), scalar(metric, ref)
                     secs.append(lab.seconds)
-                    secs10.append(ref.seconds)
+                    secs10.append(float(np.mean([r.seconds for r in refs])))
                     evals.append(lab.evals)
                     agree.append(lab.caged == ref.caged)
                     caged.append(lab.caged)

@@ -446,7 +446,8 @@ class BottleneckSearch:
         alone would be free."""
         n = self.p.refine_candidates
         c = np.repeat(centre[None], n, 0)
-        if not self.p.descent_split:
+        turns = getattr(self.space, "base", "r3") != "r3" or getattr(self.space, "dof", 0) > 0
+        if not (self.p.descent_split and turns):
             return self.space.sample_near(c, scale, self.rng)
         k = n // 3
         pos = 2 if getattr(self.space, "base", "r3") == "se2" else 3

@@ -31,7 +31,12 @@ def search(space, cost, lower, escaped, box, start, seed=0, **kw):
                             np.random.default_rng(seed)).run()
 
 
-def test_point_over_three_walls():
+#: The path descent as the tape and fish labels use it, and as the scissors' labels do (configs/labels.yaml).
+DESCENTS = {"plain": {}, "split": {"descent_fails": 3, "descent_sweeps": 3, "descent_split": True}}
+
+
+@pytest.mark.parametrize("descent", sorted(DESCENTS))
+def test_point_over_three_walls(descent):
     """A ball in a corridor must pass over walls 0.5, 0.85 and 0.6 high (a 2 m wall behind it): its
     minimum escape energy is the highest wall, 0.85 J for a 1 N ball (centre rises by 0.85 m)."""
     r = 0.02
@@ -45,7 +50,8 @@ def test_point_over_three_walls():
 
     box = Box(np.array([-0.1, -0.02, 0.0]), np.array([3.2, 0.02, 1.2]))
     start = [0.2, 0.0, r + 1e-3]
-    values = [search(space, cost, lambda s: s[:, 2], lambda s: s[:, 0] > 3.0, box, start, seed).value for seed in range(3)]
+    values = [search(space, cost, lambda s: s[:, 2], lambda s: s[:, 0] > 3.0, box, start, seed, **DESCENTS[descent]).value
+              for seed in range(3)]
     # start centre at r + 1 mm, the crossing centre at 0.85 + r: Q = 0.85 - 0.001
     for v in values:
         assert v == pytest.approx(0.849, rel=0.02)
@@ -63,7 +69,8 @@ def shell_distance(points, centre, r_in, thickness):
     return np.where(v[:, 2] <= 0, np.minimum(below, rim), rim)
 
 
-def test_sphere_in_hemispherical_bowl():
+@pytest.mark.parametrize("descent", sorted(DESCENTS))
+def test_sphere_in_hemispherical_bowl(descent):
     """A ball resting at the bottom of a bowl must climb to the rim: its centre rises from
     c_z - R + r to c_z + r, so Q_mee = m g R (here R = 0.12 m, weight 1 N: 0.12 J, minus the 1 mm gap)."""
     R, t, r = 0.12, 0.01, 0.03
@@ -80,7 +87,7 @@ def test_sphere_in_hemispherical_bowl():
     start = c - [0, 0, R - r - 1e-3]
     expected = R - 1e-3
     for seed in range(2):
-        res = search(space, cost, lambda s: s[:, 2], escaped, box, start, seed, resolution=0.005)
+        res = search(space, cost, lambda s: s[:, 2], escaped, box, start, seed, resolution=0.005, **DESCENTS[descent])
         assert res.escaped
         assert res.value == pytest.approx(expected, rel=0.03)
 
