@@ -50,6 +50,7 @@ tasks:
     max_evals: 300000
     # The roadmap's best path over a threaded ring is far from the cheapest escape; the descent that
     # lowers it needs moves that only translate or only turn (a mixed move in contact collides), and
-    # more than one failure before it shrinks its step. On held starts this lowered Q_mee 1.5-4x
-    # (treble hook: 33 and 20 mJ to 7.5 and 7.8 mJ from two generators) for ~50 k more evaluations.
+    # more than one failure before it shrinks its step. Relabelled so, the held starts' Q_mee fell to
+    # a median 0.63x (treble), 0.39x (coat) and 0.47x (slatwall) of the earlier labels, lower on
+    # >= 99.3 % of them, for ~50 k more evaluations per held start (tooluse-label, 1000 rows per hook).
     descent: {fails: 3, sweeps: 3, split: true}
