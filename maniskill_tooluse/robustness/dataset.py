@@ -65,7 +65,8 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     w = c.node("walk")
     walk = {k: w.req(k, kind, min=0) for k, (_, kind) in WALK_KEYS.items() if k not in WALK_OPTIONAL or k in w}
     w.done()
-    descent = _descent_keys(c.node("descent", optional=True))
+    dn = c.node("descent", optional=True)
+    descent = _keys_of(dn, DESCENT_KEYS, "descent", 1) if dn is not None else {}
     tasks = c.node("tasks")
     for name in tasks.keys():
         node = tasks.node(name)
@@ -76,14 +77,9 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
         search, walks, descents = {}, {}, {}
         for k in node.keys():
             if k == "descent":
-                descents = _descent_keys(node.node("descent"))
+                descents = _keys_of(node.node("descent"), DESCENT_KEYS, "descent", 1)
             elif k == "walk":
-                wn = node.node("walk")
-                for wk in wn.keys():
-                    if wk not in WALK_KEYS:
-                        raise wn.error(wk, f"is not a walk key; allowed: {', '.join(WALK_KEYS)}")
-                    walks[wk] = wn.req(wk, WALK_KEYS[wk][1], min=0)
-                wn.done()
+                walks = _keys_of(node.node("walk"), WALK_KEYS, "walk", 0)
             elif k not in SEARCH_KEYS:
                 raise node.error(k, f"is not a search key; allowed: {', '.join(SEARCH_KEYS)}, walk, descent")
             else:
@@ -109,15 +105,15 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     return LabelConfig(params, tol, draws, raw)
 
 
-def _descent_keys(node) -> dict:
-    """The descent keys of a ``descent`` node (absent node: none)."""
-    if node is None:
-        return {}
+def _keys_of(node, keys: dict, what: str, least) -> dict:
+    """The values of a node whose keys must all be in ``keys`` (config key: (field, type)); numbers
+    at least ``least``. An unknown key is named with the allowed ones."""
     out = {}
     for k in node.keys():
-        if k not in DESCENT_KEYS:
-            raise node.error(k, f"is not a descent key; allowed: {', '.join(DESCENT_KEYS)}")
-        out[k] = node.req(k, DESCENT_KEYS[k][1], **({} if DESCENT_KEYS[k][1] is bool else {"min": 1}))
+        if k not in keys:
+            raise node.error(k, f"is not a {what} key; allowed: {', '.join(keys)}")
+        kind = keys[k][1]
+        out[k] = node.req(k, kind) if kind is bool else node.req(k, kind, min=least)
     node.done()
     return out
 
