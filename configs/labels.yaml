@@ -42,7 +42,10 @@ tasks:
     # in either of two such labellings, a zero-energy escape turned up for 38 in one of six labellings
     # (other generators, more walks). Eight batches (64 walks) left 23 of the 52 held, 9 of them
     # falsely; starts that escape stop at the first batch that gets out (median 0.04 s per label).
-    walk: {batches: 8}
+    # 80 steps were too few to carry a fish off the blade: of 12 held shovel labels, 4 had a zero-energy
+    # escape that a second generator found; walks of 240 steps found all 4 with the first generator,
+    # in fewer evaluations than 8 batches of 80 had spent failing.
+    walk: {batches: 8, steps: 240}
   ScissorsHanging:
     resolution: 2 mm
     # Threaded rings need ~100-190 k evaluations before the first escape (bench/labels.py); the
