@@ -157,3 +157,27 @@ def test_ring_around_closed_loop_is_caged():
     res = search(space, cost, lambda s: 0.05 * G * s[:, 2], far2, Box(np.array([-0.2, -0.2, -0.2]), np.array([0.4, 0.2, 0.2])),
                  start, resolution=0.003, time_budget=3.0)
     assert res.escaped and res.value == pytest.approx(0.0, abs=0.05 * G * 0.01)
+
+
+def test_planar_ball_over_three_walls_with_the_split_descent():
+    """The three walls in a vertical plane, the ball's height being its y (SE(2): x, y, yaw): the split
+    descent's turn-only moves leave a ball's cost unchanged and its translate-only moves do the work;
+    the answer is still the highest wall, 0.85 (less the 1 mm start gap)."""
+    r = 0.02
+    walls = np.array([[(-0.3, 0.0), (-0.1, 2.0)], [(0.45, 0.0), (0.55, 0.5)], [(1.45, 0.0), (1.55, 0.85)],
+                      [(2.45, 0.0), (2.55, 0.6)], [(-1.0, -1.0), (4.0, 0.0)]])
+    lo, hi = walls[:, 0], walls[:, 1]
+    space = ObjectCSpace(ball(r), "se2", z_fixed=0.0)
+
+    def cost(s):
+        p = s[:, None, :2]
+        d = np.linalg.norm(np.maximum(np.maximum(lo - p, p - hi), 0.0), axis=2).min(axis=1)
+        return np.where(d > r, s[:, 1], np.inf)
+
+    box = Box(np.array([-0.1, 0.0, 0.0]), np.array([3.2, 1.2, 0.0]))
+    start = [0.2, r + 1e-3, 0.0]
+    for seed in range(2):
+        res = search(space, cost, lambda s: s[:, 1], lambda s: s[:, 0] > 3.0, box, start, seed, **DESCENTS["split"])
+        assert res.escaped
+        assert res.value == pytest.approx(0.849, rel=0.02)
+        assert res.value >= 0.849 - 1e-9
