@@ -77,12 +77,18 @@ def _relabel(args) -> dict:
     return {"index": index, "value": lab.value, "caged": lab.caged, "seconds": lab.seconds}
 
 
+def _mean(a) -> float:
+    """Mean, NaN for no rows (a pair may have no rows both searches call escaping)."""
+    return float(np.mean(a)) if len(a) else float("nan")
+
+
 def run_pair(pair: str, metric: str, rows: int | None, workers: int, fresh: bool) -> dict:
     from tqdm import tqdm
 
     from maniskill_tooluse.metric.query import RobustnessModel
     from maniskill_tooluse.metric.train import load_arrays, load_train_config, split_indices
     from maniskill_tooluse.robustness.dataset import dataset_path, read_dataset
+    from maniskill_tooluse.robustness.labels import is_held
 
     task, tool = pair.split("/")
     table, meta = read_dataset(dataset_path(task, tool, metric))
@@ -115,18 +121,13 @@ def run_pair(pair: str, metric: str, rows: int | None, workers: int, fresh: bool
     both = np.isfinite(q1) & np.isfinite(q2)
     std = float(value[np.isfinite(value)].std())
     q1b, q2b, pb = q1[both], q2[both], pred[both]
-    from maniskill_tooluse.robustness.labels import is_held
-
     h1, h2 = is_held(metric, q1), is_held(metric, q2)
     hb = h1 & h2
-    def mean(a):
-        return float(np.mean(a)) if len(a) else float("nan")
-
     return {
         "pair": pair, "rows": int(len(test)), "both": int(both.sum()), "std": std,
-        "repeat": mean(np.abs(q1b - q2b)), "net": mean(np.abs(pb - q1b)),
-        "net_min": mean(np.abs(pb - np.minimum(q1b, q2b))),
-        "q1_higher": mean(q1b > q2b + 1e-6), "q2_higher": mean(q2b > q1b + 1e-6),
+        "repeat": _mean(np.abs(q1b - q2b)), "net": _mean(np.abs(pb - q1b)),
+        "net_min": _mean(np.abs(pb - np.minimum(q1b, q2b))),
+        "q1_higher": _mean(q1b > q2b + 1e-6), "q2_higher": _mean(q2b > q1b + 1e-6),
         "caged_agree": float((np.isinf(q1) == np.isinf(q2)).mean()) if metric == "mee" else float((h1 == h2).mean()),
         "held": int(h1.sum()), "held_kept": float(hb.sum() / h1.sum()) if h1.any() else float("nan"),
         "held_corr": float(np.corrcoef(q1[hb], q2[hb])[0, 1]) if hb.sum() > 2 else float("nan"),

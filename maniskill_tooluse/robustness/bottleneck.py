@@ -446,11 +446,11 @@ class BottleneckSearch:
         alone would be free."""
         n = self.p.refine_candidates
         c = np.repeat(centre[None], n, 0)
-        turns = getattr(self.space, "base", "r3") != "r3" or getattr(self.space, "dof", 0) > 0
-        if not (self.p.descent_split and turns):
-            return self.space.sample_near(c, scale, self.rng)
+        base = getattr(self.space, "base", "r3")
+        if not self.p.descent_split or (base == "r3" and not getattr(self.space, "dof", 0)):
+            return self.space.sample_near(c, scale, self.rng)   # nothing turns: plain moves
         k = n // 3
-        pos = 2 if getattr(self.space, "base", "r3") == "se2" else 3
+        pos = 2 if base == "se2" else 3
         move = self.space.sample_near(c[:k], scale, self.rng, 0.0)
         turn = self.space.sample_near(c[k:2 * k], scale, self.rng, self.p.angular_boost)
         turn[:, :pos] = c[k:2 * k, :pos]
