@@ -45,7 +45,10 @@ tasks:
     # 80 steps were too few to carry a fish off the blade: of 12 held shovel labels, 4 had a zero-energy
     # escape that a second generator found; walks of 240 steps found all 4 with the first generator,
     # in fewer evaluations than 8 batches of 80 had spent failing.
-    walk: {batches: 8, steps: 240}
+    # 8 batches of 240 steps still left false holds: of the 48 shovel starts they labelled held, 22 walk
+    # out with 24 batches of 480 steps, 26 with a second generator's as well; 48 batches find 4 of
+    # those 26 more (~340 k evaluations, ~7 s per held start, on ~0.2 % of the starts).
+    walk: {batches: 48, steps: 480}
   ScissorsHanging:
     resolution: 2 mm
     # Threaded rings need ~100-190 k evaluations before the first escape (bench/labels.py); the
