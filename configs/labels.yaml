@@ -33,7 +33,8 @@ sampling:
   max_draws: 20000          # rejection draws per start before giving up on a collision-free one
 
 # Per-task overrides of the `search` keys (and, under `walk`, of the walk keys; under `descent`, of the
-# descent's: `fails` before its step halves (default 1), `sweeps` (1), `split` moves (false)).
+# descent's: `fails` before its step halves (default 1), `sweeps` (1), `split` moves (false)). Under
+# `focus`, a `fraction` of the starts is drawn in sub-ranges of the `tool` variables and `object` offsets.
 tasks:
   TapePulling: {}
   FishScooping:
@@ -49,6 +50,14 @@ tasks:
     # out with 24 batches of 480 steps, 26 with a second generator's as well; 48 batches find 4 of
     # those 26 more (~340 k evaluations, ~7 s per held start, on ~0.2 % of the starts).
     walk: {batches: 48, steps: 480}
+    # Held fish are rare in the task's bounds (the shovel: ~0.1 % of uniform starts, all with the blade
+    # tilted back 3-16 deg and the fish's head at most 4 cm ahead of nominal; the flat tools: none), too
+    # few for the network to learn the region from. Half of the starts are drawn in that box (every tool,
+    # so the three datasets stay alike); the column `focused` tells them apart.
+    focus:
+      fraction: 0.5
+      tool: {pitch: [-16 deg, -4 deg]}
+      object: {x: [-7 cm, 4 cm]}
   ScissorsHanging:
     resolution: 2 mm
     # Threaded rings need ~100-190 k evaluations before the first escape (bench/labels.py); the

@@ -47,12 +47,23 @@ WALK_OPTIONAL = ("batches",)   # absent: 1 batch (and absent from the budget a d
 DESCENT_KEYS = {"fails": ("descent_fails", int), "sweeps": ("descent_sweeps", int), "split": ("descent_split", bool)}
 
 
+@dataclass(frozen=True)
+class Focus:
+    """A share of a dataset's starts drawn in a sub-box of the task's bounds (``tasks.<Task>.focus``):
+    more rows where the labels are not constant, for the network to learn from. Each row records
+    whether it was drawn so (column ``focused``)."""
+    fraction: float
+    tool: dict        # tool variable -> (low, high)
+    object: dict      # object_space offset -> (low, high)
+
+
 @dataclass
 class LabelConfig:
     search: SearchParams
     pcc_tol: float
     max_draws: int
     raw: dict
+    focus: Focus | None = None
 
 
 def load_label_config(task: str, path: str | os.PathLike | None = None) -> LabelConfig:
@@ -68,20 +79,23 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     dn = c.node("descent", optional=True)
     descent = _keys_of(dn, DESCENT_KEYS, "descent", 1) if dn is not None else {}
     tasks = c.node("tasks")
+    focus = None
     for name in tasks.keys():
         node = tasks.node(name)
         try:
             canon = load_task(name).name
         except KeyError as e:
             raise tasks.error(name, str(e)) from None
-        search, walks, descents = {}, {}, {}
+        search, walks, descents, focus_of = {}, {}, {}, None
         for k in node.keys():
             if k == "descent":
                 descents = _keys_of(node.node("descent"), DESCENT_KEYS, "descent", 1)
             elif k == "walk":
                 walks = _keys_of(node.node("walk"), WALK_KEYS, "walk", 0)
+            elif k == "focus":
+                focus_of = _focus_of(node.node("focus"), load_task(canon))
             elif k not in SEARCH_KEYS:
-                raise node.error(k, f"is not a search key; allowed: {', '.join(SEARCH_KEYS)}, walk, descent")
+                raise node.error(k, f"is not a search key; allowed: {', '.join(SEARCH_KEYS)}, walk, descent, focus")
             else:
                 search[k] = node.req(k, SEARCH_KEYS[k], min=0)
         node.done()
@@ -89,6 +103,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
             values.update(search)
             walk.update(walks)
             descent.update(descents)
+            focus = focus_of
     tasks.done()
     p = c.node("pcc")
     tol = p.req("tol", float, min=0)
@@ -100,9 +115,37 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     raw = dict(values, time_cap=time_cap, pcc_tol=tol, max_draws=draws, walk=walk)
     if descent:
         raw["descent"] = descent
+    if focus is not None:
+        raw["focus"] = {"fraction": focus.fraction, "tool": {k: list(v) for k, v in focus.tool.items()},
+                        "object": {k: list(v) for k, v in focus.object.items()}}
     params = SearchParams(time_budget=time_cap, **values, **{WALK_KEYS[k][0]: v for k, v in walk.items()},
                           **{DESCENT_KEYS[k][0]: v for k, v in descent.items()})
-    return LabelConfig(params, tol, draws, raw)
+    return LabelConfig(params, tol, draws, raw, focus)
+
+
+def _focus_of(node, spec) -> Focus:
+    """A task's ``focus`` node: ``fraction`` in (0, 1] and sub-ranges of its ``tool`` variables and
+    ``object`` offsets, each inside the task's bounds."""
+    fraction = node.req("fraction", float, min=0, max=1)
+    if fraction <= 0:
+        raise node.error("fraction", f"must be in (0, 1], got {fraction}")
+    boxes = {}
+    for part, variables in (("tool", spec.tool_space.variables), ("object", spec.object_space.bounds)):
+        bounds = {v.name: (v.low, v.high) for v in variables}
+        sub = node.node(part, optional=True)
+        box = {}
+        for k in (sub.keys() if sub is not None else []):
+            if k not in bounds:
+                raise sub.error(k, f"is not a {part} variable of {spec.name}; allowed: {', '.join(bounds) or 'none'}")
+            lo, hi = sub.range(k)
+            if lo < bounds[k][0] - 1e-12 or hi > bounds[k][1] + 1e-12:
+                raise sub.error(k, f"[{lo:g}, {hi:g}] is not inside the task's bounds [{bounds[k][0]:g}, {bounds[k][1]:g}]")
+            box[k] = (lo, hi)
+        if sub is not None:
+            sub.done()
+        boxes[part] = box
+    node.done()
+    return Focus(fraction, boxes["tool"], boxes["object"])
 
 
 def _keys_of(node, keys: dict, what: str, least) -> dict:
@@ -143,23 +186,27 @@ def column_names(spec, space) -> tuple[list[str], list[str]]:
     return tool_cols, obj_cols
 
 
-def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: int):
-    """(tool values, collision-free object state) drawn in the task's bounds."""
-    tool = problem.sample_tool_values(1, rng)[0]
+def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: int, focus: Focus | None = None,
+                 with_focus: bool = False):
+    """(tool values, collision-free object state) drawn in the task's bounds; with a ``focus``, drawn in
+    its sub-box with probability ``focus.fraction`` (one more draw from ``rng``, first). With
+    ``with_focus``, also whether it was."""
+    focused = focus is not None and bool(rng.random() < focus.fraction)
+    tool = problem.sample_tool_values(1, rng, focus.tool if focused else None)[0]
     problem.set_tool(tool)
     drawn = 0
     while drawn < max_draws:
-        cand = problem.sample_object_states(64, rng)
+        cand = problem.sample_object_states(64, rng, focus.object if focused else None)
         drawn += len(cand)
         free = np.flatnonzero(~problem.collides(cand))
         if len(free):
-            return tool, cand[free[0]]
+            return (tool, cand[free[0]], focused) if with_focus else (tool, cand[free[0]])
     raise RuntimeError(f"no collision-free start found in {max_draws} draws around the tool at {tool}")
 
 
 def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, index: int) -> dict:
     rng = np.random.default_rng([seed, index])
-    tool, start = sample_start(problem, rng, cfg.max_draws)
+    tool, start, focused = sample_start(problem, rng, cfg.max_draws, cfg.focus, with_focus=True)
     if metric == "mee":
         lab = label_mee(problem, start, cfg.search, rng)
     else:
@@ -168,6 +215,8 @@ def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, 
     row = {"index": index}
     row.update(dict(zip(tool_cols, map(float, tool))))
     row.update(dict(zip(obj_cols, map(float, start))))
+    if cfg.focus is not None:
+        row["focused"] = focused
     row.update(lab.as_row())
     return row
 

@@ -121,19 +121,24 @@ class EscapeProblem:
         return Box(low, high)
 
     # --- start sampling ---------------------------------------------------------------------
-    def sample_tool_values(self, n: int, rng: np.random.Generator) -> np.ndarray:
+    def sample_tool_values(self, n: int, rng: np.random.Generator, within: dict | None = None) -> np.ndarray:
+        """Tool variables drawn uniformly in the task's bounds (or, for the variables ``within`` names,
+        in its ``(low, high)``)."""
         v = self.spec.tool_space.variables
         if not v:
             return np.zeros((n, 0))
-        return rng.uniform([x.low for x in v], [x.high for x in v], (n, len(v)))
+        within = within or {}
+        lo, hi = zip(*(within.get(x.name, (x.low, x.high)) for x in v))
+        return rng.uniform(lo, hi, (n, len(v)))
 
-    def sample_object_states(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """Object states drawn in the task's object_space bounds around the current tool's work frame
-        (collision not checked)."""
+    def sample_object_states(self, n: int, rng: np.random.Generator, within: dict | None = None) -> np.ndarray:
+        """Object states drawn in the task's object_space bounds (or, for the offsets ``within`` names,
+        in its ``(low, high)``) around the current tool's work frame (collision not checked)."""
         os_ = self.spec.object_space
         offs = {k: np.zeros(n) for k in ("x", "y", "z", "roll", "pitch", "yaw")}
+        within = within or {}
         for var in os_.bounds:
-            offs[var.name] = rng.uniform(var.low, var.high, n)
+            offs[var.name] = rng.uniform(*within.get(var.name, (var.low, var.high)), n)
         q = euler_to_quat(offs["roll"], offs["pitch"], offs["yaw"])
         offset = make_pose(np.stack([offs["x"], offs["y"], offs["z"]], 1), q)
         if os_.base == "se2":

@@ -34,6 +34,10 @@ def summary_rows(root=None) -> list[dict]:
                 secs = np.asarray(t.column("seconds").to_pylist(), float)
                 row[metric] = dict(n=len(caged), caged=caged.mean(), values=value[np.isfinite(value)],
                                    seconds=float(np.median(secs)), version=meta.get("code_version", "?"))
+                if "focused" in t.column_names:
+                    row[metric]["focused"] = np.asarray(t.column("focused").to_pylist(), bool)
+                    row[metric]["all_values"] = value
+                    row[metric]["focus"] = (meta.get("budget") or {}).get("focus")
             out.append(row)
     return out
 
@@ -78,6 +82,7 @@ def write_summary(root=None) -> Path:
                 cells += [f"{share:.1%}", _q(pos, unit, fmt), f"{pos.max() / unit:.1f}" if len(pos) else "—"]
             cells.append(f"{m['seconds']:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
+    lines += _focus_lines(rows)
     root = Path(root) if root is not None else REPO_ROOT / "data" / "labels"
     root.mkdir(parents=True, exist_ok=True)
     path = root / "README.md"
@@ -85,3 +90,28 @@ def write_summary(root=None) -> Path:
     tmp.write_text("\n".join(lines) + "\n")
     os.replace(tmp, path)
     return path
+
+
+def _focus_lines(rows) -> list[str]:
+    """For datasets that drew a share of their starts in a sub-box (``focus``), the held share among the
+    uniform draws and among the focused ones: the table above mixes the two."""
+    out = []
+    for r in rows:
+        for metric in ("mee", "pcc"):
+            m = r.get(metric)
+            if not m or "focused" not in m:
+                continue
+            f, v = m["focused"], m["all_values"]
+            held = is_held(metric, v) if metric == "mee" else np.isfinite(v)
+            box = m.get("focus") or {}
+            where = ", ".join(f"{part} {k} in [{lo:.3g}, {hi:.3g}]" for part in ("tool", "object")
+                              for k, (lo, hi) in (box.get(part) or {}).items())
+            what = "Q_mee > 0.1 mJ" if metric == "mee" else "q_pc = 1"
+            out.append(f"- {r['task']} / {r['tool']} / {metric.upper()}: {f.mean():.0%} of the rows were drawn "
+                       f"in the focus box ({where or 'see metadata'}); {what} in {held[~f].mean():.2%} of the "
+                       f"{(~f).sum()} uniform draws and {held[f].mean():.2%} of the {f.sum()} focused ones.")
+    if out:
+        out = ["", "Some datasets draw a share of their starts in a sub-box of the task's bounds (`configs/labels.yaml`,",
+               "`focus`), where the labels are not constant, so that the network sees enough of them (column",
+               "`focused`). The table above mixes both draws; the uniform draws alone give the task's own shares:", ""] + out
+    return out

@@ -150,3 +150,48 @@ def test_task_overrides_reach_search_and_walks_and_bad_keys_are_named(tmp_path):
         p.write_text(TINY.replace("tasks: {}", "tasks: {FishScooping: {" + bad + "}}"))
         with pytest.raises(ConfigError, match=word):
             load_label_config("FishScooping", p)
+
+
+def test_focus_draws_its_share_of_starts_in_its_box_and_bad_boxes_are_named(tmp_path):
+    """``focus``: a fraction of the starts drawn in a sub-box of the task's bounds, the rest as before;
+    checked against the box itself and a binomial bound on the share, and the rows say which they are."""
+    from maniskill_tooluse.config import ConfigError
+    from maniskill_tooluse.geometry.registry import load_object, load_tool
+    from maniskill_tooluse.robustness.dataset import label_row, load_label_config, sample_start
+    from maniskill_tooluse.robustness.problem import EscapeProblem
+    from maniskill_tooluse.tasks.spec import load_task
+
+    p = tmp_path / "labels.yaml"
+    p.write_text(TINY.replace("tasks: {}", "tasks: {TapePulling: {focus: {fraction: 0.3, tool: {x: [0.40, 0.50], "
+                                           "yaw: [0 deg, 10 deg]}, object: {y: [-1 cm, 1 cm]}}}}"))
+    cfg, plain = load_label_config("TapePulling", p), load_label_config("TapePulling")
+    assert plain.focus is None and "focus" not in plain.raw
+    assert cfg.raw["focus"]["tool"]["x"] == [0.40, 0.50] and cfg.focus.fraction == 0.3
+    spec = load_task("TapePulling")
+    pr = EscapeProblem(spec, load_object(spec.object), load_tool("umbrella"))
+    n, inside, flags = 400, [], []
+    for i in range(n):
+        tool, state, focused = sample_start(pr, np.random.default_rng([5, i]), cfg.max_draws, cfg.focus, with_focus=True)
+        in_box = 0.40 <= tool[0] <= 0.50 and 0 <= tool[2] <= np.radians(10)
+        if focused:
+            # the object's offset from the tool's work frame (planar): y within ±1 cm
+            w = pr.work_pose
+            yaw = np.arctan2(w[1, 0], w[0, 0])
+            dy = -np.sin(yaw) * (state[0] - w[0, 3]) + np.cos(yaw) * (state[1] - w[1, 3])
+            assert in_box and abs(dy) <= 0.01 + 1e-9
+        inside.append(in_box)
+        flags.append(focused)
+    share = np.mean(flags)
+    assert abs(share - 0.3) < 3 * np.sqrt(0.3 * 0.7 / n)
+    # Uniform draws land in the box only by chance: (0.1 / 0.7) * (10 / 120) of them.
+    assert np.mean(np.array(inside)[~np.array(flags)]) < 0.05
+    row = label_row(pr, cfg, "pcc", 5, 0)
+    assert row["focused"] == flags[0]
+    assert "focused" not in label_row(pr, plain, "pcc", 5, 0)
+    for bad, word in (("{fraction: 0}", "fraction"), ("{fraction: 0.5, tool: {z: [0, 1]}}", "z"),
+                      ("{fraction: 0.5, tool: {x: [0.1, 0.5]}}", "inside the task's bounds"),
+                      ("{fraction: 0.5, object: {yaw: [1 deg, 0 deg]}}", "low > high"),
+                      ("{fraction: 0.5, robot: {}}", "robot")):
+        p.write_text(TINY.replace("tasks: {}", "tasks: {TapePulling: {focus: " + bad + "}}"))
+        with pytest.raises(ConfigError, match=word):
+            load_label_config("TapePulling", p)
