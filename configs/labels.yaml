@@ -50,6 +50,10 @@ tasks:
     # out with 24 batches of 480 steps, 26 with a second generator's as well; 48 batches find 4 of
     # those 26 more (~340 k evaluations, ~7 s per held start, on ~0.2 % of the starts).
     walk: {batches: 48, steps: 480}
+    # The walks' evaluations count against max_evals: a held fish spends up to ~460 k of them before the
+    # roadmap starts, and the roadmap needs ~150 k more (with 150 k in all, every held start came out
+    # caged). 800 k leaves the roadmap >= 140 k and the descent >= 200 k; starts that escape stop early.
+    max_evals: 800000
     # Held fish are rare in the task's bounds (the shovel: ~0.1 % of uniform starts, all with the blade
     # tilted back 3-16 deg and the fish's head at most 4 cm ahead of nominal; the flat tools: none), too
     # few for the network to learn the region from. Half of the starts are drawn in that box (every tool,
