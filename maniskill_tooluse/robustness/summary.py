@@ -109,7 +109,7 @@ def _focus_lines(rows) -> list[str]:
                               for k, (lo, hi) in (box.get(part) or {}).items())
             what = "Q_mee > 0.1 mJ" if metric == "mee" else "q_pc = 1"
             out.append(f"- {r['task']} / {r['tool']} / {metric.upper()}: {f.mean():.0%} of the rows were drawn "
-                       f"in the focus box ({where or 'see metadata'}); {what} in {held[~f].mean():.2%} of the "
+                       f"in the focus box ({where + ', in m and rad' if where else 'see metadata'}); {what} in {held[~f].mean():.2%} of the "
                        f"{(~f).sum()} uniform draws and {held[f].mean():.2%} of the {f.sum()} focused ones.")
     if out:
         out = ["", "Some datasets draw a share of their starts in a sub-box of the task's bounds (`configs/labels.yaml`,",
