@@ -66,7 +66,7 @@ def _relabel(args) -> dict:
 
     seed, index, stored = args
     pr, cfg = _W["problem"], _W["cfg"]
-    tool, start = sample_start(pr, np.random.default_rng([seed, index]), cfg.max_draws, cfg.focus)
+    tool, start, _ = sample_start(pr, np.random.default_rng([seed, index]), cfg.max_draws, cfg.focus)
     if not np.allclose(np.concatenate([tool, start]), stored, atol=1e-12):
         raise RuntimeError(f"row {index}: the redrawn start differs from the stored one (a changed config?)")
     rng = np.random.default_rng([seed, index, 1])

@@ -57,7 +57,7 @@ def scalar(metric: str, lab) -> float:
 
 def run_one(problem, cfg, metric, seed, i, params, search_seed=None):
     rng = np.random.default_rng([seed, i])
-    _, start = sample_start(problem, rng, cfg.max_draws, cfg.focus)
+    _, start, _ = sample_start(problem, rng, cfg.max_draws, cfg.focus)
     if search_seed is not None:
         rng = np.random.default_rng([seed, i, search_seed])
     if metric == "mee":
@@ -130,7 +130,7 @@ def main() -> None:
                 if metric == "mee" and a.bitstar:
                     for i in range(min(a.bitstar, a.n)):
                         rng = np.random.default_rng([a.seed, i])
-                        _, start = sample_start(problem, rng, cfg.max_draws, cfg.focus)
+                        _, start, _ = sample_start(problem, rng, cfg.max_draws, cfg.focus)
                         p = dataclasses.replace(base, time_budget=a.bitstar_seconds)
                         t0 = time.perf_counter()
                         bl = label_mee(problem, start, p, rng, method="bitstar")

@@ -186,11 +186,9 @@ def column_names(spec, space) -> tuple[list[str], list[str]]:
     return tool_cols, obj_cols
 
 
-def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: int, focus: Focus | None = None,
-                 with_focus: bool = False):
-    """(tool values, collision-free object state) drawn in the task's bounds; with a ``focus``, drawn in
-    its sub-box with probability ``focus.fraction`` (one more draw from ``rng``, first). With
-    ``with_focus``, also whether it was."""
+def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: int, focus: Focus | None = None):
+    """(tool values, collision-free object state, focused) drawn in the task's bounds; with a ``focus``,
+    in its sub-box with probability ``focus.fraction`` (one more draw from ``rng``, first)."""
     focused = focus is not None and bool(rng.random() < focus.fraction)
     tool = problem.sample_tool_values(1, rng, focus.tool if focused else None)[0]
     problem.set_tool(tool)
@@ -200,13 +198,13 @@ def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: in
         drawn += len(cand)
         free = np.flatnonzero(~problem.collides(cand))
         if len(free):
-            return (tool, cand[free[0]], focused) if with_focus else (tool, cand[free[0]])
+            return tool, cand[free[0]], focused
     raise RuntimeError(f"no collision-free start found in {max_draws} draws around the tool at {tool}")
 
 
 def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, index: int) -> dict:
     rng = np.random.default_rng([seed, index])
-    tool, start, focused = sample_start(problem, rng, cfg.max_draws, cfg.focus, with_focus=True)
+    tool, start, focused = sample_start(problem, rng, cfg.max_draws, cfg.focus)
     if metric == "mee":
         lab = label_mee(problem, start, cfg.search, rng)
     else:

@@ -171,7 +171,7 @@ def test_focus_draws_its_share_of_starts_in_its_box_and_bad_boxes_are_named(tmp_
     pr = EscapeProblem(spec, load_object(spec.object), load_tool("umbrella"))
     n, inside, flags = 400, [], []
     for i in range(n):
-        tool, state, focused = sample_start(pr, np.random.default_rng([5, i]), cfg.max_draws, cfg.focus, with_focus=True)
+        tool, state, focused = sample_start(pr, np.random.default_rng([5, i]), cfg.max_draws, cfg.focus)
         in_box = 0.40 <= tool[0] <= 0.50 and 0 <= tool[2] <= np.radians(10)
         if focused:
             # the object's offset from the tool's work frame (planar): y within ±1 cm

@@ -91,7 +91,7 @@ def test_walk_escapes_in_the_tasks_are_collision_free_and_never_climb(task, tool
     proved = 0
     for i in range(12):
         rng = np.random.default_rng([7, i])
-        _, start = sample_start(pr, rng, cfg.max_draws)
+        _, start, _ = sample_start(pr, rng, cfg.max_draws)
         s = BottleneckSearch(pr.space, pr.mee_field(), pr.escaped, pr.search_box(), start, params, rng)
         walk = s._walk()
         if walk is None:
@@ -122,7 +122,7 @@ def test_pcc_walk_escapes_keep_the_start_clearance_less_the_tolerance(task, tool
     proved = 0
     for i in range(12):
         rng = np.random.default_rng([8, i])
-        _, start = sample_start(pr, rng, cfg.max_draws)
+        _, start, _ = sample_start(pr, rng, cfg.max_draws)
         s = BottleneckSearch(pr.space, field, pr.escaped, pr.search_box(), start, params, rng)
         walk = s._walk()
         if walk is None:
