@@ -78,6 +78,9 @@ def _init(task, tool, seed, sim_freq):
     global _ENV
     import numba
 
+    from ..workers import exit_with_parent
+
+    exit_with_parent()
     numba.set_num_threads(1)
     _ENV = make_direct_env(task, tool, seed, sim_freq, robot=False)
 

@@ -225,6 +225,9 @@ _WORKER: dict = {}
 
 def _init_worker(task: str, tool: str, metric: str, seed: int, label_cfg_path):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and saves
+    from ..workers import exit_with_parent
+
+    exit_with_parent()
     from ..geometry.registry import load_object, load_tool
 
     spec = load_task(task)

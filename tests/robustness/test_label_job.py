@@ -116,6 +116,27 @@ def test_killed_worker_loses_and_duplicates_nothing(reference, tiny_config, tmp_
     assert rows_without_timing(table) == rows_without_timing(reference[0])
 
 
+def test_workers_end_when_the_labeller_is_killed(tiny_config, tmp_path):
+    """SIGKILL of the labeller itself (no chance to shut its pool down): its workers must not go on
+    labelling for nobody."""
+    path = tmp_path / TASK / TOOL / "mee.parquet"
+    proc = _cli(_args(tmp_path, tiny_config, "--overwrite"))
+    _wait_rows(path, 1, proc)
+    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    workers = [int(c) for c in children
+               if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="ignore").replace("\0", " ")]
+    assert workers, "no worker processes found"
+    proc.kill()
+    proc.communicate(timeout=30)
+    t0 = time.time()
+    while time.time() - t0 < 10 and any(Path(f"/proc/{w}").exists() for w in workers):
+        time.sleep(0.1)
+    alive = [w for w in workers if Path(f"/proc/{w}").exists()]
+    for w in alive:
+        os.kill(w, signal.SIGKILL)
+    assert not alive, f"workers {alive} outlived the killed labeller"
+
+
 def test_bad_arguments_are_clear_errors(tiny_config, tmp_path, capsys):
     assert label_main(["--task", "Juggling", "--tool", "x", "--metric", "mee", "--out", str(tmp_path)]) == 2
     assert "unknown task 'Juggling'; allowed: FishScooping, ScissorsHanging, TapePulling" in capsys.readouterr().err
