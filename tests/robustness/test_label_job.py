@@ -97,14 +97,20 @@ def test_sigint_then_resume_reproduces_the_rows(reference, tiny_config, tmp_path
     assert rows_without_timing(table) == rows_without_timing(reference[0])
 
 
-def test_killed_worker_loses_and_duplicates_nothing(reference, tiny_config, tmp_path):
-    path = tmp_path / TASK / TOOL / "mee.parquet"
-    proc = _cli(_args(tmp_path, tiny_config, "--overwrite"))
+def _labeller_with_workers(path: Path, cfg, out):
+    """A labeller started in the background once it has saved a row, and its pool's worker pids."""
+    proc = _cli(_args(out, cfg, "--overwrite"))
     _wait_rows(path, 1, proc)
     children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
     workers = [int(c) for c in children
                if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="ignore").replace("\0", " ")]
     assert workers, "no worker processes found"
+    return proc, workers
+
+
+def test_killed_worker_loses_and_duplicates_nothing(reference, tiny_config, tmp_path):
+    path = tmp_path / TASK / TOOL / "mee.parquet"
+    proc, workers = _labeller_with_workers(path, tiny_config, tmp_path)
     assert pq.read_metadata(path).num_rows < N  # the kill lands mid-run
     os.kill(workers[0], signal.SIGKILL)
     out, err = proc.communicate(timeout=300)
@@ -120,12 +126,7 @@ def test_workers_end_when_the_labeller_is_killed(tiny_config, tmp_path):
     """SIGKILL of the labeller itself (no chance to shut its pool down): its workers must not go on
     labelling for nobody."""
     path = tmp_path / TASK / TOOL / "mee.parquet"
-    proc = _cli(_args(tmp_path, tiny_config, "--overwrite"))
-    _wait_rows(path, 1, proc)
-    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
-    workers = [int(c) for c in children
-               if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="ignore").replace("\0", " ")]
-    assert workers, "no worker processes found"
+    proc, workers = _labeller_with_workers(path, tiny_config, tmp_path)
     proc.kill()
     proc.communicate(timeout=30)
     t0 = time.time()
