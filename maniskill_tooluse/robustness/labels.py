@@ -75,14 +75,19 @@ def label_mee(problem: EscapeProblem, start: np.ndarray, params: SearchParams, r
 
 def label_pcc(problem: EscapeProblem, start: np.ndarray, params: SearchParams, rng: np.random.Generator,
               tol: float = 5e-4) -> Label:
-    """``tol`` (m): ε_min must be below ε_col by this much to count as partially caged."""
+    """``tol`` (m): ε_min must be below ε_col by this much to count as partially caged.
+
+    The search settles the label (no partial cage) with any escape whose clearance stays within
+    ``tol`` of ε_col up to its numeric slack ``params.tol_abs``; the test below uses the same level,
+    so an escape that settled the search is never called a partial cage (before, a walk ending a
+    fraction of a micrometre past ``tol`` was: 11 of the slatwall hook's 1000 labels)."""
     check_start(problem, start)
     t0 = time.perf_counter()
     eps_col = float(problem.clearance(start[None])[0])
     r = BottleneckSearch(problem.space, problem.clearance_field(tol), problem.escaped, problem.search_box(), start,
                          params, rng).run()
     eps_min = -r.bottleneck if r.escaped else 0.0
-    partial = eps_min < eps_col - tol
+    partial = eps_min < eps_col - tol - params.tol_abs
     return Label(
         caged=bool(partial), value=-eps_min if partial else float("nan"), seconds=time.perf_counter() - t0,
         start_cost=eps_col, bottleneck=eps_min, nodes=r.nodes, edges=r.edges_checked, evals=r.cost_evals,

@@ -136,3 +136,20 @@ def test_pcc_walk_escapes_keep_the_start_clearance_less_the_tolerance(task, tool
         assert not fcl.collides(lp, pr.tool_pose, margin=eps_col - cfg.pcc_tol - 2e-4).any()
         assert pr.escaped(pts[-1:])[0]
     assert proved >= 3
+
+
+def test_a_pcc_label_that_a_walk_settles_is_no_partial_cage():
+    """The slatwall hook's starts 29, 42 and 56 (dataset seed 0): walks get out keeping the start's
+    clearance less the tolerance, to within the search's numeric slack — by definition no partial cage.
+    Labelled with a test that ignored that slack, they had come out partially caged by a fraction of a
+    micrometre (ε_col − ε_min − tol of 0.4, 0.01 and 0.2 µm)."""
+    from maniskill_tooluse.robustness.dataset import label_row
+
+    spec = load_task("ScissorsHanging")
+    cfg = load_label_config(spec.name)
+    pr = EscapeProblem(spec, load_object(spec.object), load_tool("slatwall_hook"))
+    for index in (29, 42, 56):
+        row = label_row(pr, cfg, "pcc", 0, index)
+        assert row["rounds"] == 0                      # the walks answered
+        assert row["start_cost"] - row["bottleneck"] <= cfg.pcc_tol + cfg.search.tol_abs
+        assert not row["caged"] and np.isnan(row["value"])
