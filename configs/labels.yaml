@@ -34,7 +34,9 @@ sampling:
 
 # Per-task overrides of the `search` keys (and, under `walk`, of the walk keys; under `descent`, of the
 # descent's: `fails` before its step halves (default 1), `sweeps` (1), `split` moves (false)). Under
-# `focus`, a `fraction` of the starts is drawn in sub-ranges of the `tool` variables and `object` offsets.
+# `focus`, a `fraction` of the starts is drawn in sub-ranges of the `tool` variables and `object` offsets;
+# under `settle`, a `fraction` of them is dropped onto the tool in the simulator first (`drop` above where
+# it was drawn, simulated for `duration`; maniskill_tooluse/robustness/settling.py).
 tasks:
   TapePulling: {}
   FishScooping:
@@ -62,6 +64,11 @@ tasks:
       fraction: 0.5
       tool: {pitch: [-16 deg, -4 deg]}
       object: {x: [-7 cm, 4 cm]}
+    # The planner asks about fish that have come to rest on the blade (its rollouts), but a uniform
+    # 15-D start almost never lies where a fish would rest. Half of the starts are dropped 1 cm onto the
+    # tool in the simulator and labelled where they settle (column `settled`); of 7 focused drops on the
+    # shovel, 7 came out held (23-143 mJ), against ~1 % of the focused starts that were not dropped.
+    settle: {fraction: 0.5, drop: 1 cm, duration: 1.5 s}
   ScissorsHanging:
     resolution: 2 mm
     # Threaded rings need ~100-190 k evaluations before the first escape (bench/labels.py); the

@@ -118,7 +118,7 @@ def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, me
     from .execution.sim import SimExecutor
     from .geometry.registry import load_object, load_tool
     from .robustness.problem import EscapeProblem
-    from .planning.rollout import states_from_poses
+    from .robustness.cspace import states_from_poses
 
     obj_body, tool_body = load_object(spec.object), load_tool(plan.tool)
     problem = EscapeProblem(spec, obj_body, tool_body)

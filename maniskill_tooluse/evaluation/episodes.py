@@ -259,7 +259,7 @@ class DisturbedEpisodes:
         else:
             m = min(len(positions), len(ref.positions))
             deviation = np.linalg.norm(positions[:m] - ref.positions[:m], axis=1)
-        from ..planning.rollout import states_from_poses
+        from ..robustness.cspace import states_from_poses
 
         self.problem.set_tool(env.tool_config())
         st = states_from_poses(self.problem.space, result.object_poses[-1:], np.asarray(result.object_joints)[-1:])

@@ -59,7 +59,7 @@ def tool_selection(task: str, method: str, runs: int, seed: int = 0, *, budget_s
     from tqdm import tqdm
 
     from ..planning.planner import Planner
-    from ..planning.rollout import make_direct_env
+    from ..tasks.direct import make_direct_env
 
     spec = load_task(task)
     kw = dict(planner_kwargs or {})

@@ -78,7 +78,7 @@ class HangingTest:
     """Hang the scissors on one hook at an object state and push them off (module docstring)."""
 
     def __init__(self, hook: str, seed: int = 0, config: ThresholdConfig | None = None):
-        from ..planning.rollout import make_direct_env
+        from ..tasks.direct import make_direct_env
         from ..robustness.problem import EscapeProblem
 
         self.spec = load_task(TASK)
@@ -100,7 +100,7 @@ class HangingTest:
         env = self.env
         root, joints = env.object_state()
         ring = float(np.linalg.norm(root[:3, 3] - env.hook_work_point()))
-        from ..planning.rollout import states_from_poses
+        from ..robustness.cspace import states_from_poses
 
         st = states_from_poses(self.space, root[None], np.asarray(joints)[None])
         return ring, bool(self.problem.escaped(st)[0])

@@ -240,7 +240,7 @@ class Planner:
         return self._reach
 
     def scene(self, tool: str):
-        from .rollout import make_direct_env
+        from ..tasks.direct import make_direct_env
 
         return make_direct_env(self.spec.name, tool, self.seed)
 

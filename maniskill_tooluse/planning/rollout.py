@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.transforms import matrix_to_quat
+from ..tasks.direct import make_direct_env
 
 
 @dataclass
@@ -21,29 +21,6 @@ class RolloutResult:
     obj_roots: np.ndarray      # (P, S+1, 4, 4) object root poses, world frame
     obj_joints: np.ndarray     # (P, S+1, dof) joint angles (radians)
     driven: np.ndarray         # (P, S+1, k) driven-body configurations actually commanded
-
-
-def make_direct_env(task: str, tool: str, seed: int, sim_freq: float | None = None, robot: bool = True):
-    """A direct-control environment of the task with ``tool``, reset with ``seed``; ``sim_freq`` (Hz)
-    overrides the physics rate (the planner's rollouts may run coarser than execution). ``robot=False``
-    builds the scene without the robot: in direct control the parked robot collides with nothing, but
-    PhysX still simulates its articulation (about half of a TapePulling rollout's time)."""
-    import gymnasium as gym
-
-    from ..tasks import envs  # noqa: F401  (registers the environments)
-    from ..tasks.spec import load_task
-
-    spec = load_task(task)
-    kw = {}
-    if sim_freq is not None:
-        f = int(round(sim_freq))
-        kw["sim_config"] = {"sim_freq": f, "control_freq": f}
-    if not robot:
-        kw["robot_uids"] = "none"
-    env = gym.make(spec.env_id, tool=tool, tool_control="direct", sim_backend="physx_cpu", render_backend="none",
-                   obs_mode="state", disable_env_checker=True, **kw)
-    env.reset(seed=seed)
-    return env.unwrapped
 
 
 def play(env, start: dict, values: np.ndarray, dt: np.ndarray, extra: np.ndarray | None = None) -> RolloutResult:
@@ -125,18 +102,3 @@ class Rollouts:
 
     def __exit__(self, *exc):
         self.close()
-
-
-def states_from_poses(space, roots: np.ndarray, joints: np.ndarray) -> np.ndarray:
-    """C-space state vectors (..., dim) from root poses (..., 4, 4) and joints (..., dof)."""
-    shape = roots.shape[:-2]
-    r = roots.reshape(-1, 4, 4)
-    if space.base == "se2":
-        root = np.stack([r[:, 0, 3], r[:, 1, 3], np.arctan2(r[:, 1, 0], r[:, 0, 0])], 1)
-    elif space.base == "r3":
-        root = r[:, :3, 3]
-    else:
-        root = np.concatenate([r[:, :3, 3], matrix_to_quat(r[:, :3, :3])], 1)
-    if space.dof:
-        root = np.concatenate([root, joints.reshape(-1, space.dof)], 1)
-    return root.reshape(shape + (root.shape[-1],))

@@ -16,7 +16,8 @@ from typing import Callable
 
 import numpy as np
 
-from .rollout import Rollouts, states_from_poses
+from ..robustness.cspace import states_from_poses
+from .rollout import Rollouts
 from .vpsto import VPSTO, Trajectories
 
 

@@ -376,3 +376,18 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         aw * bz + ax * by - ay * bx + az * bw,
     ], 1)
     return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def states_from_poses(space, roots: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """C-space state vectors (..., dim) from root poses (..., 4, 4) and joints (..., dof)."""
+    shape = roots.shape[:-2]
+    r = roots.reshape(-1, 4, 4)
+    if space.base == "se2":
+        root = np.stack([r[:, 0, 3], r[:, 1, 3], np.arctan2(r[:, 1, 0], r[:, 0, 0])], 1)
+    elif space.base == "r3":
+        root = r[:, :3, 3]
+    else:
+        root = np.concatenate([r[:, :3, 3], matrix_to_quat(r[:, :3, :3])], 1)
+    if space.dof:
+        root = np.concatenate([root, joints.reshape(-1, space.dof)], 1)
+    return root.reshape(shape + (root.shape[-1],))

@@ -31,6 +31,7 @@ from ..tasks.spec import load_task
 from .bottleneck import SearchParams
 from .labels import METRICS, label_mee, label_pcc
 from .problem import EscapeProblem
+from .settling import Settle, Settler
 
 SEARCH_KEYS = {
     "resolution": float, "k": int, "initial_uniform": int, "initial_local": int, "round_samples": int,
@@ -64,6 +65,7 @@ class LabelConfig:
     max_draws: int
     raw: dict
     focus: Focus | None = None
+    settle: Settle | None = None
 
 
 def load_label_config(task: str, path: str | os.PathLike | None = None) -> LabelConfig:
@@ -79,14 +81,14 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     dn = c.node("descent", optional=True)
     descent = _keys_of(dn, DESCENT_KEYS, "descent", 1) if dn is not None else {}
     tasks = c.node("tasks")
-    focus = None
+    focus = settle = None
     for name in tasks.keys():
         node = tasks.node(name)
         try:
             canon = load_task(name).name
         except KeyError as e:
             raise tasks.error(name, str(e)) from None
-        search, walks, descents, focus_of = {}, {}, {}, None
+        search, walks, descents, focus_of, settle_of = {}, {}, {}, None, None
         for k in node.keys():
             if k == "descent":
                 descents = _keys_of(node.node("descent"), DESCENT_KEYS, "descent", 1)
@@ -94,8 +96,10 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
                 walks = _keys_of(node.node("walk"), WALK_KEYS, "walk", 0)
             elif k == "focus":
                 focus_of = _focus_of(node.node("focus"), load_task(canon))
+            elif k == "settle":
+                settle_of = _settle_of(node.node("settle"), load_task(canon))
             elif k not in SEARCH_KEYS:
-                raise node.error(k, f"is not a search key; allowed: {', '.join(SEARCH_KEYS)}, walk, descent, focus")
+                raise node.error(k, f"is not a search key; allowed: {', '.join(SEARCH_KEYS)}, walk, descent, focus, settle")
             else:
                 search[k] = node.req(k, SEARCH_KEYS[k], min=0)
         node.done()
@@ -103,7 +107,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
             values.update(search)
             walk.update(walks)
             descent.update(descents)
-            focus = focus_of
+            focus, settle = focus_of, settle_of
     tasks.done()
     p = c.node("pcc")
     tol = p.req("tol", float, min=0)
@@ -118,9 +122,26 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     if focus is not None:
         raw["focus"] = {"fraction": focus.fraction, "tool": {k: list(v) for k, v in focus.tool.items()},
                         "object": {k: list(v) for k, v in focus.object.items()}}
+    if settle is not None:
+        raw["settle"] = {"fraction": settle.fraction, "drop": settle.drop, "duration": settle.duration}
     params = SearchParams(time_budget=time_cap, **values, **{WALK_KEYS[k][0]: v for k, v in walk.items()},
                           **{DESCENT_KEYS[k][0]: v for k, v in descent.items()})
-    return LabelConfig(params, tol, draws, raw, focus)
+    return LabelConfig(params, tol, draws, raw, focus, settle)
+
+
+def _settle_of(node, spec) -> Settle:
+    """A task's ``settle`` node: ``fraction`` in (0, 1], ``drop`` (m, >= 0) and ``duration`` (s, > 0);
+    only for objects with a height to fall from (not the planar SE(2) ones)."""
+    if spec.object_space.base == "se2":
+        raise node.error("fraction", f"{spec.name}'s object is planar (se2): it has no height to settle from")
+    fraction = node.req("fraction", float, min=0, max=1)
+    drop = node.req("drop", float, min=0)
+    duration = node.req("duration", float, min=0)
+    node.done()
+    for key, v in (("fraction", fraction), ("duration", duration)):
+        if v <= 0:
+            raise node.error(key, f"must be above 0, got {v}")
+    return Settle(fraction, drop, duration)
 
 
 def _focus_of(node, spec) -> Focus:
@@ -202,9 +223,17 @@ def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: in
     raise RuntimeError(f"no collision-free start found in {max_draws} draws around the tool at {tool}")
 
 
-def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, index: int) -> dict:
+def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, index: int,
+              settler: Settler | None = None) -> dict:
+    """Row ``index``; with the task's ``settle`` set, a share of the starts is dropped onto the tool
+    first (by ``settler``, made for ``problem`` if not given; one more draw from the row's generator,
+    after the start's)."""
     rng = np.random.default_rng([seed, index])
     tool, start, focused = sample_start(problem, rng, cfg.max_draws, cfg.focus)
+    settled = False
+    if cfg.settle is not None and rng.random() < cfg.settle.fraction:
+        settler = settler or Settler(problem, cfg.settle)
+        start, settled = settler.drop(tool, start)
     if metric == "mee":
         lab = label_mee(problem, start, cfg.search, rng)
     else:
@@ -215,6 +244,8 @@ def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, 
     row.update(dict(zip(obj_cols, map(float, start))))
     if cfg.focus is not None:
         row["focused"] = focused
+    if cfg.settle is not None:
+        row["settled"] = settled
     row.update(lab.as_row())
     return row
 
@@ -231,15 +262,15 @@ def _init_worker(task: str, tool: str, metric: str, seed: int, label_cfg_path):
     from ..geometry.registry import load_object, load_tool
 
     spec = load_task(task)
-    _WORKER.update(
-        problem=EscapeProblem(spec, load_object(spec.object), load_tool(tool)),
-        cfg=load_label_config(spec.name, label_cfg_path), metric=metric, seed=seed,
-    )
+    problem = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
+    cfg = load_label_config(spec.name, label_cfg_path)
+    _WORKER.update(problem=problem, cfg=cfg, metric=metric, seed=seed,
+                   settler=Settler(problem, cfg.settle) if cfg.settle is not None else None)
 
 
 def _work(index: int) -> dict:
     w = _WORKER
-    return label_row(w["problem"], w["cfg"], w["metric"], w["seed"], index)
+    return label_row(w["problem"], w["cfg"], w["metric"], w["seed"], index, w["settler"])
 
 
 # --- the job ---------------------------------------------------------------------------------

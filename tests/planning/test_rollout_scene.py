@@ -5,7 +5,8 @@ unchanged: checked against the full scene (robot included) stepped one control p
 import numpy as np
 import pytest
 
-from maniskill_tooluse.planning.rollout import make_direct_env, play
+from maniskill_tooluse.planning.rollout import play
+from maniskill_tooluse.tasks.direct import make_direct_env
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 

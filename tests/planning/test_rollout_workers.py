@@ -5,7 +5,8 @@ comparison runs through contact."""
 import numpy as np
 import pytest
 
-from maniskill_tooluse.planning.rollout import Rollouts, make_direct_env, play
+from maniskill_tooluse.planning.rollout import Rollouts, play
+from maniskill_tooluse.tasks.direct import make_direct_env
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
