@@ -217,3 +217,56 @@ def test_focus_draws_its_share_of_starts_in_its_box_and_bad_boxes_are_named(tmp_
         p.write_text(TINY.replace("tasks: {}", "tasks: {TapePulling: {focus: " + bad + "}}"))
         with pytest.raises(ConfigError, match=word):
             load_label_config("TapePulling", p)
+
+
+def test_settled_starts_rest_on_the_tool_below_their_draw_whatever_came_before(tmp_path):
+    """``settle``: starts dropped onto the shovel (tilted back 8-12°) in the simulator and labelled where
+    they rest. Each rest state is clear of the tool but touching it (FCL, not the checker the settler
+    used) and lower in energy than the drawn state (the fall loses energy); a row is the same whichever
+    rows its settler dropped before (PhysX keeps contact caches between simulations). Planar objects
+    have nothing to fall from, and bad settings are named."""
+    from maniskill_tooluse.config import ConfigError
+    from maniskill_tooluse.geometry.registry import load_object, load_tool
+    from maniskill_tooluse.robustness.dataset import label_row, load_label_config, sample_start
+    from maniskill_tooluse.robustness.fcl_checker import FclCollisionChecker
+    from maniskill_tooluse.robustness.problem import EscapeProblem
+    from maniskill_tooluse.robustness.settling import Settler
+    from maniskill_tooluse.tasks.spec import load_task
+
+    p = tmp_path / "labels.yaml"
+    p.write_text(TINY.replace("tasks: {}", "tasks: {FishScooping: {focus: {fraction: 1, tool: {pitch: [-12 deg, -8 deg]}}, "
+                                           "settle: {fraction: 1, drop: 1 cm, duration: 1.5 s}}}"))
+    cfg = load_label_config("FishScooping", p)
+    assert cfg.raw["settle"] == {"fraction": 1.0, "drop": 0.01, "duration": 1.5}
+    assert load_label_config("TapePulling", p).settle is None
+    spec = load_task("FishScooping")
+    pr = EscapeProblem(spec, load_object(spec.object), load_tool("shovel"))
+    fcl = FclCollisionChecker(pr.obj, pr.tool)
+    settler = Settler(pr, cfg.settle)
+
+    def links(s):
+        return pr.obj.fk(pr.space.root_poses(s), pr.space.joints(s))
+
+    for i in range(3):
+        tool, drawn, _ = sample_start(pr, np.random.default_rng([3, i]), cfg.max_draws, cfg.focus)
+        start, settled = settler.drop(tool, drawn)
+        assert settled
+        both = np.stack([drawn, start])
+        lp = links(both)
+        e = pr.energy_field(lp, pr.space.joints(both))
+        assert e[1] < e[0]
+        assert not fcl.collides(lp[1:], pr.tool_pose)[0]
+        assert fcl.collides(lp[1:], pr.tool_pose, margin=3e-3)[0]       # resting on it, not in the air
+        assert not pr.escaped(start[None])[0]
+    rows = [label_row(pr, cfg, "pcc", 3, i, settler) for i in (0, 1)]
+    fresh = Settler(pr, cfg.settle)
+    again = [label_row(pr, cfg, "pcc", 3, i, fresh) for i in (1, 0)][::-1]
+    for a, b in zip(rows, again):
+        assert a["settled"] and {k for k in a if k != "seconds" and repr(a[k]) != repr(b[k])} == set()   # NaN too
+    for task, bad, word in (("TapePulling", "{fraction: 0.5, drop: 1 cm, duration: 1 s}", "planar"),
+                            ("FishScooping", "{fraction: 0, drop: 1 cm, duration: 1 s}", "fraction"),
+                            ("FishScooping", "{fraction: 0.5, drop: 1 cm}", "duration"),
+                            ("FishScooping", "{fraction: 0.5, drop: 1 cm, duration: 1 s, height: 2}", "height")):
+        p.write_text(TINY.replace("tasks: {}", "tasks: {" + task + ": {settle: " + bad + "}}"))
+        with pytest.raises(ConfigError, match=word):
+            load_label_config(task, p)
