@@ -55,18 +55,21 @@ def _init(task: str, tool: str, metric: str) -> None:
     from maniskill_tooluse.robustness.problem import EscapeProblem
     from maniskill_tooluse.tasks.spec import load_task
 
+    from maniskill_tooluse.robustness.settling import Settler
+
     spec = load_task(task)
-    _W.update(problem=EscapeProblem(spec, load_object(spec.object), load_tool(tool)), cfg=load_label_config(spec.name),
-              metric=metric)
+    problem, cfg = EscapeProblem(spec, load_object(spec.object), load_tool(tool)), load_label_config(spec.name)
+    _W.update(problem=problem, cfg=cfg, metric=metric,
+              settler=Settler(problem, cfg.settle) if cfg.settle is not None else None)
 
 
 def _relabel(args) -> dict:
-    from maniskill_tooluse.robustness.dataset import sample_start
+    from maniskill_tooluse.robustness.dataset import draw_start
     from maniskill_tooluse.robustness.labels import label_mee, label_pcc
 
     seed, index, stored = args
     pr, cfg = _W["problem"], _W["cfg"]
-    tool, start, _ = sample_start(pr, np.random.default_rng([seed, index]), cfg.max_draws, cfg.focus)
+    tool, start, _, _ = draw_start(pr, cfg, np.random.default_rng([seed, index]), _W["settler"])
     if not np.allclose(np.concatenate([tool, start]), stored, atol=1e-12):
         raise RuntimeError(f"row {index}: the redrawn start differs from the stored one (a changed config?)")
     rng = np.random.default_rng([seed, index, 1])

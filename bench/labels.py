@@ -1,7 +1,8 @@
 """Speed and accuracy of the robustness labels (not a test: prints a table, gates nothing).
 
 For each task and tool, ``--n`` configurations are drawn exactly as the dataset does
-(``sample_start(problem, default_rng([seed, i]))``, the search then continuing with that generator)
+(``draw_start(problem, cfg, default_rng([seed, i]))``: settled on the tool first where the task's
+``settle`` says so; the search then continues with that generator)
 and labelled with the configured budget (``configs/labels.yaml``) and with ``--mult`` times that
 budget (evaluations and nodes; an independent generator), for MEE and PCC. Reported per row:
 
@@ -41,9 +42,10 @@ sys.path.insert(0, str(ROOT))
 
 from maniskill_tooluse.evaluation.report import machine_line  # noqa: E402
 from maniskill_tooluse.geometry.registry import load_object, load_tool  # noqa: E402
-from maniskill_tooluse.robustness.dataset import load_label_config, sample_start  # noqa: E402
+from maniskill_tooluse.robustness.dataset import draw_start, load_label_config  # noqa: E402
 from maniskill_tooluse.robustness.labels import label_mee, label_pcc  # noqa: E402
 from maniskill_tooluse.robustness.problem import EscapeProblem  # noqa: E402
+from maniskill_tooluse.robustness.settling import Settler  # noqa: E402
 from maniskill_tooluse.tasks.spec import load_task  # noqa: E402
 
 TASKS = ("TapePulling", "FishScooping", "ScissorsHanging")
@@ -55,9 +57,9 @@ def scalar(metric: str, lab) -> float:
     return lab.value if metric == "mee" else lab.bottleneck
 
 
-def run_one(problem, cfg, metric, seed, i, params, search_seed=None):
+def run_one(problem, cfg, metric, seed, i, params, search_seed=None, settler=None):
     rng = np.random.default_rng([seed, i])
-    _, start, _ = sample_start(problem, rng, cfg.max_draws, cfg.focus)
+    _, start, _, _ = draw_start(problem, cfg, rng, settler)
     if search_seed is not None:
         rng = np.random.default_rng([seed, i, search_seed])
     if metric == "mee":
@@ -97,14 +99,15 @@ def main() -> None:
             if tool not in spec.tools:
                 continue
             problem = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
+            settler = Settler(problem, cfg.settle) if cfg.settle is not None else None
             for metric in a.metrics:
                 base = cfg.search
                 long = dataclasses.replace(base, max_evals=int(base.max_evals * a.mult),
                                            max_nodes=int(base.max_nodes * a.mult), time_budget=base.time_budget * a.mult)
                 secs, secs10, err, agree, caged, lower, evals, held_err = [], [], [], [], [], [], [], []
                 for i in range(a.n):
-                    lab = run_one(problem, cfg, metric, a.seed, i, base)
-                    refs = [run_one(problem, cfg, metric, a.seed, i, long, search_seed=1 + k) for k in range(max(a.refs, 1))]
+                    lab = run_one(problem, cfg, metric, a.seed, i, base, settler=settler)
+                    refs = [run_one(problem, cfg, metric, a.seed, i, long, search_seed=1 + k, settler=settler) for k in range(max(a.refs, 1))]
                     ref = min(refs, key=lambda r: scalar(metric, r) if metric == "mee" else -scalar(metric, r))
                     q, q10 = scalar(metric, lab), scalar(metric, ref)
                     secs.append(lab.seconds)
@@ -130,11 +133,11 @@ def main() -> None:
                 if metric == "mee" and a.bitstar:
                     for i in range(min(a.bitstar, a.n)):
                         rng = np.random.default_rng([a.seed, i])
-                        _, start, _ = sample_start(problem, rng, cfg.max_draws, cfg.focus)
+                        _, start, _, _ = draw_start(problem, cfg, rng, settler)
                         p = dataclasses.replace(base, time_budget=a.bitstar_seconds)
                         t0 = time.perf_counter()
                         bl = label_mee(problem, start, p, rng, method="bitstar")
-                        ref = run_one(problem, cfg, "mee", a.seed, i, long, search_seed=1)
+                        ref = run_one(problem, cfg, "mee", a.seed, i, long, search_seed=1, settler=settler)
                         print(f"  bitstar {task} {tool} #{i}: Q_bit={bl.value:.6g} caged={bl.caged} "
                               f"({time.perf_counter() - t0:.1f} s)  Q10={ref.value:.6g} caged={ref.caged}", flush=True)
     print("\n# summary")

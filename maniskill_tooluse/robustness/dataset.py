@@ -223,17 +223,23 @@ def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: in
     raise RuntimeError(f"no collision-free start found in {max_draws} draws around the tool at {tool}")
 
 
-def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, index: int,
-              settler: Settler | None = None) -> dict:
-    """Row ``index``; with the task's ``settle`` set, a share of the starts is dropped onto the tool
-    first (by ``settler``, made for ``problem`` if not given; one more draw from the row's generator,
-    after the start's)."""
-    rng = np.random.default_rng([seed, index])
+def draw_start(problem: EscapeProblem, cfg: LabelConfig, rng: np.random.Generator, settler: Settler | None = None):
+    """(tool values, start, focused, settled) as a dataset row draws them from its generator: the
+    start of :func:`sample_start`, then, with the task's ``settle`` set, dropped onto the tool in the
+    simulator for a share of the rows (by ``settler``, made for ``problem`` if not given; one more draw
+    from ``rng``, after the start's)."""
     tool, start, focused = sample_start(problem, rng, cfg.max_draws, cfg.focus)
     settled = False
     if cfg.settle is not None and rng.random() < cfg.settle.fraction:
         settler = settler or Settler(problem, cfg.settle)
         start, settled = settler.drop(tool, start)
+    return tool, start, focused, settled
+
+
+def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, index: int,
+              settler: Settler | None = None) -> dict:
+    rng = np.random.default_rng([seed, index])
+    tool, start, focused, settled = draw_start(problem, cfg, rng, settler)
     if metric == "mee":
         lab = label_mee(problem, start, cfg.search, rng)
     else:

@@ -34,10 +34,11 @@ def summary_rows(root=None) -> list[dict]:
                 secs = np.asarray(t.column("seconds").to_pylist(), float)
                 row[metric] = dict(n=len(caged), caged=caged.mean(), values=value[np.isfinite(value)],
                                    seconds=float(np.median(secs)), version=meta.get("code_version", "?"))
-                if "focused" in t.column_names:
-                    row[metric]["focused"] = np.asarray(t.column("focused").to_pylist(), bool)
-                    row[metric]["all_values"] = value
-                    row[metric]["focus"] = (meta.get("budget") or {}).get("focus")
+                for flag in ("focused", "settled"):
+                    if flag in t.column_names:
+                        row[metric][flag] = np.asarray(t.column(flag).to_pylist(), bool)
+                        row[metric]["all_values"] = value
+                row[metric]["focus"] = (meta.get("budget") or {}).get("focus")
             out.append(row)
     return out
 
@@ -94,25 +95,36 @@ def write_summary(root=None) -> Path:
 
 
 def _focus_lines(rows) -> list[str]:
-    """For datasets that drew a share of their starts in a sub-box (``focus``), the held share among the
-    uniform draws and among the focused ones: the table above mixes the two."""
+    """For datasets that drew a share of their starts in a sub-box (``focus``) or dropped them onto the
+    tool (``settle``), the held share in each kind of draw: the table above mixes them."""
     out = []
     for r in rows:
         for metric in ("mee", "pcc"):
             m = r.get(metric)
-            if not m or "focused" not in m:
+            if not m or "all_values" not in m:
                 continue
-            f, v = m["focused"], m["all_values"]
+            v = m["all_values"]
+            n = len(v)
+            f = m.get("focused", np.zeros(n, bool))
+            st = m.get("settled")
             held = is_held(metric, v) if metric == "mee" else np.isfinite(v)
             box = m.get("focus") or {}
             where = ", ".join(f"{part} {k} in [{lo:.3g}, {hi:.3g}]" for part in ("tool", "object")
                               for k, (lo, hi) in (box.get(part) or {}).items())
             what = "Q_mee > 0.1 mJ" if metric == "mee" else "q_pc = 1"
-            out.append(f"- {r['task']} / {r['tool']} / {metric.upper()}: {f.mean():.0%} of the rows were drawn "
-                       f"in the focus box ({where + ', in m and rad' if where else 'see metadata'}); {what} in {held[~f].mean():.2%} of the "
-                       f"{(~f).sum()} uniform draws and {held[f].mean():.2%} of the {f.sum()} focused ones.")
+            kinds = [("uniform", ~f), ("focused", f)] if "focused" in m else [("drawn", np.ones(n, bool))]
+            if st is not None:
+                kinds = [(f"{k}, {'settled' if s_ else 'as drawn'}", sel & (st if s_ else ~st)) for k, sel in kinds for s_ in (False, True)]
+            shares = "; ".join(f"{held[sel].mean():.2%} of the {sel.sum()} {k}" for k, sel in kinds if sel.any())
+            head = f"{f.mean():.0%} of the rows drawn in the focus box ({where + ', in m and rad' if where else 'see metadata'})" \
+                if "focused" in m else "the rows drawn in the task's bounds"
+            if st is not None:
+                head += f", {st.mean():.0%} settled on the tool"
+            out.append(f"- {r['task']} / {r['tool']} / {metric.upper()}: {head}; {what} in {shares}.")
     if out:
         out = ["", "Some datasets draw a share of their starts in a sub-box of the task's bounds (`configs/labels.yaml`,",
-               "`focus`), where the labels are not constant, so that the network sees enough of them (column",
-               "`focused`). The table above mixes both draws; the uniform draws alone give the task's own shares:", ""] + out
+               "`focus`, column `focused`), or drop them onto the tool in the simulator and label them where they",
+               "come to rest (`settle`, column `settled`: the states the planner's rollouts produce), where the",
+               "labels are not constant, so that the network sees enough of them. The table above mixes the",
+               "draws; the uniform draws taken as drawn give the task's own shares:", ""] + out
     return out
