@@ -32,11 +32,12 @@ pcc:
 sampling:
   max_draws: 20000          # rejection draws per start before giving up on a collision-free one
 
-# Per-task overrides of the `search` keys (and, under `walk`, of the walk keys; under `descent`, of the
-# descent's: `fails` before its step halves (default 1), `sweeps` (1), `split` moves (false)). Under
-# `focus`, a `fraction` of the starts is drawn in sub-ranges of the `tool` variables and `object` offsets;
-# under `settle`, a `fraction` of them is dropped onto the tool in the simulator first (`drop` above where
-# it was drawn, simulated for `duration`; maniskill_tooluse/robustness/settling.py).
+# Per-task overrides of the `search` keys, and `restarts` (independent roadmap searches sharing
+# max_evals, the best answer wins; default 1). Under `walk`, overrides of the walk keys; under
+# `descent`, the descent's: `fails` before its step halves (default 1), `sweeps` (1), `split` moves
+# (false). Under `focus`, a `fraction` of the starts is drawn in sub-ranges of the `tool` variables and
+# `object` offsets; under `settle`, a `fraction` of them is dropped onto the tool in the simulator first
+# (`drop` above where it was drawn, simulated for `duration`; maniskill_tooluse/robustness/settling.py).
 tasks:
   TapePulling: {}
   FishScooping:
@@ -69,6 +70,14 @@ tasks:
     # tool in the simulator and labelled where they settle (column `settled`); of 7 focused drops on the
     # shovel, 7 came out held (23-143 mJ), against ~1 % of the focused starts that were not dropped.
     settle: {fraction: 0.5, drop: 1 cm, duration: 1.5 s}
+    # Settled held fish came out held again with a second generator (12 of 12), but their values
+    # differed by up to 4x: each search stops at a local optimum of its route. On 8 of them, the
+    # scissors' split descent lowered the median value from 83 to 57 / 30 mJ (two generators), and two
+    # independent roadmaps sharing the budget (`restarts`, the lower answer wins; both are checked
+    # paths) to 25 / 24 mJ, for ~2x the time (~9 s per held start). Values still differ between
+    # generators (up to 6x on one start): the held fish labels are loose upper bounds.
+    descent: {fails: 3, sweeps: 3, split: true}
+    restarts: 2
   ScissorsHanging:
     resolution: 2 mm
     # Threaded rings need ~100-190 k evaluations before the first escape (bench/labels.py); the

@@ -39,6 +39,9 @@ SEARCH_KEYS = {
 }
 #: The walks that labels try before the roadmap (``BottleneckSearch._walk``): below the start's energy
 #: (MEE), or never closer to the tool than the start's clearance less the PCC tolerance (PCC).
+#: Optional search keys: absent, their SearchParams default holds and they are absent from the budget a
+#: dataset records (so datasets labelled before they existed still resume).
+SEARCH_OPTIONAL = {"restarts": int}   # independent roadmap searches sharing max_evals; the best answer wins
 WALK_KEYS = {"steps": ("walk_steps", int), "walkers": ("walks", int), "candidates": ("walk_candidates", int),
              "down": ("walk_down", float), "batches": ("walk_batches", int)}   # config key: (SearchParams field, type)
 WALK_OPTIONAL = ("batches",)   # absent: 1 batch (and absent from the budget a dataset records)
@@ -73,6 +76,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     c = load_yaml(path or config_dir() / "labels.yaml")
     s = c.node("search")
     values = {k: s.req(k, kind, min=0) for k, kind in SEARCH_KEYS.items()}
+    values.update({k: s.req(k, kind, min=1) for k, kind in SEARCH_OPTIONAL.items() if k in s})
     time_cap = s.req("time_cap", float, min=0)
     s.done()
     w = c.node("walk")
@@ -98,8 +102,11 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
                 focus_of = _focus_of(node.node("focus"), load_task(canon))
             elif k == "settle":
                 settle_of = _settle_of(node.node("settle"), load_task(canon))
+            elif k in SEARCH_OPTIONAL:
+                search[k] = node.req(k, SEARCH_OPTIONAL[k], min=1)
             elif k not in SEARCH_KEYS:
-                raise node.error(k, f"is not a search key; allowed: {', '.join(SEARCH_KEYS)}, walk, descent, focus, settle")
+                raise node.error(k, f"is not a search key; allowed: {', '.join([*SEARCH_KEYS, *SEARCH_OPTIONAL])}, "
+                                    "walk, descent, focus, settle")
             else:
                 search[k] = node.req(k, SEARCH_KEYS[k], min=0)
         node.done()
