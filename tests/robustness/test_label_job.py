@@ -158,8 +158,10 @@ def test_task_overrides_reach_search_and_walks_and_bad_keys_are_named(tmp_path):
 
     p = tmp_path / "labels.yaml"
     p.write_text(TINY.replace("tasks: {}", "tasks: {FishScooping: {resolution: 4 mm, walk: {batches: 3}, "
-                                           "descent: {fails: 3, split: true}}}"))
+                                           "descent: {fails: 3, split: true}, restarts: 2}}"))
     fish, tape = load_label_config("FishScooping", p), load_label_config("TapePulling", p)
+    assert (fish.search.restarts, tape.search.restarts) == (2, 1)
+    assert fish.raw["restarts"] == 2 and "restarts" not in tape.raw
     assert (fish.search.resolution, fish.search.walk_batches, fish.search.walks) == (0.004, 3, 4)
     assert (fish.search.descent_fails, fish.search.descent_sweeps, fish.search.descent_split) == (3, 1, True)
     assert (tape.search.resolution, tape.search.walk_batches) == (0.005, 1)
@@ -168,7 +170,7 @@ def test_task_overrides_reach_search_and_walks_and_bad_keys_are_named(tmp_path):
     assert "batches" not in tape.raw["walk"] and fish.raw["walk"]["batches"] == 3
     assert "descent" not in tape.raw and fish.raw["descent"] == {"fails": 3, "split": True}
     for bad, word in (("walk: {stride: 2}", "stride"), ("depth: 2", "depth"), ("descent: {tries: 2}", "tries"),
-                      ("descent: {fails: 0}", "fails")):
+                      ("descent: {fails: 0}", "fails"), ("restarts: 0", "restarts")):
         p.write_text(TINY.replace("tasks: {}", "tasks: {FishScooping: {" + bad + "}}"))
         with pytest.raises(ConfigError, match=word):
             load_label_config("FishScooping", p)
