@@ -31,8 +31,10 @@ def search(space, cost, lower, escaped, box, start, seed=0, **kw):
                             np.random.default_rng(seed)).run()
 
 
-#: The path descent as the tape and fish labels use it, and as the scissors' labels do (configs/labels.yaml).
-DESCENTS = {"plain": {}, "split": {"descent_fails": 3, "descent_sweeps": 3, "descent_split": True}}
+#: The path descent as the tape labels use it, as the scissors' labels do, and with two restarts as the fish's
+#: do (configs/labels.yaml).
+DESCENTS = {"plain": {}, "split": {"descent_fails": 3, "descent_sweeps": 3, "descent_split": True},
+            "split, 2 restarts": {"descent_fails": 3, "descent_sweeps": 3, "descent_split": True, "restarts": 2}}
 
 
 @pytest.mark.parametrize("descent", sorted(DESCENTS))
