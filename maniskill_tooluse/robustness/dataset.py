@@ -37,11 +37,11 @@ SEARCH_KEYS = {
     "resolution": float, "k": int, "initial_uniform": int, "initial_local": int, "round_samples": int,
     "patience": int, "min_rounds": int, "tol_rel": float, "max_evals": int, "max_nodes": int,
 }
-#: The walks that labels try before the roadmap (``BottleneckSearch._walk``): below the start's energy
-#: (MEE), or never closer to the tool than the start's clearance less the PCC tolerance (PCC).
 #: Optional search keys: absent, their SearchParams default holds and they are absent from the budget a
 #: dataset records (so datasets labelled before they existed still resume).
 SEARCH_OPTIONAL = {"restarts": int}   # independent roadmap searches sharing max_evals; the best answer wins
+#: The walks that labels try before the roadmap (``BottleneckSearch._walk``): below the start's energy
+#: (MEE), or never closer to the tool than the start's clearance less the PCC tolerance (PCC).
 WALK_KEYS = {"steps": ("walk_steps", int), "walkers": ("walks", int), "candidates": ("walk_candidates", int),
              "down": ("walk_down", float), "batches": ("walk_batches", int)}   # config key: (SearchParams field, type)
 WALK_OPTIONAL = ("batches",)   # absent: 1 batch (and absent from the budget a dataset records)
