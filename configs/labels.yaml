@@ -67,8 +67,9 @@ tasks:
       object: {x: [-7 cm, 4 cm]}
     # The planner asks about fish that have come to rest on the blade (its rollouts), but a uniform
     # 15-D start almost never lies where a fish would rest. Half of the starts are dropped 1 cm onto the
-    # tool in the simulator and labelled where they settle (column `settled`); of 7 focused drops on the
-    # shovel, 7 came out held (23-143 mJ), against ~1 % of the focused starts that were not dropped.
+    # tool in the simulator and labelled where they settle (column `settled`). In the shipped shovel set
+    # 94 % of the focused settled starts and 31 % of the uniform settled ones are held, against 0-0.2 %
+    # of the starts that were not dropped (data/labels/README.md).
     settle: {fraction: 0.5, drop: 1 cm, duration: 1.5 s}
     # Settled held fish came out held again with a second generator (12 of 12), but their values
     # differed by up to 4x: each search stops at a local optimum of its route. On 8 of them, the
