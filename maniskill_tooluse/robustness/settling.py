@@ -3,9 +3,8 @@
 
 A start drawn uniformly in a 15-dimensional C-space (the fish: pose and nine joints) almost never lies
 where the object would come to rest: of 24 000 shovel starts drawn so (half of them in a focus box),
-132 were held. The
-planner, though, asks about the states its rollouts produce, which have settled on the tool. So a share
-of the starts is dropped: the drawn state is raised by ``drop``, released above the tool in the task's
+132 were held. The planner, though, asks about the states its rollouts produce, which have settled on
+the tool. So a share of the starts is dropped: the drawn state is raised by ``drop``, released above the tool in the task's
 direct-control scene (the tool fixed at the row's configuration, no robot) and simulated for
 ``duration``; the state it comes to rest in, raised in steps of 0.5 mm until the labeller's checker
 finds it clear of the tool (PhysX leaves contacts slightly penetrating), is the start. A drop whose
