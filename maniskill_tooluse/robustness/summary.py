@@ -85,7 +85,7 @@ def write_summary(root=None) -> Path:
                 cells += [f"{share:.1%}", _q(pos, unit, fmt), f"{pos.max() / unit:.1f}" if len(pos) else "—"]
             cells.append(f"{m['seconds']:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
-    lines += _focus_lines(rows)
+    lines += _draw_lines(rows)
     root = Path(root) if root is not None else REPO_ROOT / "data" / "labels"
     root.mkdir(parents=True, exist_ok=True)
     path = root / "README.md"
@@ -95,7 +95,7 @@ def write_summary(root=None) -> Path:
     return path
 
 
-def _focus_lines(rows) -> list[str]:
+def _draw_lines(rows) -> list[str]:
     """For datasets that drew a share of their starts in a sub-box (``focus``) or dropped them onto the
     tool (``settle``), the held share in each kind of draw: the table above mixes them."""
     out = []
