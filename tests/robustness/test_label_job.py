@@ -272,3 +272,24 @@ def test_settled_starts_rest_on_the_tool_below_their_draw_whatever_came_before(t
         p.write_text(TINY.replace("tasks: {}", "tasks: {" + task + ": {settle: " + bad + "}}"))
         with pytest.raises(ConfigError, match=word):
             load_label_config(task, p)
+
+
+def test_label_summary_gives_the_held_share_of_each_kind_of_draw(tmp_path):
+    """``tooluse-label --summary`` on a hand-made shovel dataset of 8 rows: one held row among the 2
+    uniform ones as drawn, none among the 2 uniform settled, 2 of 2 focused settled, 0 of 2 focused as
+    drawn, so the line must read 50 % / 0 % / 0 % / 100 % of 2 rows each."""
+    from maniskill_tooluse.robustness.dataset import _save, dataset_path
+    from maniskill_tooluse.robustness.summary import write_summary
+
+    kinds = [(False, False, 0.03), (False, False, 0.0), (False, True, 0.0), (False, True, 0.0),
+             (True, False, 0.0), (True, False, 0.0), (True, True, 0.02), (True, True, 0.05)]
+    rows = {i: {"index": i, "focused": f, "settled": s, "caged": False, "value": v, "seconds": 0.1}
+            for i, (f, s, v) in enumerate(kinds)}
+    _save(dataset_path("FishScooping", "shovel", "mee", tmp_path), rows,
+          {"code_version": "test", "budget": {"focus": {"fraction": 0.5, "tool": {"pitch": [-0.2, -0.1]}, "object": {}}}})
+    text = write_summary(tmp_path).read_text()
+    line = next(x for x in text.splitlines() if x.startswith("- FishScooping / shovel / MEE"))
+    assert "50% of the rows drawn in the focus box (tool pitch in [-0.2, -0.1]" in line and "50% settled" in line
+    for share, kind in (("50.00%", "uniform, as drawn"), ("0.00%", "uniform, settled"),
+                        ("0.00%", "focused, as drawn"), ("100.00%", "focused, settled")):
+        assert f"{share} of the 2 {kind}" in line
