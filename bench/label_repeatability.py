@@ -53,14 +53,12 @@ def _init(task: str, tool: str, metric: str) -> None:
     from maniskill_tooluse.geometry.registry import load_object, load_tool
     from maniskill_tooluse.robustness.dataset import load_label_config
     from maniskill_tooluse.robustness.problem import EscapeProblem
+    from maniskill_tooluse.robustness.settling import settler_for
     from maniskill_tooluse.tasks.spec import load_task
-
-    from maniskill_tooluse.robustness.settling import Settler
 
     spec = load_task(task)
     problem, cfg = EscapeProblem(spec, load_object(spec.object), load_tool(tool)), load_label_config(spec.name)
-    _W.update(problem=problem, cfg=cfg, metric=metric,
-              settler=Settler(problem, cfg.settle) if cfg.settle is not None else None)
+    _W.update(problem=problem, cfg=cfg, metric=metric, settler=settler_for(problem, cfg.settle))
 
 
 def _relabel(args) -> dict:

@@ -45,7 +45,7 @@ from maniskill_tooluse.geometry.registry import load_object, load_tool  # noqa: 
 from maniskill_tooluse.robustness.dataset import draw_start, load_label_config  # noqa: E402
 from maniskill_tooluse.robustness.labels import label_mee, label_pcc  # noqa: E402
 from maniskill_tooluse.robustness.problem import EscapeProblem  # noqa: E402
-from maniskill_tooluse.robustness.settling import Settler  # noqa: E402
+from maniskill_tooluse.robustness.settling import settler_for  # noqa: E402
 from maniskill_tooluse.tasks.spec import load_task  # noqa: E402
 
 TASKS = ("TapePulling", "FishScooping", "ScissorsHanging")
@@ -99,7 +99,7 @@ def main() -> None:
             if tool not in spec.tools:
                 continue
             problem = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
-            settler = Settler(problem, cfg.settle) if cfg.settle is not None else None
+            settler = settler_for(problem, cfg.settle)
             for metric in a.metrics:
                 base = cfg.search
                 long = dataclasses.replace(base, max_evals=int(base.max_evals * a.mult),

@@ -602,7 +602,7 @@ class BottleneckSearch:
                         for h in res.history]
             if best is None or (res.escaped and (not best.escaped or res.bottleneck < best.bottleneck)):
                 best = res
-            if best.escaped and self._settles(best.bottleneck):
+            if best.escaped and self.settles(best.bottleneck):
                 break
             if time.perf_counter() - t0 >= p.time_budget:
                 break
@@ -613,7 +613,9 @@ class BottleneckSearch:
         """The highest escape that settles the answer: the start's cost (plus the field's slack)."""
         return float(self.costs[0]) + self.p.tol_abs + self.field.start_slack
 
-    def _settles(self, bottleneck: float) -> bool:
+    def settles(self, bottleneck: float) -> bool:
+        """Whether an escape this high settles the answer (no escape can be usefully lower: MEE; no
+        partial cage: PCC)."""
         return bottleneck <= self._settle_level()
 
     def _walk(self) -> tuple[list[int], float] | None:
@@ -749,7 +751,7 @@ class BottleneckSearch:
                 break
             if path is not None and rounds >= p.min_rounds and stale >= p.patience:
                 break
-            if path is not None and self._settles(incumbent):
+            if path is not None and self.settles(incumbent):
                 break   # the path never rises above the start (or its slack): that settles the answer
             m = p.round_samples
             if path is not None:

@@ -31,7 +31,7 @@ from ..tasks.spec import load_task
 from .bottleneck import SearchParams
 from .labels import METRICS, label_mee, label_pcc
 from .problem import EscapeProblem
-from .settling import Settle, Settler
+from .settling import Settle, Settler, settler_for
 
 SEARCH_KEYS = {
     "resolution": float, "k": int, "initial_uniform": int, "initial_local": int, "round_samples": int,
@@ -233,8 +233,9 @@ def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: in
 def draw_start(problem: EscapeProblem, cfg: LabelConfig, rng: np.random.Generator, settler: Settler | None = None):
     """(tool values, start, focused, settled) as a dataset row draws them from its generator: the
     start of :func:`sample_start`, then, with the task's ``settle`` set, dropped onto the tool in the
-    simulator for a share of the rows (by ``settler``, made for ``problem`` if not given; one more draw
-    from ``rng``, after the start's)."""
+    simulator for a share of the rows (by ``settler``; one is made for this row if not given, so
+    callers labelling many rows pass :func:`.settling.settler_for`'s; one more draw from ``rng``,
+    after the start's)."""
     tool, start, focused = sample_start(problem, rng, cfg.max_draws, cfg.focus)
     settled = False
     if cfg.settle is not None and rng.random() < cfg.settle.fraction:
@@ -277,8 +278,7 @@ def _init_worker(task: str, tool: str, metric: str, seed: int, label_cfg_path):
     spec = load_task(task)
     problem = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
     cfg = load_label_config(spec.name, label_cfg_path)
-    _WORKER.update(problem=problem, cfg=cfg, metric=metric, seed=seed,
-                   settler=Settler(problem, cfg.settle) if cfg.settle is not None else None)
+    _WORKER.update(problem=problem, cfg=cfg, metric=metric, seed=seed, settler=settler_for(problem, cfg.settle))
 
 
 def _work(index: int) -> dict:

@@ -77,17 +77,21 @@ def label_pcc(problem: EscapeProblem, start: np.ndarray, params: SearchParams, r
               tol: float = 5e-4) -> Label:
     """``tol`` (m): ε_min must be below ε_col by this much to count as partially caged.
 
-    The search settles the label (no partial cage) with any escape whose clearance stays within
-    ``tol`` of ε_col up to its numeric slack ``params.tol_abs``; the test below uses the same level,
-    so an escape that settled the search is never called a partial cage (before, a walk ending a
-    fraction of a micrometre past ``tol`` was: 11 of the slatwall hook's 1000 labels)."""
+    An escape is no partial cage exactly when it settles the search (its clearance stays within
+    ``tol`` of ε_col, up to the search's numeric slack ``params.tol_abs``): the label asks the search,
+    so the two cannot disagree (a separate test without the slack once called walks that ended a
+    fraction of a micrometre past ``tol`` partial cages: 11 of the slatwall hook's 1000 labels)."""
     check_start(problem, start)
     t0 = time.perf_counter()
     eps_col = float(problem.clearance(start[None])[0])
-    r = BottleneckSearch(problem.space, problem.clearance_field(tol), problem.escaped, problem.search_box(), start,
-                         params, rng).run()
-    eps_min = -r.bottleneck if r.escaped else 0.0
-    partial = eps_min < eps_col - tol - params.tol_abs
+    search = BottleneckSearch(problem.space, problem.clearance_field(tol), problem.escaped, problem.search_box(),
+                              start, params, rng)
+    r = search.run()
+    if r.escaped:
+        eps_min, partial = -r.bottleneck, not search.settles(r.bottleneck)
+    else:   # a complete cage: any dilation blocks every escape
+        eps_min = 0.0
+        partial = eps_min < eps_col - tol - params.tol_abs
     return Label(
         caged=bool(partial), value=-eps_min if partial else float("nan"), seconds=time.perf_counter() - t0,
         start_cost=eps_col, bottleneck=eps_min, nodes=r.nodes, edges=r.edges_checked, evals=r.cost_evals,

@@ -4,11 +4,12 @@
 A start drawn uniformly in a 15-dimensional C-space (the fish: pose and nine joints) almost never lies
 where the object would come to rest: of 24 000 shovel starts drawn so (half of them in a focus box),
 132 were held. The planner, though, asks about the states its rollouts produce, which have settled on
-the tool. So a share of the starts is dropped: the drawn state is raised by ``drop``, released above the tool in the task's
-direct-control scene (the tool fixed at the row's configuration, no robot) and simulated for
-``duration``; the state it comes to rest in, raised in steps of 0.5 mm until the labeller's checker
-finds it clear of the tool (PhysX leaves contacts slightly penetrating), is the start. A drop whose
-object falls off into the escaped region, or that stays in collision, keeps the drawn start.
+the tool. So a share of the starts is dropped: the drawn state is raised by ``drop``, released above
+the tool in the task's direct-control scene (the tool fixed at the row's configuration, no robot) and
+simulated for ``duration``; the state it comes to rest in, raised in steps of 0.5 mm until the
+labeller's checker finds it clear of the tool (PhysX leaves contacts slightly penetrating), is the
+start. A drop whose object falls off into the escaped region, or that stays in collision, keeps the
+drawn start.
 
 PhysX keeps contact caches from one simulation to the next, so the scene is rebuilt (a reset with
 ``reconfigure``, ~0.03 s) before every drop: a row stays a pure function of (configs, seed, index)
@@ -34,6 +35,12 @@ class Settle:
     fraction: float
     drop: float
     duration: float
+
+
+def settler_for(problem: EscapeProblem, settle: Settle | None) -> "Settler | None":
+    """A settler for ``problem`` if its task settles its starts (``settle`` set), else None. Make one per
+    process and reuse it: building its scene costs seconds, a drop ~0.3 s."""
+    return Settler(problem, settle) if settle is not None else None
 
 
 class Settler:
