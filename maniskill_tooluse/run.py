@@ -39,7 +39,10 @@ def _log_plan(rec, plan, spec):
             rec.scalar("optimizer/vpsto/mean", float(m), i, timeline="iteration")
     key = plan.keyframe
     rec.event("tool_selected", plan.tool, tool=plan.tool, values={t: b.value for t, b in key.per_tool.items()},
-              feasible={t: b.feasible for t, b in key.per_tool.items()})
+              feasible={t: b.feasible for t, b in key.per_tool.items()},
+              **({"unsettled": {t: b.unsettled_value for t, b in key.per_tool.items()},
+                  "settled": {t: b.settled for t, b in key.per_tool.items()}}
+                 if any(b.settled is not None for b in key.per_tool.values()) else {}))
     rec.event("keyframe", plan.tool, tool=plan.tool, s_tool=list(np.asarray(key.tool_values, float)),
               s_obj=list(np.asarray(key.obj_state, float)), robustness=key.value)
     rec.trajectory("plan/commanded", plan.timed.poses[:, :3, 3])

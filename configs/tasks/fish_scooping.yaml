@@ -70,6 +70,11 @@ planner:
     sigma0: 0.3
     polish: 5
     margin: 1 mm
+    # The fish at the keyframe must be one that has come to rest on the blade: the best 12 keyframes of
+    # each tool (1 % of a variable's range apart) are dropped onto it in the simulator as the labels'
+    # settled starts are (configs/labels.yaml: 1 cm, 1.5 s) and scored again where they rest.
+    # Unsettled, the search put the fish where the network extrapolates (rated 34-52 mJ, labelled 0).
+    settle: {candidates: 12, spacing: 0.01, drop: 1 cm, duration: 1.5 s}
   trajectory:
     start: behind_object   # the blade's leading edge `gap` behind the fish's tail, on the table
     start_offset: {gap: 1 cm, z: 2 mm, pitch: 3 deg}

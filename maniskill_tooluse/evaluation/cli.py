@@ -79,7 +79,8 @@ class _Partial:
     """Finished parts of a study (one method's selection, plan and episodes; the per-tool study), kept
     under ``<out>/<task>/.partial/`` so that an interrupted ``tooluse-eval`` run with the same options
     resumes after its last finished part instead of re-planning. The shipped networks' modification
-    times are part of the key: retrained models invalidate the parts."""
+    times and the contents of the package's code and configs are part of the key: retrained models, a
+    changed planner config or changed code invalidate the parts."""
 
     def __init__(self, out_dir: Path, options: dict):
         import hashlib
@@ -89,7 +90,11 @@ class _Partial:
 
         stamp = sorted((str(p.relative_to(models_dir())), p.stat().st_mtime_ns)
                        for p in (models_dir() / options["task"]).rglob("*.pt"))
-        key = json.dumps([options, stamp], sort_keys=True, default=str)
+        package = Path(__file__).resolve().parents[1]
+        sources = hashlib.sha1()
+        for f in sorted([*package.rglob("*.py"), *(package.parent / "configs").rglob("*.yaml")]):
+            sources.update(str(f.relative_to(package.parent)).encode() + f.read_bytes())
+        key = json.dumps([options, stamp, sources.hexdigest()], sort_keys=True, default=str)
         self.dir = out_dir / ".partial" / hashlib.sha1(key.encode()).hexdigest()[:12]
 
     def get(self, name: str, compute):

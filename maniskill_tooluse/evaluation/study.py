@@ -82,6 +82,7 @@ def tool_selection(task: str, method: str, runs: int, seed: int = 0, *, budget_s
                 "seed": s, "tool": key.tool if key.feasible else None, "value": float(key.value),
                 "per_tool": {t: float(b.value) for t, b in key.per_tool.items()},
                 "feasible": {t: bool(b.feasible) for t, b in key.per_tool.items()},
+                "unsettled": {t: b.unsettled_value for t, b in key.per_tool.items()},
                 "seconds": time.perf_counter() - t0})
     finally:
         if env is not None:

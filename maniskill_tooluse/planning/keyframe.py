@@ -127,6 +127,10 @@ class ToolBest:
     feasible: bool = False
     evaluations: int = 0
     first_feasible: int = -1      # evaluation count at which the tool's first feasible candidate came
+    # Settled keyframes (:mod:`.settled_keyframe`): the best value before settling, and how many of the
+    # candidates tried came to rest as feasible keyframes (None: not settled).
+    unsettled_value: float | None = None
+    settled: int | None = None
 
 
 @dataclass
@@ -152,6 +156,8 @@ class KeyframeOptimizer:
                                            {"popsize": popsize, "bounds": [0.0, 1.0], "seed": int(seed) + 1,
                                             "verbose": -9})
         self.per_tool = {t: ToolBest() for t in space.tools}
+        # every feasible candidate per tool: (score (n,), tool values (n, k), object states (n, d)) chunks
+        self._archive: dict[str, list] = {t: [] for t in space.tools}
         self.history: list[float] = []
         self.evaluations = 0
         self._u = self._x = None
@@ -180,6 +186,9 @@ class KeyframeOptimizer:
             best.evaluations += len(sel)
             if len(sel) == 0:
                 continue
+            ok = sel[feasible[sel]]
+            if len(ok):
+                self._archive[t].append((score[ok].copy(), tv[ok].copy(), obj[ok].copy()))
             j = sel[np.argmin(cost[sel])]
             better = (feasible[j] and (not best.feasible or score[j] > best.value)) or \
                      (not best.feasible and not feasible[j] and -cost[j] > best.value)
@@ -190,6 +199,26 @@ class KeyframeOptimizer:
                     first = sel[feasible[sel]].min()
                     best.first_feasible = self.evaluations - len(u) + int(first)
         return cost
+
+    def candidates(self, tool: str, n: int, spacing: float = 0.02) -> list[tuple[float, np.ndarray, np.ndarray]]:
+        """Up to ``n`` of ``tool``'s feasible candidates, best score first, as (score, tool values, object
+        state); each one's tool configuration at least ``spacing`` (a fraction of each variable's bounds,
+        in the largest variable) from those before it, so that a polish's near-copies of the best do not
+        fill the list."""
+        chunks = self._archive[tool]
+        if not chunks or n <= 0:
+            return []
+        score, tv, obj = (np.concatenate([c[i] for c in chunks]) for i in range(3))
+        k = len(self.space.tool_bounds)
+        span = np.where(self.space.high[:k] > self.space.low[:k], self.space.high[:k] - self.space.low[:k], 1.0)
+        key = (tv - self.space.low[:k]) / span
+        chosen: list[int] = []
+        for i in np.argsort(-score, kind="stable"):
+            if all(np.abs(key[i] - key[j]).max() >= spacing for j in chosen):
+                chosen.append(int(i))
+                if len(chosen) == n:
+                    break
+        return [(float(score[i]), tv[i].copy(), obj[i].copy()) for i in chosen]
 
     def tell(self, costs: np.ndarray) -> None:
         self.es.tell(list(self._x), list(np.asarray(costs, float)))

@@ -59,7 +59,10 @@ class KeyframeObjective:
             (_, first, pose0), rest = fixtures[0], fixtures[1:]
             self.fixtures = (CollisionChecker(obj_body, first, [(b, p) for _, b, p in rest]), pose0)
 
-    def __call__(self, idx: np.ndarray, tool_values: np.ndarray, obj_states: np.ndarray):
+    def __call__(self, idx: np.ndarray, tool_values: np.ndarray, obj_states: np.ndarray,
+                 margin: float | None = None):
+        """``margin`` overrides the clearance asked from the tool (a settled object rests on it: 0)."""
+        margin = self.margin if margin is None else margin
         n = len(idx)
         score = np.zeros(n)
         viol = np.zeros(n)
@@ -74,7 +77,7 @@ class KeyframeObjective:
             tv = tool_values[sel]
             pose = self.spec.tool_space.pose(tv if tv.shape[1] else np.zeros((len(sel), 0)))
             d = self.checkers[i].distance(link_poses[sel], pose)
-            viol[sel] += np.maximum(0.0, self.margin - d)
+            viol[sel] += np.maximum(0.0, margin - d)
             if tool in self.reach:
                 viol[sel] += np.asarray(self.reach[tool](tv, obj_states[sel]), float)
             if self.support:

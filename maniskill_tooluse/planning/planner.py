@@ -19,6 +19,7 @@ from ..robustness.cspace import ObjectCSpace
 from ..tasks.spec import load_task
 from .keyframe import KeyframeOptimizer, KeyframeResult, KeyframeSpace
 from .objective import METHODS, Anchor, KeyframeObjective
+from .settled_keyframe import KeyframeSettle, settle_keyframes
 from .trajectory import TrajectoryOptimizer, TrajectoryPlan, TrajectorySetup
 
 
@@ -33,6 +34,7 @@ class KeyframeConfig:
     anchor_axes: tuple = ()
     anchor_tolerance: np.ndarray | float = 0.0   # per anchored axis (m)
     fixture_margin: float = -5e-4    # clearance (m) kept from table/block/wall; negative = contact allowed
+    settle: KeyframeSettle | None = None   # settled keyframes (see :mod:`.settled_keyframe`)
 
 
 @dataclass
@@ -112,11 +114,19 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, "TrajectoryConfig | Inser
         tol = np.array(anchor.req("tolerance", "vec", length=len(axes), min=0) if isinstance(raw, list)
                        else [anchor.req("tolerance", float, min=0)] * len(axes))
         anchor.done()
+    settle = None
+    st = k.node("settle", optional=True)
+    if st is not None:
+        if k.data.get("object") != "free":
+            raise st.error("candidates", "settled keyframes need `object: free` (a fixed object is not dropped)")
+        settle = KeyframeSettle(candidates=st.req("candidates", int, min=1), spacing=st.opt("spacing", 0.02, float, min=0),
+                                drop=st.req("drop", float, min=0), duration=st.req("duration", float, min=1e-3))
+        st.done()
     kc = KeyframeConfig(object=k.req("object", str, choices=("fixed", "free")), iterations=k.req("iterations", int, min=1),
                         popsize=k.req("popsize", int, min=4), sigma0=k.req("sigma0", float, min=1e-6),
                         polish=k.opt("polish", 0, int, min=0), margin=k.opt("margin", 1e-3, float, min=0),
                         anchor_axes=axes, anchor_tolerance=tol,
-                        fixture_margin=k.opt("fixture_margin", -5e-4, float))
+                        fixture_margin=k.opt("fixture_margin", -5e-4, float), settle=settle)
     k.done()
     t = node.node("trajectory")
     if t.opt("kind", "rollout", str, choices=("rollout", "insertion")) == "insertion":
@@ -260,7 +270,10 @@ class Planner:
                                       self.kc.margin, anchor, contact_tolerance=-self.kc.fixture_margin,
                                       support=fixed is not None)
         opt = KeyframeOptimizer(space, objective, popsize=self.kc.popsize, sigma0=self.kc.sigma0, seed=self.optimizer_seed)
-        return opt.run(self.kc.iterations, progress=self.progress, polish=self.kc.polish)
+        result = opt.run(self.kc.iterations, progress=self.progress, polish=self.kc.polish)
+        if self.kc.settle is not None:
+            result = settle_keyframes(opt, objective, self.kc.settle)
+        return result
 
     def _keyframe_joint_bounds(self):
         js = self.spec.object_space.joint_sample
@@ -354,7 +367,8 @@ class Planner:
             from .insertion import PlanningError
 
             raise PlanningError(f"{self.spec.name}: no feasible keyframe for any of {', '.join(self.tools)} "
-                                "(collision, reach or support constraints); try more iterations or other tools")
+                                "(collision, reach or support constraints, or none came to rest when settled); try more "
+                                "iterations or other tools")
         if key.tool != self.tools[0]:
             env.reset(seed=self.seed, options={"tool": key.tool})
         if isinstance(self.tc, InsertionConfig):

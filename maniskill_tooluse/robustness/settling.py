@@ -63,6 +63,7 @@ class Settler:
         """(start, settled): the state the drawn ``state`` comes to rest in on the tool at
         ``tool_values``, or the drawn state itself (settled False) if the drop failed."""
         pr, space = self.problem, self.problem.space
+        pr.set_tool(tool_values)   # the checker below must see the tool where the scene has it
         env = self._scene()
         env.set_tool_config(tool_values)
         raised = np.array(state, float)

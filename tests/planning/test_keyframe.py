@@ -99,3 +99,24 @@ def test_anchored_keyframe_puts_the_object_within_the_anchor_and_encodes_back():
     x[:len(space.tool_bounds)] = tv[i]
     back = space.encode_anchored(x.copy(), states[i])
     np.testing.assert_allclose(back[[0, 1]], (space.low + u[i, 1:] * (space.high - space.low))[[0, 1]], atol=1e-9)
+
+
+def test_candidates_are_feasible_best_first_and_spaced_apart():
+    """The archive behind settled keyframes: tool b's candidates start at its best configuration (its
+    peak 1.0 at (0.3, -0.4)), fall in score, keep x >= -0.5, and lie at least the spacing apart (a
+    fraction of the bounds' width 2, in the larger coordinate)."""
+    space = KeyframeSpace(FakeSpec, TOOLS, FakeSpace, {t: np.eye(4) for t in TOOLS}, object_state=np.zeros(3))
+    opt = KeyframeOptimizer(space, score, popsize=100, sigma0=0.3, seed=0)
+    r = opt.run(15, polish=5)
+    cands = opt.candidates("b", 6, spacing=0.05)
+    assert len(cands) == 6
+    scores = [c[0] for c in cands]
+    assert scores == sorted(scores, reverse=True)
+    assert scores[0] == pytest.approx(r.per_tool["b"].value)
+    tv = np.stack([c[1] for c in cands])
+    s, viol = score(np.ones(6, int), tv, None)
+    np.testing.assert_allclose(s, scores)                  # each score is its configuration's
+    assert np.all(viol == 0)
+    gaps = np.abs(tv[:, None] - tv[None]).max(axis=2) / 2.0
+    assert gaps[~np.eye(6, dtype=bool)].min() >= 0.05
+    assert opt.candidates("a", 0) == []
