@@ -90,7 +90,11 @@ planner:
     a_max: [1.0, 1.0, 3.0]
     beta: 0.002
     weights: {goal: 1.0, key_tool: 1.0, key_obj: 1.0}
-    rollout_sim_freq: 250 Hz
+    # Rollouts at the execution's 500 Hz. At 250 Hz (half the planning time) the shovel plan through
+    # its settled keyframe reached the goal in its rollouts but dropped the fish when executed at 500 Hz,
+    # and lost it in 68 of 100 one-step-disturbed episodes; planned at 500 Hz it lost none of 50
+    # (end deviation 0.0026 m).
+    rollout_sim_freq: 500 Hz
 
 # Evaluation (paper §VII): at every step a planar (x-y) force of the fish's weight at its centre of mass
 # in a random direction, plus a gravity compensation (upward, at the centre of mass) of 50-75 % of its
