@@ -16,6 +16,7 @@ import numpy as np
 from ..config import ConfigNode
 from ..geometry.registry import load_object, load_tool
 from ..robustness.cspace import ObjectCSpace
+from ..robustness.settling import Settle
 from ..tasks.spec import load_task
 from .keyframe import KeyframeOptimizer, KeyframeResult, KeyframeSpace
 from .objective import METHODS, Anchor, KeyframeObjective
@@ -120,7 +121,7 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, "TrajectoryConfig | Inser
         if k.data.get("object") != "free":
             raise st.error("candidates", "settled keyframes need `object: free` (a fixed object is not dropped)")
         settle = KeyframeSettle(candidates=st.req("candidates", int, min=1), spacing=st.opt("spacing", 0.02, float, min=0),
-                                drop=st.req("drop", float, min=0), duration=st.req("duration", float, min=1e-3))
+                                settle=Settle(1.0, st.req("drop", float, min=0), st.req("duration", float, min=1e-3)))
         st.done()
     kc = KeyframeConfig(object=k.req("object", str, choices=("fixed", "free")), iterations=k.req("iterations", int, min=1),
                         popsize=k.req("popsize", int, min=4), sigma0=k.req("sigma0", float, min=1e-6),

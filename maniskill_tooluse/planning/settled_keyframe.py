@@ -27,20 +27,19 @@ from .keyframe import KeyframeOptimizer, KeyframeResult
 class KeyframeSettle:
     candidates: int      # keyframes tried per tool, best score first
     spacing: float       # fraction of each tool variable's bounds between two of them
-    drop: float          # m
-    duration: float      # s
+    settle: Settle       # the drop (m) and how long it is simulated (s); every candidate is dropped
 
 
 @lru_cache(maxsize=None)
-def _settler(task: str, tool: str, drop: float, duration: float) -> Settler:
-    """One settler per process and (task, tool, drop, duration): its scene takes seconds to build and
-    is rebuilt before every drop anyway, so sharing it keeps drops independent of each other."""
+def _settler(task: str, tool: str, settle: Settle) -> Settler:
+    """One settler per process and (task, tool, settle): its scene takes seconds to build and is
+    rebuilt before every drop anyway, so sharing it keeps drops independent of each other."""
     from ..geometry.registry import load_object, load_tool
     from ..robustness.problem import EscapeProblem
     from ..tasks.spec import load_task
 
     spec = load_task(task)
-    return Settler(EscapeProblem(spec, load_object(spec.object), load_tool(tool)), Settle(1.0, drop, duration))
+    return Settler(EscapeProblem(spec, load_object(spec.object), load_tool(tool)), settle)
 
 
 def settle_keyframes(opt: KeyframeOptimizer, objective, cfg: KeyframeSettle) -> KeyframeResult:
@@ -50,7 +49,7 @@ def settle_keyframes(opt: KeyframeOptimizer, objective, cfg: KeyframeSettle) -> 
     for i, tool in enumerate(opt.space.tools):
         best = opt.per_tool[tool]
         best.unsettled_value = best.value if best.feasible else None
-        settler = _settler(task, tool, cfg.drop, cfg.duration)
+        settler = _settler(task, tool, cfg.settle)
         rested = []
         for _, tv, state in opt.candidates(tool, cfg.candidates, cfg.spacing):
             rest, ok = settler.drop(tv, state)
