@@ -51,6 +51,8 @@ class KeyframeSpace:
         self.dim = 1 + len(self.bounds)
         self.low = np.array([b.low for b in self.bounds])
         self.high = np.array([b.high for b in self.bounds])
+        # each variable's range, 1 where it has none (a pinned variable normalizes to 0)
+        self.span = np.where(self.high > self.low, self.high - self.low, 1.0)
         # Anchored tool variables (see :meth:`_anchored`): tool-variable index -> (world axis, centre, tol).
         self.anchored: dict[int, tuple[int, float, float]] = {}
         if anchor is not None and self.object_state is None:
@@ -210,8 +212,7 @@ class KeyframeOptimizer:
             return []
         score, tv, obj = (np.concatenate([c[i] for c in chunks]) for i in range(3))
         k = len(self.space.tool_bounds)
-        span = np.where(self.space.high[:k] > self.space.low[:k], self.space.high[:k] - self.space.low[:k], 1.0)
-        key = (tv - self.space.low[:k]) / span
+        key = (tv - self.space.low[:k]) / self.space.span[:k]
         chosen: list[int] = []
         for i in np.argsort(-score, kind="stable"):
             if all(np.abs(key[i] - key[j]).max() >= spacing for j in chosen):
@@ -272,8 +273,7 @@ class KeyframeOptimizer:
                 parts.append(self.space.space.joints(r.obj_state[None])[0])
             x = np.concatenate([np.atleast_1d(np.asarray(p, float)).reshape(-1) for p in parts])
             x = self.space.encode_anchored(x, r.obj_state)
-        span = np.where(self.space.high > self.space.low, self.space.high - self.space.low, 1.0)
-        x0 = np.clip((x - self.space.low) / span, 0.0, 1.0)
+        x0 = np.clip((x - self.space.low) / self.space.span, 0.0, 1.0)
         self.es = cma.CMAEvolutionStrategy(x0, sigma, {"popsize": self.es.popsize, "bounds": [0.0, 1.0],
                                                        "seed": int(self.es.opts["seed"]) + 7, "verbose": -9})
         self._polish_u0 = u0

@@ -115,15 +115,16 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, "TrajectoryConfig | Inser
         tol = np.array(anchor.req("tolerance", "vec", length=len(axes), min=0) if isinstance(raw, list)
                        else [anchor.req("tolerance", float, min=0)] * len(axes))
         anchor.done()
+    obj = k.req("object", str, choices=("fixed", "free"))
     settle = None
     st = k.node("settle", optional=True)
     if st is not None:
-        if k.data.get("object") != "free":
+        if obj != "free":
             raise st.error("candidates", "settled keyframes need `object: free` (a fixed object is not dropped)")
         settle = KeyframeSettle(candidates=st.req("candidates", int, min=1), spacing=st.opt("spacing", 0.02, float, min=0),
                                 settle=Settle(1.0, st.req("drop", float, min=0), st.req("duration", float, min=1e-3)))
         st.done()
-    kc = KeyframeConfig(object=k.req("object", str, choices=("fixed", "free")), iterations=k.req("iterations", int, min=1),
+    kc = KeyframeConfig(object=obj, iterations=k.req("iterations", int, min=1),
                         popsize=k.req("popsize", int, min=4), sigma0=k.req("sigma0", float, min=1e-6),
                         polish=k.opt("polish", 0, int, min=0), margin=k.opt("margin", 1e-3, float, min=0),
                         anchor_axes=axes, anchor_tolerance=tol,

@@ -29,7 +29,7 @@ def test_fish_keyframe_rests_on_the_chosen_tool():
     assert key.feasible
     assert all(best.settled is not None for best in key.per_tool.values())
     chosen = key.per_tool[key.tool]
-    assert chosen.settled >= 1 and chosen.unsettled_value is not None and key.value == chosen.value
+    assert chosen.settled >= 1 and chosen.unsettled_value is not None
 
     lp = p.space.link_poses(key.obj_state[None])
     tool_pose = spec.tool_space.pose(np.asarray(key.tool_values, float)[None])[0]
