@@ -36,20 +36,29 @@ def _provenance(info: dict, task: str, tool: str, metric: str) -> str:
     return text
 
 
-def _held_mae(task: str, tool: str, info: dict, root: Path) -> str:
-    """MAE (and its count) over the MEE test rows whose label is held (Q_mee > 0.1 mJ): most starts
-    are not held at all, so the all-rows MAE can be small while these, the rows that steer the
-    planner, are missed. Recomputed from the shipped dataset and the network's own split."""
-    from .query import RobustnessModel
+def _test_split(task: str, tool: str, metric: str, info: dict):
+    """(features, caged, value, train rows, test rows) of a network's own split of the shipped
+    dataset, or None when the dataset is not the one the network was trained on."""
     from .train import load_arrays, split_indices
 
-    path = dataset_path(task, tool, "mee")
-    d = info.get("dataset", {})
-    if not path.exists() or read_metadata(path).get("rows") != d.get("rows"):
-        return "—"
-    _, x, _, value, _ = load_arrays(task, tool, "mee")
+    path = dataset_path(task, tool, metric)
+    if not path.exists() or read_metadata(path).get("rows") != info.get("dataset", {}).get("rows"):
+        return None
+    _, x, caged, value, _ = load_arrays(task, tool, metric)
     cfg = info.get("train_config", {})
-    _, _, test = split_indices(len(x), cfg.get("split", (0.8, 0.1, 0.1)), cfg.get("seed", 0))
+    train, _, test = split_indices(len(x), cfg.get("split", (0.8, 0.1, 0.1)), cfg.get("seed", 0))
+    return x, caged, value, train, test
+
+
+def _held_mae(task: str, tool: str, info: dict, root: Path, split) -> str:
+    """MAE (and its count) over the MEE test rows whose label is held (Q_mee > 0.1 mJ): most starts
+    are not held at all, so the all-rows MAE can be small while these, the rows that steer the
+    planner, are missed."""
+    from .query import RobustnessModel
+
+    if split is None:
+        return "—"
+    x, _, value, _, test = split
     held = test[is_held("mee", value[test])]
     if not len(held):
         return "— (0 rows)"
@@ -58,6 +67,20 @@ def _held_mae(task: str, tool: str, info: dict, root: Path) -> str:
     unit, uname = UNITS["mee"]
     return (f"{np.abs(v - value[held]).mean() / unit:.2f} {uname} ({len(held)} rows, labels "
             f"{np.median(value[held]) / unit:.1f} {uname} median)")
+
+
+def _constant_mae(metric: str, split) -> float:
+    """Test MAE of the trivial predictor that answers the training labels' median everywhere. The
+    value labels are skewed (mostly 0, a tail of held starts), so this beats predicting the mean,
+    and MAE/std can look small for a network that has learned nothing: the network must beat this."""
+    from .train import value_mask
+
+    if split is None:
+        return float("nan")
+    _, caged, value, train, test = split
+    tr = value[train][value_mask(metric, caged[train], value[train])]
+    te = value[test][value_mask(metric, caged[test], value[test])]
+    return float(np.abs(te - np.median(tr)).mean()) if len(tr) and len(te) else float("nan")
 
 
 def write_report(root=None) -> Path:
@@ -77,10 +100,13 @@ def write_report(root=None) -> Path:
         "predicting the mean). `trained on` gives the labels a network learned from (rows, and the code",
         "version that produced them); a network trained on other labels than the shipped dataset says so.",
         "`held MAE` (MEE) is the MAE over the test rows whose label says held (Q_mee > 0.1 mJ): in most",
-        "pairs few starts are held, and these are the rows that steer the planner.",
+        "pairs few starts are held, and these are the rows that steer the planner. `constant MAE` is the",
+        "test MAE of answering the training labels' median everywhere; the labels are skewed (mostly 0),",
+        "so that constant reaches a small MAE/std too, and `MAE/const.` < 1 is what says a network has",
+        "learned where the value lies.",
         "",
-        "| task | tool | metric | test rows | status acc. | caged frac. | value rows | value MAE | label std | MAE/std | held MAE | trained on |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| task | tool | metric | test rows | status acc. | caged frac. | value rows | value MAE | label std | MAE/std | constant MAE | MAE/const. | held MAE | trained on |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     figures = []
     for task in task_names():
@@ -95,12 +121,16 @@ def write_report(root=None) -> Path:
                 unit, uname = UNITS[metric]
                 std, mae = s["value_std"], s["value_mae"]
                 ratio = f"{mae / std:.2f}" if np.isfinite(std) and std > 1e-9 else "— (constant labels)"
+                split = _test_split(task, tool, metric, info)
+                const = _constant_mae(metric, split)
+                const_s = f"{const / unit:.2f} {uname}" if np.isfinite(const) else "—"
+                vs_const = f"{mae / const:.2f}" if np.isfinite(const) and np.isfinite(mae) and const > 1e-9 else "—"
                 mae_s = f"{mae / unit:.2f} {uname}" if np.isfinite(mae) else "— (no values)"
                 std_s = f"{std / unit:.2f} {uname}" if np.isfinite(std) else "—"
                 lines.append(
                     f"| {task} | {tool} | {metric.upper()} | {s['n']} | {s['status_accuracy']:.3f} | {s['caged_fraction']:.2f} | "
-                    f"{s['value_n']} | {mae_s} | {std_s} | {ratio} | "
-                    f"{_held_mae(task, tool, info, root) if metric == 'mee' else '—'} | {_provenance(info, task, tool, metric)} |")
+                    f"{s['value_n']} | {mae_s} | {std_s} | {ratio} | {const_s} | {vs_const} | "
+                    f"{_held_mae(task, tool, info, root, split) if metric == 'mee' else '—'} | {_provenance(info, task, tool, metric)} |")
                 errs[(tool, metric)] = np.asarray(s["abs_errors"]) / unit
         for metric in ("mee", "pcc"):
             data = [(tool, e) for (tool, m), e in errs.items() if m == metric and len(e) > 1]
