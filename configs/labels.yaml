@@ -83,10 +83,17 @@ tasks:
     resolution: 2 mm
     # Threaded rings need ~100-190 k evaluations before the first escape (bench/labels.py); the
     # default 150 k would label some of them caged. Easy starts stop early by patience either way.
-    max_evals: 300000
+    max_evals: 600000         # two roadmaps (restarts, below) of 300 k each
+    max_nodes: 60000
     # The roadmap's best path over a threaded ring is far from the cheapest escape; the descent that
     # lowers it needs moves that only translate or only turn (a mixed move in contact collides), and
     # more than one failure before it shrinks its step. Relabelled so, the held starts' Q_mee fell to
     # a median 0.63x (treble), 0.39x (coat) and 0.47x (slatwall) of the earlier labels, lower on
     # >= 99.3 % of them, for ~50 k more evaluations per held start (tooluse-label, 1000 rows per hook).
     descent: {fails: 3, sweeps: 3, split: true}
+    # After the descent a third of the held labels were still 30-100 % too high: 12 held coat-hook
+    # rows relabelled with two independent roadmaps (each with the single search's budget, the lower
+    # answer wins) came out lower on 4 (4.8 -> 2.9, 12.5 -> 8.9, 18.6 -> 6.8 and 8.6 -> 0 mJ, a false
+    # hold) and higher on none; the first roadmap reproduces the single search's label exactly.
+    # ~2.4x the time per held start (9.2 s against 3.9 s); starts that escape stop at the first.
+    restarts: 2
