@@ -18,6 +18,12 @@ divided by the standard deviation of the shipped labels:
   the correlation of Q1 and Q2 over the rows both call held: whether the labels that carry the
   information the planner needs repeat.
 
+With ``--generators K`` each row is relabelled by K independent generators (``[seed, index, g]``, g =
+1..K; the columns above use g = 1) and two more columns are printed over the rows the shipped labels
+call held (``--held-only`` relabels only those): ``Q1/best``, the median ratio of the shipped label to
+the lowest of all K + 1 (every label is an upper bound, so the lowest is the best estimate), and
+``false``, the share of them for which some generator found an escape that is not held at all.
+
 With ``--metric pcc`` the same is done for the partial caging clearances: the value is -ε_min, defined
 only where a label is partially caged, so the MAE columns cover the rows both searches call partially
 caged.
@@ -28,6 +34,7 @@ to continue; ``--fresh`` to start over).
 
     python bench/label_repeatability.py                      # the six pairs with escape energies
     python bench/label_repeatability.py --pairs FishScooping/shovel --rows 40 --workers 2
+    python bench/label_repeatability.py --pairs FishScooping/shovel --held-only --rows 6 --generators 3
     python bench/label_repeatability.py --metric pcc --pairs ScissorsHanging/coat_hook ScissorsHanging/slatwall_hook
 """
 from __future__ import annotations
@@ -65,17 +72,17 @@ def _relabel(args) -> dict:
     from maniskill_tooluse.robustness.dataset import draw_start
     from maniskill_tooluse.robustness.labels import label_mee, label_pcc
 
-    seed, index, stored = args
+    seed, index, stored, gen = args
     pr, cfg = _W["problem"], _W["cfg"]
     tool, start, _, _ = draw_start(pr, cfg, np.random.default_rng([seed, index]), _W["settler"])
     if not np.allclose(np.concatenate([tool, start]), stored, atol=1e-12):
         raise RuntimeError(f"row {index}: the redrawn start differs from the stored one (a changed config?)")
-    rng = np.random.default_rng([seed, index, 1])
+    rng = np.random.default_rng([seed, index, gen])
     if _W["metric"] == "pcc":
         lab = label_pcc(pr, start, cfg.search, rng, cfg.pcc_tol)
     else:
         lab = label_mee(pr, start, cfg.search, rng)
-    return {"index": index, "value": lab.value, "caged": lab.caged, "seconds": lab.seconds}
+    return {"index": index, "generator": gen, "value": lab.value, "caged": lab.caged, "seconds": lab.seconds}
 
 
 def _mean(a) -> float:
@@ -83,7 +90,8 @@ def _mean(a) -> float:
     return float(np.mean(a)) if len(a) else float("nan")
 
 
-def run_pair(pair: str, metric: str, rows: int | None, workers: int, fresh: bool) -> dict:
+def run_pair(pair: str, metric: str, rows: int | None, workers: int, fresh: bool, generators: int = 1,
+             held_only: bool = False) -> dict:
     from tqdm import tqdm
 
     from maniskill_tooluse.metric.query import RobustnessModel
@@ -97,25 +105,29 @@ def run_pair(pair: str, metric: str, rows: int | None, workers: int, fresh: bool
     cols = table.to_pydict()
     idx = np.asarray(cols["index"])
     _, _, test = split_indices(len(x), load_train_config().split, load_train_config().seed)
+    if held_only:
+        test = test[is_held(metric, value[test])]
     test = test[:rows] if rows else test
     stored = np.stack([cols[c] for c in fm.tool_cols + fm.obj_cols], 1)
     cache = CACHE / (f"{task}_{tool}.jsonl" if metric == "mee" else f"{task}_{tool}_{metric}.jsonl")
     cache.parent.mkdir(parents=True, exist_ok=True)
     if fresh and cache.exists():
         cache.unlink()
-    done = {}
+    done = {}   # (index, generator) -> relabel; records cached before generators existed are generator 1
     if cache.exists():
         for line in cache.read_text().splitlines():
             r = json.loads(line)
-            done[r["index"]] = r
-    todo = [(int(meta["seed"]), int(idx[i]), stored[i]) for i in test if int(idx[i]) not in done]
+            done[r["index"], r.get("generator", 1)] = r
+    todo = [(int(meta["seed"]), int(idx[i]), stored[i], g) for g in range(1, generators + 1) for i in test
+            if (int(idx[i]), g) not in done]
     with open(cache, "a") as f, ProcessPoolExecutor(workers, initializer=_init, initargs=(task, tool, metric)) as ex:
         for r in tqdm(ex.map(_relabel, todo), total=len(todo), desc=pair, unit="label"):
             f.write(json.dumps(r) + "\n")
             f.flush()
-            done[r["index"]] = r
+            done[r["index"], r["generator"]] = r
     q1 = value[test]
-    q2 = np.array([done[int(idx[i])]["value"] for i in test])
+    qg = np.array([[done[int(idx[i]), g]["value"] for i in test] for g in range(1, generators + 1)])
+    q2 = qg[0]
     model = RobustnessModel.for_pair(task, tool, metric)
     tv, ov = stored[test, : len(fm.tool_cols)], stored[test, len(fm.tool_cols):]
     pred = model(tv, ov).value
@@ -132,8 +144,25 @@ def run_pair(pair: str, metric: str, rows: int | None, workers: int, fresh: bool
         "caged_agree": float((np.isinf(q1) == np.isinf(q2)).mean()) if metric == "mee" else float((h1 == h2).mean()),
         "held": int(h1.sum()), "held_kept": float(hb.sum() / h1.sum()) if h1.any() else float("nan"),
         "held_corr": float(np.corrcoef(q1[hb], q2[hb])[0, 1]) if hb.sum() > 2 else float("nan"),
-        "seconds": float(np.median([done[int(idx[i])]["seconds"] for i in test])),
+        "seconds": float(np.median([done[int(idx[i]), 1]["seconds"] for i in test])),
+        **_best_of(metric, q1, qg, h1),
     }
+
+
+def _best_of(metric: str, q1: np.ndarray, qg: np.ndarray, held: np.ndarray) -> dict:
+    """Over the rows the shipped labels call held, with every generator's relabel: the median ratio of
+    the shipped label to the lowest label of all (MEE; NaN-free rows only), and the share for which a
+    relabel is not held at all."""
+    from maniskill_tooluse.robustness.labels import is_held
+
+    if qg.shape[0] < 2 or not held.any():
+        return {}
+    allq = np.vstack([q1[None], qg])[:, held]
+    best = np.min(np.where(np.isfinite(allq), allq, np.inf), axis=0)
+    ratio = q1[held] / np.maximum(best, 1e-12) if metric == "mee" else np.full(int(held.sum()), np.nan)
+    unheld = ~is_held(metric, qg[:, held]).all(axis=0)
+    return {"best_ratio": float(np.median(ratio[~unheld])) if (~unheld).any() else float("nan"),
+            "false_holds": float(unheld.mean()), "generators": int(qg.shape[0])}
 
 
 def main() -> None:
@@ -144,12 +173,16 @@ def main() -> None:
     ap.add_argument("--rows", type=int, default=None, help="first N rows of each test split (default: all)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--fresh", action="store_true", help="ignore cached relabels")
+    ap.add_argument("--generators", type=int, default=1, help="independent relabels per row (default 1)")
+    ap.add_argument("--held-only", action="store_true", help="only the test rows whose shipped label is held")
     a = ap.parse_args()
     from maniskill_tooluse.evaluation.report import machine_line
 
     print(f"# machine: {machine_line()}")
     pairs = a.pairs or (list(PAIRS) if a.metric == "mee" else [p for p in PAIRS if p.startswith("ScissorsHanging/")])
-    out = [run_pair(p, a.metric, a.rows, a.workers, a.fresh) for p in pairs]
+    if a.generators < 1:
+        ap.error(f"--generators must be at least 1, got {a.generators}")
+    out = [run_pair(p, a.metric, a.rows, a.workers, a.fresh, a.generators, a.held_only) for p in pairs]
     unit = "mJ" if a.metric == "mee" else "mm"
     print(f"\n{'pair':32s} {'rows':>4s} {'std ' + unit:>7s} {'repeat MAE ' + unit + ' (/std)':>21s} "
           f"{'net MAE ' + unit + ' (/std)':>18s} {'net vs min (/std)':>18s} {'Q1>Q2':>6s} {'Q2>Q1':>6s} "
@@ -160,6 +193,11 @@ def main() -> None:
               f"{1e3 * r['net']:10.2f} ({r['net'] / s:4.2f}) {1e3 * r['net_min']:10.2f} ({r['net_min'] / s:4.2f}) "
               f"{r['q1_higher']:6.2f} {r['q2_higher']:6.2f} {r['caged_agree']:12.2f} {r['held']:5d} "
               f"{r['held_kept']:5.2f} {r['held_corr']:5.2f} {r['seconds']:7.2f}")
+    for r in out:
+        if "generators" in r:
+            print(f"{r['pair']}: over its {r['held']} held rows and {r['generators']} generators, the shipped label is a "
+                  f"median {r['best_ratio']:.2f}x the lowest (rows held in every relabel); {100 * r['false_holds']:.0f} % "
+                  "have an escape that is not held (false holds)")
 
 
 if __name__ == "__main__":
