@@ -77,6 +77,13 @@ tasks:
     # independent roadmaps sharing the budget (`restarts`, the lower answer wins; both are checked
     # paths) to 25 / 24 mJ, for ~2x the time (~9 s per held start). Values still differ between
     # generators (up to 6x on one start): the held fish labels are loose upper bounds.
+    # Measured 2026-12-16 on 6 held shovel test rows, each relabelled 5 more times (3 generators with
+    # this budget, 2 with 4x its evaluations and restarts: 8, 30-70 s per label): the shipped labels
+    # are 1.4-4.5x the lowest escape any run found, 2 of the 6 have an escape that never rises above
+    # the start (false holds: the fish slides back over the rim of the tilted trough at its own
+    # height), and the 4x runs still disagree (14.9 / 54.5, 0 / 45 mJ). Straight rigid escapes added
+    # to the roadmap (lifted 0-45 mm, 16 headings) made the answer repeat exactly but higher: the
+    # search stopped at the best lift (58.9 mJ where a plain run found 38). Not shipped.
     descent: {fails: 3, sweeps: 3, split: true}
     restarts: 2
   ScissorsHanging:
