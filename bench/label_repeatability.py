@@ -19,10 +19,11 @@ divided by the standard deviation of the shipped labels:
   information the planner needs repeat.
 
 With ``--generators K`` each row is relabelled by K independent generators (``[seed, index, g]``, g =
-1..K; the columns above use g = 1) and two more columns are printed over the rows the shipped labels
-call held (``--held-only`` relabels only those): ``Q1/best``, the median ratio of the shipped label to
-the lowest of all K + 1 (every label is an upper bound, so the lowest is the best estimate), and
-``false``, the share of them for which some generator found an escape that is not held at all.
+1..K; the table above uses g = 1) and a line per pair follows it, over the rows the shipped labels call
+held (``--held-only`` relabels only those): the median ratio of the shipped label to the lowest of all
+K + 1 labels (every label is an upper bound, so the lowest is the best estimate; over the rows every
+relabel calls held), and the share of them for which some generator found an escape that is not held
+at all (false holds).
 
 With ``--metric pcc`` the same is done for the partial caging clearances: the value is -ε_min, defined
 only where a label is partially caged, so the MAE columns cover the rows both searches call partially
@@ -151,8 +152,8 @@ def run_pair(pair: str, metric: str, rows: int | None, workers: int, fresh: bool
 
 def _best_of(metric: str, q1: np.ndarray, qg: np.ndarray, held: np.ndarray) -> dict:
     """Over the rows the shipped labels call held, with every generator's relabel: the median ratio of
-    the shipped label to the lowest label of all (MEE; NaN-free rows only), and the share for which a
-    relabel is not held at all."""
+    the shipped label to the lowest label of all (MEE; over the rows every relabel calls held), and
+    the share for which a relabel is not held at all."""
     from maniskill_tooluse.robustness.labels import is_held
 
     if qg.shape[0] < 2 or not held.any():

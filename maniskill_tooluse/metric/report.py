@@ -50,7 +50,7 @@ def _test_split(task: str, tool: str, metric: str, info: dict):
     return x, caged, value, train, test
 
 
-def _held_mae(task: str, tool: str, info: dict, root: Path, split) -> str:
+def _held_mae(task: str, tool: str, root: Path, split) -> str:
     """MAE (and its count) over the MEE test rows whose label is held (Q_mee > 0.1 mJ): most starts
     are not held at all, so the all-rows MAE can be small while these, the rows that steer the
     planner, are missed."""
@@ -130,7 +130,7 @@ def write_report(root=None) -> Path:
                 lines.append(
                     f"| {task} | {tool} | {metric.upper()} | {s['n']} | {s['status_accuracy']:.3f} | {s['caged_fraction']:.2f} | "
                     f"{s['value_n']} | {mae_s} | {std_s} | {ratio} | {const_s} | {vs_const} | "
-                    f"{_held_mae(task, tool, info, root, split) if metric == 'mee' else '—'} | {_provenance(info, task, tool, metric)} |")
+                    f"{_held_mae(task, tool, root, split) if metric == 'mee' else '—'} | {_provenance(info, task, tool, metric)} |")
                 errs[(tool, metric)] = np.asarray(s["abs_errors"]) / unit
         for metric in ("mee", "pcc"):
             data = [(tool, e) for (tool, m), e in errs.items() if m == metric and len(e) > 1]
