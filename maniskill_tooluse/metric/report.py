@@ -21,28 +21,35 @@ def _load_info(path: Path) -> dict:
     return torch.load(path, map_location="cpu", weights_only=False)["info"]
 
 
-def _provenance(info: dict, task: str, tool: str, metric: str) -> str:
-    """The labels a network was trained on, and whether they are the shipped dataset's (same rows and
-    search budget; a dataset's code version is refreshed by every resumed run, so it is shown, not
-    compared)."""
-    d = info.get("dataset", {})
-    rows, version = d.get("rows", "?"), d.get("code_version", "?")
-    text = f"{rows} rows, {version}"
+def _shipped_meta(task: str, tool: str, metric: str) -> dict | None:
+    """The shipped dataset's metadata, None if there is none."""
     path = dataset_path(task, tool, metric)
-    if path.exists():
-        meta = read_metadata(path)
-        if (meta.get("rows"), meta.get("budget")) != (rows, d.get("budget")):
-            text += f" — **not the shipped labels** ({meta.get('rows', '?')} rows, {meta.get('code_version', '?')})"
+    return read_metadata(path) if path.exists() else None
+
+
+def _trained_on(info: dict, meta: dict | None) -> bool:
+    """Whether a network was trained on the dataset with this metadata: the same rows and search
+    budget (a dataset's code version is refreshed by every resumed run, so it is not compared)."""
+    d = info.get("dataset", {})
+    return meta is not None and (meta.get("rows"), meta.get("budget")) == (d.get("rows"), d.get("budget"))
+
+
+def _provenance(info: dict, meta: dict | None) -> str:
+    """The labels a network was trained on (rows, code version), and whether they are the shipped
+    dataset's."""
+    d = info.get("dataset", {})
+    text = f"{d.get('rows', '?')} rows, {d.get('code_version', '?')}"
+    if meta is not None and not _trained_on(info, meta):
+        text += f" — **not the shipped labels** ({meta.get('rows', '?')} rows, {meta.get('code_version', '?')})"
     return text
 
 
-def _test_split(task: str, tool: str, metric: str, info: dict):
+def _test_split(task: str, tool: str, metric: str, info: dict, meta: dict | None):
     """(features, caged, value, train rows, test rows) of a network's own split of the shipped
-    dataset, or None when the dataset is not the one the network was trained on."""
+    dataset, or None when the network was not trained on it."""
     from .train import load_arrays, split_indices
 
-    path = dataset_path(task, tool, metric)
-    if not path.exists() or read_metadata(path).get("rows") != info.get("dataset", {}).get("rows"):
+    if not _trained_on(info, meta):
         return None
     _, x, caged, value, _ = load_arrays(task, tool, metric)
     cfg = info.get("train_config", {})
@@ -121,7 +128,8 @@ def write_report(root=None) -> Path:
                 unit, uname = UNITS[metric]
                 std, mae = s["value_std"], s["value_mae"]
                 ratio = f"{mae / std:.2f}" if np.isfinite(std) and std > 1e-9 else "— (constant labels)"
-                split = _test_split(task, tool, metric, info)
+                meta = _shipped_meta(task, tool, metric)
+                split = _test_split(task, tool, metric, info, meta)
                 const = _constant_mae(metric, split)
                 const_s = f"{const / unit:.2f} {uname}" if np.isfinite(const) else "—"
                 vs_const = f"{mae / const:.2f}" if np.isfinite(const) and np.isfinite(mae) and const > 1e-9 else "—"
@@ -130,7 +138,7 @@ def write_report(root=None) -> Path:
                 lines.append(
                     f"| {task} | {tool} | {metric.upper()} | {s['n']} | {s['status_accuracy']:.3f} | {s['caged_fraction']:.2f} | "
                     f"{s['value_n']} | {mae_s} | {std_s} | {ratio} | {const_s} | {vs_const} | "
-                    f"{_held_mae(task, tool, root, split) if metric == 'mee' else '—'} | {_provenance(info, task, tool, metric)} |")
+                    f"{_held_mae(task, tool, root, split) if metric == 'mee' else '—'} | {_provenance(info, meta)} |")
                 errs[(tool, metric)] = np.asarray(s["abs_errors"]) / unit
         for metric in ("mee", "pcc"):
             data = [(tool, e) for (tool, m), e in errs.items() if m == metric and len(e) > 1]
