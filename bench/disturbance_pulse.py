@@ -24,6 +24,7 @@ def main():
     args = ap.parse_args()
     from maniskill_tooluse.evaluation.report import machine_info
     from maniskill_tooluse.evaluation.study import MethodRun, evaluate_plan
+    from maniskill_tooluse.execution.sim import PlanCheck
     from maniskill_tooluse.planning.planner import Planner
 
     m = machine_info()
@@ -33,7 +34,9 @@ def main():
     rows = []
     for method in args.methods.split(","):
         t0 = time.perf_counter()
-        plan = Planner(args.task, method, seed=args.seed, workers=args.workers, budget_scale=args.budget_scale).plan()
+        with PlanCheck(args.task, args.seed, "direct") as check:
+            plan = Planner(args.task, method, seed=args.seed, workers=args.workers, budget_scale=args.budget_scale,
+                           check=check).plan()
         print(f"{method}: planned with {plan.tool} in {time.perf_counter() - t0:.0f} s", flush=True)
         # the same mechanism as `tooluse-eval --pulses`: one reference, every reading on the same forces
         run = evaluate_plan(MethodRun(method), plan, episodes=args.episodes, seed=args.seed, pulses=pulses)

@@ -25,11 +25,13 @@ def main():
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
+    from maniskill_tooluse.execution.sim import PlanCheck
     from maniskill_tooluse.planning.planner import Planner
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; budget scale {args.budget_scale}")
     for task in args.tasks.split(","):
-        p = Planner(task, args.method, seed=args.seed, workers=args.workers, budget_scale=args.budget_scale)
+        p = Planner(task, args.method, seed=args.seed, workers=args.workers, budget_scale=args.budget_scale,
+                    check=PlanCheck(task, args.seed, "direct"))
         calls = {"n": 0, "s": 0.0}
         models = p.models()
         if models:
@@ -37,6 +39,7 @@ def main():
         t0 = time.perf_counter()
         plan = p.plan()
         total = time.perf_counter() - t0
+        p.check.close()
         stages = ", ".join(f"{k} {v:.1f} s" for k, v in plan.timings.items())
         print(f"{task:16s} tool {plan.tool:14s} {stages}; whole plan {total / 60:.2f} min "
               f"(target {TARGET_MIN[task]} min: {'met' if total / 60 <= TARGET_MIN[task] else 'missed'}); "

@@ -51,71 +51,6 @@ def _log_plan(rec, plan, spec):
                                                                                      if isinstance(v, (int, float, str))})
 
 
-MAX_RETIME = 8.0
-"""Largest joint-speed excess (× the limits) that a path may have and still be handed to the executor,
-which slows the trajectory down locally until the joints keep their limits (and refuses it otherwise).
-A near-singular stretch of a pull needs 3–6× locally; an IK branch flip needs far more."""
-
-
-def _followable(ex, q, reason, times) -> bool:
-    """Whether joints ``q`` (or None) with the executor's ``reason`` can be executed: moderate joint-speed
-    excesses are retimed by the executor, larger ones (an IK branch jump) are not."""
-    return q is not None and (not reason or reason.startswith("joint speed") and ex.speed_ratio(q, times).max() < MAX_RETIME)
-
-
-def _tool_trajectory(ex, traj):
-    """Robot mode, a held tool placed at the plan's first pose: the plan as it is when the arm can follow
-    it from there; else whichever is slower to exceed the joint-speed limits of that and the best of
-    several IK chains (:meth:`SimExecutor.path_joints`, e.g. an elbow branch that does not jump
-    mid-pull), the arm placed at the chain's first joints when the chain wins."""
-    from .planning.timed_trajectory import TimedTrajectory
-
-    q, why = ex.plan_joints(traj)
-    if not why:
-        return traj
-    q_path, why_path = ex.path_joints(traj)
-    excess = {}
-    if _followable(ex, q, why, traj.times):
-        excess["plan"] = float(ex.speed_ratio(q, traj.times).max())
-    if _followable(ex, q_path, why_path, traj.times):
-        excess["chain"] = float(ex.speed_ratio(q_path, traj.times).max()) if why_path else 0.0
-    if not excess or min(excess, key=excess.get) == "plan":
-        return traj         # the plan as it is (the executor retimes it, or reports why it cannot)
-    ex.place_arm(q_path[0])
-    return TimedTrajectory(traj.times, traj.poses, traj.frame, q_path, list(traj.events))
-
-
-def _suction_trajectory(ex, traj, control):
-    """The executed version of a suction plan: a lead from where the cup is to the plan's first pose,
-    then the plan. In robot mode, when the arm cannot follow the plan from where it stands (it runs into
-    a joint limit mid-path, or its IK branch loses the path), the path's joints come from the best of
-    several IK chains (:meth:`SimExecutor.path_joints`) and the lead becomes a joint-space move onto
-    that branch."""
-    from .planning.timed_trajectory import TimedTrajectory
-
-    def joined(lead_poses, lead_joints=None, path_joints=None):
-        lead_t = np.arange(len(lead_poses)) * ex.dt
-        shift = lead_t[-1]
-        joints = None if lead_joints is None else np.concatenate([lead_joints, path_joints[1:]])
-        return TimedTrajectory(np.concatenate([lead_t, traj.times[1:] + shift]),
-                               np.concatenate([lead_poses, traj.poses[1:]]), traj.frame, joints,
-                               [(t + shift, n) for t, n in traj.events])
-
-    now = ex.read_state()["pose"]
-    lead = TimedTrajectory.through_keyframes(np.stack([now, traj.poses[0]]), [1.5], ex.dt, frame=traj.frame)
-    full = joined(lead.poses)
-    if control != "robot":
-        return full
-    if _followable(ex, *ex.plan_joints(full), full.times):
-        return full
-    q_path, why = ex.path_joints(traj)
-    if not _followable(ex, q_path, why, traj.times):
-        return full         # no better: let the executor report why
-    lead_q, lead_poses = ex.joint_lead(q_path[0])
-    lead_poses[-1] = traj.poses[0]
-    return joined(lead_poses, lead_q, q_path)
-
-
 def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, metric_model=None):
     """Run ``plan`` in the simulator with the recorder attached; returns (result, per-step robustness)."""
     from .execution.sim import SimExecutor
@@ -129,17 +64,11 @@ def execute_in_sim(plan, spec, rec, *, control: str = "robot", seed: int = 0, me
     ex = SimExecutor(spec.name, plan.tool, seed=seed, control=control, retime=True)
     ex.connect()
     env = ex.env
-    traj = plan.timed
-    if traj.frame == "tool":
-        # The arm is placed at the plan's first pose (its approach is not simulated).
-        if not env.set_tool_pose(traj.poses[0]):
-            ex.close()
-            raise RuntimeError(f"the robot cannot reach the plan's first tool pose {traj.poses[0][:3, 3].round(3)}")
-        env.step_physics(1)
-        if control == "robot":
-            traj = _tool_trajectory(ex, traj)
-    else:
-        traj = _suction_trajectory(ex, traj, control)
+    try:
+        traj = ex.prepare(plan.timed)
+    except RuntimeError:
+        ex.close()
+        raise
     rec.body("object", obj_body)
     rec.body("tool", tool_body, env.tool_pose()[None])
     for name, body, pose in env.fixture_bodies():
@@ -226,12 +155,14 @@ def main(argv=None) -> int:
             raise ValueError(f"--budget-scale must be positive, got {args.budget_scale}")
         if args.replans < 0:
             raise ValueError(f"--replans must be 0 or more, got {args.replans}")
+        from .execution.sim import PlanCheck
         from .planning.planner import Planner
         from .recording.recorder import Recorder
 
         t0 = time.perf_counter()
         planner = Planner(spec.name, args.method, tools=tools, seed=args.seed, workers=args.workers,
-                          progress=not args.no_progress, budget_scale=args.budget_scale)
+                          progress=not args.no_progress, budget_scale=args.budget_scale,
+                          check=PlanCheck(spec.name, args.seed, args.control))
         models = planner.models()   # fails early (before planning) if a model file is missing
         with Recorder(run_id=args.run_id, logs_dir=args.logs_dir) as rec:
             rec.event("run_started", task=spec.name, stage="plan", method=args.method, seed=args.seed,
@@ -242,6 +173,7 @@ def main(argv=None) -> int:
                 planner.opt_seed = args.seed * 1000 + attempt if attempt else None
                 with rec.stage("plan"):
                     plan = planner.plan()
+                planner.check.close()       # its scene is not needed during execution
                 _log_plan(rec, plan, spec)
                 with rec.stage("execute"):
                     result, q, escaped_at = execute_in_sim(plan, spec, rec, control=args.control, seed=args.seed,

@@ -95,6 +95,11 @@ planner:
     # and lost it in 68 of 100 one-step-disturbed episodes; planned at 500 Hz it lost none of 50
     # (end deviation 0.0026 m).
     rollout_sim_freq: 500 Hz
+    # Execution check (not in the paper): the lowest-cost candidates (each VP-STO iteration's best) are
+    # executed in cost order as the plan's consumer executes it (tooluse-run: the robot; the evaluation:
+    # direct control in a fresh scene), and the first that succeeds is the plan. Rollouts are robot-less
+    # and reuse their scenes, and a fish barely on the blade can fall either way.
+    check_candidates: 8
 
 # Evaluation (paper §VII): at every step a planar (x-y) force of the fish's weight at its centre of mass
 # in a random direction, plus a gravity compensation (upward, at the centre of mass) of 50-75 % of its

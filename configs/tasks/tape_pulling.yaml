@@ -77,6 +77,11 @@ planner:
     beta: 0.002                    # β' of Eq. 4 (per step and joule of Q̊)
     weights: {goal: 1.0, key_tool: 1.0, key_obj: 1.0}
     rollout_sim_freq: 200 Hz       # physics rate of the planner's rollouts (execution runs at sim_freq)
+    # Execution check (not in the paper): the lowest-cost candidates (each VP-STO iteration's best) are
+    # executed in cost order as the plan's consumer executes it (tooluse-run: the robot; the evaluation:
+    # direct control in a fresh scene), and the first that succeeds is the plan. Rollouts are robot-less
+    # and reuse their scenes, and a fish barely on the blade can fall either way.
+    check_candidates: 8
 
 # Evaluation (paper §VII): at every one of the plan's steps a force of the roll's weight, at one of four
 # points of its outer rim (top, bottom, left, right in the top-down view: +y, -y, -x, +x), pointing

@@ -38,7 +38,7 @@ Determinism: every execution (the reference included) starts in a freshly rebuil
 (``reset(seed=scene_seed)``) restored to the plan's start state with ``set_state_dict``. Restoring the
 state in the *same* scene is not enough: PhysX keeps contact caches, and two undisturbed runs then
 differ by up to ~9 mm (fish) / 0.07 mm (roll); after a rebuild they agree bit for bit (deviation 0.0).
-The object is kept awake in every run (see ``_never_sleep``), so that a run with zero forces is
+The object is kept awake in every run (see ``SimExecutor.keep_object_awake``), so that a run with zero forces is
 bit-identical to the reference too.
 """
 from __future__ import annotations
@@ -188,9 +188,6 @@ class DisturbedEpisodes:
         # the reference first (it is itself the first undisturbed run; later ones are compared with it)
         ref = self.reference() if (episode is not None or self._reference is not None) else None
         t0 = time.perf_counter()
-        ex.reset(seed=self.scene_seed)          # a fresh PhysX scene (see the module docstring)
-        env.set_state_dict(self.start_state)
-        self._never_sleep()
         traj = ex.check_trajectory(self.timed)  # the control-rate samples the executor will follow
         n = len(traj.times)
         schedule = plan_step_schedule(self.timed.times, traj.times)
@@ -203,16 +200,16 @@ class DisturbedEpisodes:
         pulsed = self.protocol.pulse == "physics_step"
         duration = 1.0 / env.sim_freq if pulsed else ex.dt
         rec = recorder
-        if rec is not None:
-            rec.body("object", body)
-            rec.body("tool", self.tool_body, env.tool_pose()[None])
-            for name, fb, pose in env.fixture_bodies():
-                v, f = fb.mesh(pose[None])
-                rec.static_mesh(name, v, f)
-            rec.trajectory("plan/tool", self.timed.poses[:, :3, 3])
-            rec.event("execution_started", control="direct", episode=episode, label=label)
 
         def on_step(k, state):
+            if rec is not None and k == 0:
+                rec.body("object", body)
+                rec.body("tool", self.tool_body, state["tool_pose"][None])
+                for name, fb, pose in env.fixture_bodies():
+                    v, f = fb.mesh(pose[None])
+                    rec.static_mesh(name, v, f)
+                rec.trajectory("plan/tool", self.timed.poses[:, :3, 3])
+                rec.event("execution_started", control="direct", episode=episode, label=label)
             root, joints = state["object_pose"], np.asarray(state["object_joints"])
             lp = body.fk(root, joints[None] if body.dof else None)[0]
             com = body.com(lp[None])[0]
@@ -251,7 +248,8 @@ class DisturbedEpisodes:
                     rec.force("compensation", com, comp, k)
             return None
 
-        result = ex.execute(self.timed, on_step=on_step)
+        # a fresh PhysX scene restored to the plan's start, the object kept awake (see the module docstring)
+        result = ex.run_plan(self.timed, start_state=self.start_state, keep_awake=True, on_step=on_step)
         env.clear_object_forces()
         positions = self.tracked_positions(result.object_poses, result.object_joints)
         if ref is None:
@@ -278,16 +276,6 @@ class DisturbedEpisodes:
                       end_deviation_m=out.end_deviation, mean_deviation_m=out.mean_deviation, escaped=escaped,
                       stopped=result.stopped, reason=result.reason)
         return out
-
-    def _never_sleep(self) -> None:
-        """Keep the object awake (sleep threshold 0) in every run: PhysX puts a body at rest to sleep and
-        any applied force, even 0 N, wakes it, so a resting object would evolve differently (~1e-7 m)
-        with forces than in the reference for reasons other than the forces."""
-        obj = self.env.obj
-        if obj.articulation is not None:
-            obj.articulation.set_sleep_threshold(0.0)
-        else:
-            obj.root.set_sleep_threshold(0.0)
 
     def _apply_at_com(self, link_poses: np.ndarray, force: np.ndarray, duration: float | None = None) -> None:
         """A force through the body's centre of mass with no moment about it: shares ∝ link masses, each

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..execution.sim import PlanCheck
 from ..tasks.spec import load_task
 from .episodes import DisturbedEpisodes, summarize
 
@@ -171,7 +172,9 @@ def run_method(task: str, method: str, *, runs: int, episodes: int, seed: int = 
         return run
     t0 = time.perf_counter()
     try:
-        plan = Planner(task, method, seed=s, workers=workers, budget_scale=budget_scale, progress=progress).plan()
+        with PlanCheck(task, s, "direct") as check:
+            plan = Planner(task, method, seed=s, workers=workers, budget_scale=budget_scale, progress=progress,
+                           check=check).plan()
     except PlanningError as e:
         run.error = str(e)
         return run
@@ -208,8 +211,9 @@ def run_per_tool(task: str, *, episodes: int, seed: int = 0, budget_scale: float
         run = MethodRun(method)
         t0 = time.perf_counter()
         try:
-            plan = Planner(spec.name, method, tools=[tool], seed=seed, workers=workers, budget_scale=budget_scale,
-                           progress=progress, use_reach=False).plan()
+            with PlanCheck(spec.name, seed, "direct") as check:
+                plan = Planner(spec.name, method, tools=[tool], seed=seed, workers=workers, budget_scale=budget_scale,
+                               progress=progress, use_reach=False, check=check).plan()
         except PlanningError as e:
             run.error = str(e)
             out[tool] = run

@@ -33,6 +33,10 @@ from ..tasks.reach import DEFAULT_TOLERANCE, ReachChecker, rotation_angle
 from ..planning.timed_trajectory import TimedTrajectory
 
 CONTROLS = ("robot", "direct")
+MAX_RETIME = 8.0
+"""Largest joint-speed excess (× the limits) that a path may have and still be handed to the executor,
+which slows the trajectory down locally until the joints keep their limits (and refuses it otherwise).
+A near-singular stretch of a pull needs 3–6× locally; an IK branch flip needs far more."""
 PATH_IK_PROX = 1e-6
 """m²/rad²: weight of ‖q − q_previous‖² in the path IK (1 rad of null-space drift costs as much as a
 1 mm pose error), see :meth:`ArmKinematics.ik_batch`."""
@@ -185,6 +189,98 @@ class SimExecutor(Executor):
         with the hand (a start the approach of which is not simulated)."""
         self._require_connected()
         self._env.set_arm_joints(np.asarray(q, dtype=float), self._arm_index)
+
+    # ------------------------------------------------------------------------------------------ #
+    # A plan's start
+    # ------------------------------------------------------------------------------------------ #
+    def prepare(self, traj: TimedTrajectory) -> TimedTrajectory:
+        """Simulator only: put the commanded frame where the plan ``traj`` starts and return the
+        trajectory to execute from there (what ``tooluse-run`` executes).
+
+        Tool-frame plans (Panda tasks): the held tool is teleported to the plan's first pose (the arm's
+        approach is not simulated); in robot mode the trajectory is the plan as it is when the arm can
+        follow it from there, else whichever is slower to exceed the joint-speed limits of that and the
+        best of several IK chains (:meth:`path_joints`, e.g. an elbow branch that does not jump
+        mid-pull), the arm placed at the chain's first joints when the chain wins. Suction plans
+        (ScissorsHanging): a lead from where the cup is to the plan's first pose, then the plan; in robot
+        mode, when the arm cannot follow that from where it stands, the path's joints come from the best
+        IK chain and the lead becomes a joint-space move onto that branch. Raises RuntimeError when the
+        first tool pose is out of the robot's reach."""
+        self._require_connected()
+        if traj.frame == "tool":
+            if not self._env.set_tool_pose(traj.poses[0]):
+                raise RuntimeError(f"the robot cannot reach the plan's first tool pose {traj.poses[0][:3, 3].round(3)}")
+            self._env.step_physics(1)
+            return self._held_tool_trajectory(traj) if self.control == "robot" else traj
+        return self._suction_lead_trajectory(traj)
+
+    def run_plan(self, traj: TimedTrajectory, *, start_state: dict | None = None, keep_awake: bool = False,
+                 on_step: StepCallback | None = None) -> ExecutionResult:
+        """Simulator only: execute a plan in a freshly rebuilt scene (``reset(seed)``; PhysX keeps contact
+        caches in a reused one). With ``start_state`` (a plan's state dict) the scene is restored to it
+        and ``traj`` runs as it is (the evaluation's executions); without, the start comes from
+        :meth:`prepare` (``tooluse-run``'s). ``keep_awake``: the object never sleeps (see
+        :meth:`keep_object_awake`)."""
+        self.reset(seed=self.seed)
+        if start_state is not None:
+            self._env.set_state_dict(start_state)
+        else:
+            traj = self.prepare(traj)
+        if keep_awake:
+            self.keep_object_awake()
+        return self.execute(traj, on_step=on_step)
+
+    def keep_object_awake(self) -> None:
+        """Sleep threshold 0 for the object: PhysX puts a body at rest to sleep and any applied force,
+        even 0 N, wakes it, so a resting object would evolve differently (~1e-7 m) with forces than
+        without for reasons other than the forces."""
+        obj = self._env.obj
+        if obj.articulation is not None:
+            obj.articulation.set_sleep_threshold(0.0)
+        else:
+            obj.root.set_sleep_threshold(0.0)
+
+    def _followable(self, q, reason, times) -> bool:
+        """Whether joints ``q`` (or None) with the executor's ``reason`` can be executed: moderate joint-speed
+        excesses are retimed by the executor, larger ones (an IK branch jump) are not."""
+        return q is not None and (not reason or reason.startswith("joint speed")
+                                  and self.speed_ratio(q, times).max() < MAX_RETIME)
+
+    def _held_tool_trajectory(self, traj: TimedTrajectory) -> TimedTrajectory:
+        q, why = self.plan_joints(traj)
+        if not why:
+            return traj
+        q_path, why_path = self.path_joints(traj)
+        excess = {}
+        if self._followable(q, why, traj.times):
+            excess["plan"] = float(self.speed_ratio(q, traj.times).max())
+        if self._followable(q_path, why_path, traj.times):
+            excess["chain"] = float(self.speed_ratio(q_path, traj.times).max()) if why_path else 0.0
+        if not excess or min(excess, key=excess.get) == "plan":
+            return traj         # the plan as it is (execute retimes it, or reports why it cannot)
+        self.place_arm(q_path[0])
+        return TimedTrajectory(traj.times, traj.poses, traj.frame, q_path, list(traj.events))
+
+    def _suction_lead_trajectory(self, traj: TimedTrajectory) -> TimedTrajectory:
+        def joined(lead_poses, lead_joints=None, path_joints=None):
+            lead_t = np.arange(len(lead_poses)) * self.dt
+            shift = lead_t[-1]
+            joints = None if lead_joints is None else np.concatenate([lead_joints, path_joints[1:]])
+            return TimedTrajectory(np.concatenate([lead_t, traj.times[1:] + shift]),
+                                   np.concatenate([lead_poses, traj.poses[1:]]), traj.frame, joints,
+                                   [(t + shift, n) for t, n in traj.events])
+
+        now = self.read_state()["pose"]
+        lead = TimedTrajectory.through_keyframes(np.stack([now, traj.poses[0]]), [1.5], self.dt, frame=traj.frame)
+        full = joined(lead.poses)
+        if self.control != "robot" or self._followable(*self.plan_joints(full), full.times):
+            return full
+        q_path, why = self.path_joints(traj)
+        if not self._followable(q_path, why, traj.times):
+            return full         # no better: let execute report why
+        lead_q, lead_poses = self.joint_lead(q_path[0])
+        lead_poses[-1] = traj.poses[0]
+        return joined(lead_poses, lead_q, q_path)
 
     def close(self) -> None:
         if self._gym_env is not None:
@@ -506,3 +602,41 @@ class SimExecutor(Executor):
             suction=None if suction[0] is None else np.asarray(suction, dtype=bool),
             object_poses=np.asarray(obj_poses), object_joints=np.asarray(obj_joints), success=success, info=info,
             stopped=stopped, reason=reason)
+
+
+class PlanCheck:
+    """``check(tool, start_state, timed) -> (success, reason)`` for the planner's execution check: the
+    plan executed as its consumer executes it, each time in a freshly rebuilt scene of reset seed
+    ``seed``. ``control="direct"``: as the evaluation does (restored to ``start_state``, the tool driven
+    directly, the object kept awake); ``"robot"``: as ``tooluse-run`` does (the Panda holds the tool from
+    the plan's first pose, :meth:`SimExecutor.prepare`; ``start_state`` unused). Success is the task's
+    verdict after an execution that ran to its end; a first pose out of reach is a failure."""
+
+    def __init__(self, task: str, seed: int = 0, control: str = "direct"):
+        if control not in CONTROLS:
+            raise ValueError(f"control {control!r} unknown; allowed: {', '.join(CONTROLS)}")
+        self.task, self.seed, self.control = task, int(seed), control
+        self._ex: SimExecutor | None = None
+
+    def __call__(self, tool: str, start_state: dict | None, timed: TimedTrajectory) -> tuple[bool, str]:
+        if self._ex is None or self._ex.tool != tool:
+            self.close()
+            self._ex = SimExecutor(self.task, tool, seed=self.seed, control=self.control, retime=True)
+            self._ex.connect()
+        direct = self.control == "direct"
+        try:
+            res = self._ex.run_plan(timed, start_state=start_state if direct else None, keep_awake=direct)
+        except RuntimeError as e:       # the plan's first pose is out of the robot's reach
+            return False, str(e)
+        return bool(res.success) and not res.stopped, res.reason
+
+    def close(self) -> None:
+        if self._ex is not None:
+            self._ex.close()
+        self._ex = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

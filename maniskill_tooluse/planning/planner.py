@@ -5,6 +5,12 @@ The scene is the task's environment reset with ``seed`` (the object's start pose
 method decides the robustness term: ``mee`` (ours), ``pcc`` (partial caging clearance) or ``norob``
 (β = 0 and no robustness in keyframe selection: any feasible keyframe). Budgets come from the task's
 ``planner`` section and may be scaled down for tests.
+
+Rollout-based plans end with an execution check (``check_candidates`` in the task's trajectory section;
+not in the paper): the lowest-cost VP-STO candidates (the best of each iteration) are executed, in cost
+order, the way the plan's consumer executes it (the ``check`` it passes), and the first that succeeds is
+the plan. Rollouts are robot-less and reuse their scenes, so an outcome decided by millimetres (a fish barely
+on the blade) can differ from the execution's.
 """
 from __future__ import annotations
 
@@ -78,6 +84,7 @@ class TrajectoryConfig:
     weights: dict
     rollout_sim_freq: float
     start_offset: dict = field(default_factory=dict)   # behind_object: gap (m), z (m), pitch (rad)
+    check_candidates: int = 0        # executed before one is chosen (see Planner); 0: the best cost, unchecked
 
 
 GOAL_KINDS = ("root_xy", "com")
@@ -156,7 +163,7 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, "TrajectoryConfig | Inser
         iterations=t.req("iterations", int, min=1), steps=t.req("steps", int, min=2), sigma0=t.req("sigma0", float, min=1e-6),
         v_max=np.array(t.req("v_max", "vec", length=n_var, min=1e-6)), a_max=np.array(t.req("a_max", "vec", length=n_var, min=1e-6)),
         beta=t.req("beta", float, min=0), weights=weights, rollout_sim_freq=t.req("rollout_sim_freq", float, min=10),
-        start_offset=offset)
+        start_offset=offset, check_candidates=t.opt("check_candidates", 0, int, min=0))
     t.done()
     node.done()
     return kc, tc
@@ -202,10 +209,13 @@ class Planner:
     def __init__(self, task: str, method: str = "mee", *, tools: list[str] | None = None, seed: int = 0,
                  workers: int = 1, progress: bool = False, budget_scale: float = 1.0, keyframe_scale: float = 1.0,
                  models: dict | None = None,
-                 reach: dict | None = None, use_reach: bool = True):
+                 reach: dict | None = None, use_reach: bool = True, check=None):
         self.spec = load_task(task)
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; allowed: {', '.join(METHODS)}")
+        # ``check(tool, start_state, timed) -> (success, reason)``: executes a rollout-based plan's
+        # candidates before one is chosen (see ``plan``; ``execution.sim.PlanCheck``); None: unchecked.
+        self.check = check
         self.method, self.seed, self.workers, self.progress = method, seed, workers, progress
         # ``seed`` fixes the scene (the object's start pose); ``opt_seed`` the optimizers' randomness. They
         # are the same unless a caller re-plans the same scene with another optimizer seed.
@@ -346,20 +356,43 @@ class Planner:
             q0[i] = values[n]
         return q0
 
-    def trajectory(self, env, key: KeyframeResult) -> tuple[TrajectoryPlan, dict]:
+    def trajectory(self, env, key: KeyframeResult) -> tuple[TrajectoryPlan, dict, list[TrajectoryPlan]]:
+        """VP-STO through the keyframe: (best plan, start state, candidates for the execution check)."""
         from .rollout import Rollouts
 
         setup, start = self.trajectory_setup(env, key)
         model = None if self.method == "norob" else self.models()[key.tool]
         robustness = None if model is None else (lambda tv, st: model(tv, st).unified)
-        # Rollouts run in their own (coarser-physics) scene, started from the planning scene's state.
+        # Rollouts run in their own (robot-less) scene, started from the planning scene's state.
         with Rollouts(self.spec.name, key.tool, self.seed, self.workers, sim_freq=self.tc.rollout_sim_freq) as ro:
             opt = TrajectoryOptimizer(setup, ro, start, self.space, robustness)
-            return opt.run(progress=self.progress), start
+            best = opt.run(progress=self.progress)
+        return best, start, opt.ranked(max(1, self.tc.check_candidates))
 
-    def plan(self) -> Plan:
+    def timed(self, traj: TrajectoryPlan):
+        """The executor's trajectory of a VP-STO plan (tool values clipped to the task's bounds)."""
         from .timed_trajectory import TimedTrajectory
 
+        lo = np.array([v.low for v in self.spec.tool_space.variables])
+        hi = np.array([v.high for v in self.spec.tool_space.variables])
+        return TimedTrajectory.from_tool_values(self.spec, traj.times, np.clip(traj.values, lo, hi))
+
+    def checked(self, tool: str, start: dict, candidates: list[TrajectoryPlan]):
+        """The first of ``candidates`` (lowest cost first) whose execution by ``self.check`` succeeds
+        (executed as the plan's consumer will; see ``execution.sim.PlanCheck``). Rollouts are robot-less
+        and reuse their scenes (PhysX contact caches); for a fish barely on the blade that can decide the
+        outcome, so the chosen plan is one seen to work. Returns (plan, timed trajectory, check info);
+        with none succeeding, the lowest-cost candidate and ``passed`` None."""
+        tried = []
+        for i, cand in enumerate(candidates):
+            timed = self.timed(cand)
+            ok, why = self.check(tool, start, timed)
+            tried.append({"cost": cand.cost, "success": bool(ok), **({"reason": why} if why else {})})
+            if ok:
+                return cand, timed, {"passed": i, "tried": tried}
+        return candidates[0], self.timed(candidates[0]), {"passed": None, "tried": tried}
+
+    def plan(self) -> Plan:
         t0 = time.perf_counter()
         env = self.scene(self.tools[0])
         t1 = time.perf_counter()
@@ -373,17 +406,25 @@ class Planner:
                                 "iterations or other tools")
         if key.tool != self.tools[0]:
             env.reset(seed=self.seed, options={"tool": key.tool})
+        timings = {}
         if isinstance(self.tc, InsertionConfig):
             from .insertion import InsertionPlanner
 
             timed, info = InsertionPlanner(self, self.tc).plan(env, key)
             traj, start = None, None
         else:
-            traj, start = self.trajectory(env, key)
-            lo = np.array([v.low for v in self.spec.tool_space.variables])
-            hi = np.array([v.high for v in self.spec.tool_space.variables])
-            timed = TimedTrajectory.from_tool_values(self.spec, traj.times, np.clip(traj.values, lo, hi))
+            traj, start, candidates = self.trajectory(env, key)
+            check = None
+            t_check = time.perf_counter()
+            if self.check is not None and self.tc.check_candidates and candidates:
+                traj, timed, check = self.checked(key.tool, start, candidates)
+            else:
+                timed = self.timed(traj)
+            timings["check"] = time.perf_counter() - t_check
             info = {"duration": traj.duration, "cost": traj.cost, **traj.terms}
+            if check is not None:
+                info.update(check_tried=len(check["tried"]), check_passed=-1 if check["passed"] is None else check["passed"])
+                info["check"] = check
         t3 = time.perf_counter()
-        return Plan(self.spec.name, self.method, self.seed, key.tool, key, timed, traj, start, info,
-                    {"scene": t1 - t0, "keyframe": t2 - t1, "trajectory": t3 - t2})
+        timings = {"scene": t1 - t0, "keyframe": t2 - t1, "trajectory": t3 - t2 - timings.get("check", 0.0), **timings}
+        return Plan(self.spec.name, self.method, self.seed, key.tool, key, timed, traj, start, info, timings)

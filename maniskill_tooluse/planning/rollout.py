@@ -36,12 +36,13 @@ def play(env, start: dict, values: np.ndarray, dt: np.ndarray, extra: np.ndarray
         roots[i, 0], j0 = env.object_state()
         joints[i, 0] = j0 if dof else 0.0
         driven[i, 0] = env._direct_values(env._driven_target if env._driven_target is not None else env._driven.root_pose())
-        n = max(1, int(round(float(dt[i]) * sim_freq)))
+        ends = np.round(np.arange(1, s + 1) * float(dt[i]) * sim_freq).astype(np.int64)
+        n = np.maximum(np.diff(np.concatenate([[0], ends])), 1)
         env.set_driven_path(values[i], n)
         for t in range(s):
             if extra is not None:
                 env._apply_direct_extra(extra[i, t])
-            env.step_physics(n)
+            env.step_physics(int(n[t]))
             roots[i, t + 1], jt = env.object_state()
             joints[i, t + 1] = jt if dof else 0.0
             driven[i, t + 1] = values[i, t]

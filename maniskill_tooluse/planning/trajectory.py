@@ -81,6 +81,7 @@ class TrajectoryOptimizer:
                         n_eval=setup.steps + 1, pop_size=setup.popsize, sigma0=setup.sigma0, seed=setup.seed,
                         free_end=setup.free_end)
         self.best: TrajectoryPlan | None = None
+        self.candidates: list[TrajectoryPlan] = []   # the best candidate of every iteration
         self.history, self.mean_history = [], []
 
     def evaluate(self, traj: Trajectories):
@@ -135,11 +136,13 @@ class TrajectoryOptimizer:
             cost, terms, r, q_path = self.evaluate(traj)
             self.vp.tell(cost, traj)
             i = int(np.argmin(cost))
-            if self.best is None or cost[i] < self.best.cost:
-                self.best = TrajectoryPlan(
-                    values=traj.q[i].copy(), times=traj.times[i].copy(), duration=float(traj.T[i]),
-                    cost=float(cost[i]), terms={k: float(np.asarray(v)[i]) for k, v in terms.items()},
-                    robustness=q_path[i].copy(), obj_roots=r.obj_roots[i].copy())
+            top = TrajectoryPlan(
+                values=traj.q[i].copy(), times=traj.times[i].copy(), duration=float(traj.T[i]),
+                cost=float(cost[i]), terms={k: float(np.asarray(v)[i]) for k, v in terms.items()},
+                robustness=q_path[i].copy(), obj_roots=r.obj_roots[i].copy())
+            self.candidates.append(top)
+            if self.best is None or top.cost < self.best.cost:
+                self.best = top
             self.history.append(self.best.cost)
             self.mean_history.append(float(np.mean(cost)))
             bar.set_postfix(best=f"{self.best.cost:.4g}")
@@ -149,3 +152,18 @@ class TrajectoryOptimizer:
                 break
         self.best.history, self.best.mean_history = self.history, self.mean_history
         return self.best
+
+    def ranked(self, n: int) -> list[TrajectoryPlan]:
+        """Up to ``n`` distinct candidates, lowest cost first: the best of each iteration (the first is
+        :attr:`best`), each carrying the optimization's history."""
+        out, seen = [], set()
+        for c in sorted(self.candidates, key=lambda c: c.cost):
+            key = (c.cost, c.duration)
+            if key in seen or c.cost >= DIVERGED_COST:
+                continue
+            seen.add(key)
+            c.history, c.mean_history = self.history, self.mean_history
+            out.append(c)
+            if len(out) == n:
+                break
+        return out

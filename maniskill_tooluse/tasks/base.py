@@ -491,11 +491,12 @@ class ToolUseEnv(BaseEnv):
     def _queue_driven_poses(self, poses: np.ndarray, n_substeps: int | None) -> None:
         """Append to the substep plan the linear/slerp interpolation from the current target through
         ``poses`` (S, 4, 4), ``n_substeps`` substeps per pose."""
-        n = self._sim_steps_per_control if n_substeps is None else int(n_substeps)
+        n = self._sim_steps_per_control if n_substeps is None else n_substeps
+        n = np.broadcast_to(np.asarray(n, dtype=np.int64), (len(poses),))
         start = self._driven_target if self._driven_target is not None else self._driven.root_pose()
         ends = np.concatenate([start[None], poses])
         quats = np.stack([matrix_to_quat(t[:3, :3]) for t in ends])
-        s = np.tile(np.arange(1, n + 1) / n, len(poses))
+        s = np.concatenate([np.arange(1, k + 1) / k for k in n])
         a, b = np.repeat(np.arange(len(poses)), n), np.repeat(np.arange(1, len(ends)), n)
         p = ends[a, :3, 3] + s[:, None] * (ends[b, :3, 3] - ends[a, :3, 3])
         q = slerp(quats[a], quats[b], s)

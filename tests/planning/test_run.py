@@ -28,16 +28,18 @@ def test_scissors_run_succeeds_and_its_recording_tells_the_story(tmp_path, capsy
 
 
 # FishScooping runs NoRob here, as the scissors run does, with the wide shovel alone: NoRob takes
-# whichever tool its search finds feasible first, and at a fifth of the trajectory budget a plan may drop
+# whichever tool its search finds feasible first, and at a reduced trajectory budget a plan may drop
 # the fish during the lift (seed 0: the fish slice and, given only the two scoops, the shovel do since
-# keyframes are settled). The full-budget MEE run is in README.md. This test is about the robot holding
-# the tool and following a plan.
-@pytest.mark.parametrize("task,method,tools", [("TapePulling", "mee", ("umbrella",)),
-                                               ("FishScooping", "norob", ("wide_shovel",))])
-def test_tool_task_run_succeeds_with_the_robot_holding_the_tool(task, method, tools, tmp_path, capsys):
+# keyframes are settled). The fish gets 0.3 of the budget: at 0.2 (10 VP-STO iterations of 20
+# candidates) the best plans end with the fish's centre of mass at 6.6 cm, below the 8 cm goal, and none
+# of the 8 checked candidates succeeds with the robot. The full-budget MEE run is in README.md. This test
+# is about the robot holding the tool and following a plan.
+@pytest.mark.parametrize("task,method,tools,budget", [("TapePulling", "mee", ("umbrella",), 0.2),
+                                                      ("FishScooping", "norob", ("wide_shovel",), 0.3)])
+def test_tool_task_run_succeeds_with_the_robot_holding_the_tool(task, method, tools, budget, tmp_path, capsys):
     """The Panda holds the selected tool and follows the plan (reduced budgets); the recording tells it."""
     extra = ["--tools", ",".join(tools)] if task == "FishScooping" else []
-    code = run_main(["--task", task, "--method", method, "--budget-scale", "0.2", "--no-progress", "--workers", "1",
+    code = run_main(["--task", task, "--method", method, "--budget-scale", str(budget), "--no-progress", "--workers", "1",
                      "--logs-dir", str(tmp_path), "--run-id", "run", *extra])
     out = capsys.readouterr().out
     assert code == 0, out
