@@ -61,28 +61,25 @@ def _init(task: str, tool: str, metric: str) -> None:
     from maniskill_tooluse.geometry.registry import load_object, load_tool
     from maniskill_tooluse.robustness.dataset import load_label_config
     from maniskill_tooluse.robustness.problem import EscapeProblem
+    from maniskill_tooluse.robustness.physics_escape import physics_for
     from maniskill_tooluse.robustness.settling import settler_for
     from maniskill_tooluse.tasks.spec import load_task
 
     spec = load_task(task)
     problem, cfg = EscapeProblem(spec, load_object(spec.object), load_tool(tool)), load_label_config(spec.name)
-    _W.update(problem=problem, cfg=cfg, metric=metric, settler=settler_for(problem, cfg.settle))
+    _W.update(problem=problem, cfg=cfg, metric=metric, settler=settler_for(problem, cfg.settle),
+              physics=physics_for(problem, cfg.physics))
 
 
 def _relabel(args) -> dict:
-    from maniskill_tooluse.robustness.dataset import draw_start
-    from maniskill_tooluse.robustness.labels import label_mee, label_pcc
+    from maniskill_tooluse.robustness.dataset import draw_start, label_start
 
     seed, index, stored, gen = args
     pr, cfg = _W["problem"], _W["cfg"]
     tool, start, _, _ = draw_start(pr, cfg, np.random.default_rng([seed, index]), _W["settler"])
     if not np.allclose(np.concatenate([tool, start]), stored, atol=1e-12):
         raise RuntimeError(f"row {index}: the redrawn start differs from the stored one (a changed config?)")
-    rng = np.random.default_rng([seed, index, gen])
-    if _W["metric"] == "pcc":
-        lab = label_pcc(pr, start, cfg.search, rng, cfg.pcc_tol)
-    else:
-        lab = label_mee(pr, start, cfg.search, rng)
+    lab = label_start(pr, cfg, _W["metric"], start, np.random.default_rng([seed, index, gen]), _W["physics"])
     return {"index": index, "generator": gen, "value": lab.value, "caged": lab.caged, "seconds": lab.seconds}
 
 

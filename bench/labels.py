@@ -42,8 +42,9 @@ sys.path.insert(0, str(ROOT))
 
 from maniskill_tooluse.evaluation.report import machine_line  # noqa: E402
 from maniskill_tooluse.geometry.registry import load_object, load_tool  # noqa: E402
-from maniskill_tooluse.robustness.dataset import draw_start, load_label_config  # noqa: E402
-from maniskill_tooluse.robustness.labels import label_mee, label_pcc  # noqa: E402
+from maniskill_tooluse.robustness.dataset import draw_start, label_start, load_label_config  # noqa: E402
+from maniskill_tooluse.robustness.labels import label_mee  # noqa: E402
+from maniskill_tooluse.robustness.physics_escape import physics_for  # noqa: E402
 from maniskill_tooluse.robustness.problem import EscapeProblem  # noqa: E402
 from maniskill_tooluse.robustness.settling import settler_for  # noqa: E402
 from maniskill_tooluse.tasks.spec import load_task  # noqa: E402
@@ -57,14 +58,12 @@ def scalar(metric: str, lab) -> float:
     return lab.value if metric == "mee" else lab.bottleneck
 
 
-def run_one(problem, cfg, metric, seed, i, params, search_seed=None, settler=None):
+def run_one(problem, cfg, metric, seed, i, params, search_seed=None, settler=None, physics=None):
     rng = np.random.default_rng([seed, i])
     _, start, _, _ = draw_start(problem, cfg, rng, settler)
     if search_seed is not None:
         rng = np.random.default_rng([seed, i, search_seed])
-    if metric == "mee":
-        return label_mee(problem, start, params, rng)
-    return label_pcc(problem, start, params, rng, cfg.pcc_tol)
+    return label_start(problem, cfg, metric, start, rng, physics, params)
 
 
 def pct(x, q):
@@ -100,14 +99,15 @@ def main() -> None:
                 continue
             problem = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
             settler = settler_for(problem, cfg.settle)
+            physics = physics_for(problem, cfg.physics)   # used by MEE labels only
             for metric in a.metrics:
                 base = cfg.search
                 long = dataclasses.replace(base, max_evals=int(base.max_evals * a.mult),
                                            max_nodes=int(base.max_nodes * a.mult), time_budget=base.time_budget * a.mult)
                 secs, secs10, err, agree, caged, lower, evals, held_err = [], [], [], [], [], [], [], []
                 for i in range(a.n):
-                    lab = run_one(problem, cfg, metric, a.seed, i, base, settler=settler)
-                    refs = [run_one(problem, cfg, metric, a.seed, i, long, search_seed=1 + k, settler=settler) for k in range(max(a.refs, 1))]
+                    lab = run_one(problem, cfg, metric, a.seed, i, base, settler=settler, physics=physics)
+                    refs = [run_one(problem, cfg, metric, a.seed, i, long, search_seed=1 + k, settler=settler, physics=physics) for k in range(max(a.refs, 1))]
                     ref = min(refs, key=lambda r: scalar(metric, r) if metric == "mee" else -scalar(metric, r))
                     q, q10 = scalar(metric, lab), scalar(metric, ref)
                     secs.append(lab.seconds)
@@ -137,7 +137,7 @@ def main() -> None:
                         p = dataclasses.replace(base, time_budget=a.bitstar_seconds)
                         t0 = time.perf_counter()
                         bl = label_mee(problem, start, p, rng, method="bitstar")
-                        ref = run_one(problem, cfg, "mee", a.seed, i, long, search_seed=1, settler=settler)
+                        ref = run_one(problem, cfg, "mee", a.seed, i, long, search_seed=1, settler=settler, physics=physics)
                         print(f"  bitstar {task} {tool} #{i}: Q_bit={bl.value:.6g} caged={bl.caged} "
                               f"({time.perf_counter() - t0:.1f} s)  Q10={ref.value:.6g} caged={ref.caged}", flush=True)
     print("\n# summary")

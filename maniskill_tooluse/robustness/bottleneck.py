@@ -74,6 +74,19 @@ class CostField:
     start_slack: float = 0.0
 
 
+def edge_max_costs(space, cost: Callable[[np.ndarray], np.ndarray], a: np.ndarray, b: np.ndarray,
+                   resolution: float) -> tuple[np.ndarray, int]:
+    """(max cost along each edge a[i] -> b[i], endpoints included and interior points at most
+    ``resolution`` apart; inf where any is invalid, cost evaluations spent)."""
+    n = np.maximum(np.ceil(space.distance(a, b) / resolution).astype(int), 1)
+    rep = np.repeat(np.arange(len(a)), n + 1)
+    t = np.concatenate([np.arange(m + 1) / m for m in n])
+    c = cost(space.interpolate(a[rep], b[rep], t))
+    out = np.full(len(a), -np.inf)
+    np.maximum.at(out, rep, c)
+    return out, len(rep)
+
+
 @dataclass
 class SearchParams:
     time_budget: float = 1.0          # seconds (a safety cap; use max_evals for reproducible labels)
@@ -430,13 +443,8 @@ class BottleneckSearch:
 
     def _edge_max(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Max cost along edges a[i] -> b[i] (endpoints included)."""
-        n = np.maximum(np.ceil(self.space.distance(a, b) / self.p.resolution).astype(int), 1)
-        rep = np.repeat(np.arange(len(a)), n + 1)
-        t = np.concatenate([np.arange(m + 1) / m for m in n])
-        c = self.field.cost(self.space.interpolate(a[rep], b[rep], t))
-        self.cost_evals += len(rep)
-        out = np.full(len(a), -np.inf)
-        np.maximum.at(out, rep, c)
+        out, evals = edge_max_costs(self.space, self.field.cost, a, b, self.p.resolution)
+        self.cost_evals += evals
         return out
 
     def _descent_candidates(self, centre: np.ndarray, scale: float) -> np.ndarray:

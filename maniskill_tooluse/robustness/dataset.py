@@ -31,6 +31,7 @@ from ..tasks.spec import load_task
 from .bottleneck import SearchParams
 from .labels import METRICS, label_mee, label_pcc
 from .problem import EscapeProblem
+from .physics_escape import PhysicsEscape, PhysicsEscapes, physics_for
 from .settling import Settle, Settler, settler_for
 
 SEARCH_KEYS = {
@@ -69,6 +70,7 @@ class LabelConfig:
     raw: dict
     focus: Focus | None = None
     settle: Settle | None = None
+    physics: PhysicsEscape | None = None
 
 
 def load_label_config(task: str, path: str | os.PathLike | None = None) -> LabelConfig:
@@ -85,14 +87,14 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     dn = c.node("descent", optional=True)
     descent = _keys_of(dn, DESCENT_KEYS, "descent", 1) if dn is not None else {}
     tasks = c.node("tasks")
-    focus = settle = None
+    focus = settle = physics = None
     for name in tasks.keys():
         node = tasks.node(name)
         try:
             canon = load_task(name).name
         except KeyError as e:
             raise tasks.error(name, str(e)) from None
-        search, walks, descents, focus_of, settle_of = {}, {}, {}, None, None
+        search, walks, descents, focus_of, settle_of, physics_of = {}, {}, {}, None, None, None
         for k in node.keys():
             if k == "descent":
                 descents = _keys_of(node.node("descent"), DESCENT_KEYS, "descent", 1)
@@ -102,11 +104,13 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
                 focus_of = _focus_of(node.node("focus"), load_task(canon))
             elif k == "settle":
                 settle_of = _settle_of(node.node("settle"), load_task(canon))
+            elif k == "physics_escape":
+                physics_of = _physics_of(node.node("physics_escape"), load_task(canon))
             elif k in SEARCH_OPTIONAL:
                 search[k] = node.req(k, SEARCH_OPTIONAL[k], min=1)
             elif k not in SEARCH_KEYS:
                 raise node.error(k, f"is not a search key; allowed: {', '.join([*SEARCH_KEYS, *SEARCH_OPTIONAL])}, "
-                                    "walk, descent, focus, settle")
+                                    "walk, descent, focus, settle, physics_escape")
             else:
                 search[k] = node.req(k, SEARCH_KEYS[k], min=0)
         node.done()
@@ -114,7 +118,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
             values.update(search)
             walk.update(walks)
             descent.update(descents)
-            focus, settle = focus_of, settle_of
+            focus, settle, physics = focus_of, settle_of, physics_of
     tasks.done()
     p = c.node("pcc")
     tol = p.req("tol", float, min=0)
@@ -131,9 +135,29 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
                         "object": {k: list(v) for k, v in focus.object.items()}}
     if settle is not None:
         raw["settle"] = {"fraction": settle.fraction, "drop": settle.drop, "duration": settle.duration}
+    if physics is not None:
+        raw["physics_escape"] = {"headings": physics.headings, "accelerations": list(physics.accelerations),
+                                 "duration": physics.duration, "max_lift": physics.max_lift, "lift_step": physics.lift_step}
     params = SearchParams(time_budget=time_cap, **values, **{WALK_KEYS[k][0]: v for k, v in walk.items()},
                           **{DESCENT_KEYS[k][0]: v for k, v in descent.items()})
-    return LabelConfig(params, tol, draws, raw, focus, settle)
+    return LabelConfig(params, tol, draws, raw, focus, settle, physics)
+
+
+def _physics_of(node, spec) -> PhysicsEscape:
+    """A task's ``physics_escape`` node (see :mod:`.physics_escape`): ``headings`` >= 1, ``accelerations``
+    (× g, each > 0), ``duration`` (s, > 0), optional ``max_lift`` and ``lift_step`` (m, > 0)."""
+    headings = node.req("headings", int, min=1)
+    accels = node.req("accelerations", "vec", min=0)
+    duration = node.req("duration", float, min=0)
+    max_lift = node.opt("max_lift", 8e-3, float, min=0)
+    lift_step = node.opt("lift_step", 5e-4, float, min=0)
+    node.done()
+    if not accels or min(accels) <= 0:
+        raise node.error("accelerations", f"needs at least one acceleration, each above 0, got {accels}")
+    for key, v in (("duration", duration), ("lift_step", lift_step)):
+        if v <= 0:
+            raise node.error(key, f"must be above 0, got {v}")
+    return PhysicsEscape(headings, tuple(sorted(float(a) for a in accels)), duration, max_lift, lift_step)
 
 
 def _settle_of(node, spec) -> Settle:
@@ -244,14 +268,24 @@ def draw_start(problem: EscapeProblem, cfg: LabelConfig, rng: np.random.Generato
     return tool, start, focused, settled
 
 
+def label_start(problem: EscapeProblem, cfg: LabelConfig, metric: str, start: np.ndarray, rng: np.random.Generator,
+                physics: PhysicsEscapes | None = None, params: SearchParams | None = None):
+    """The label of ``start`` (the tool where ``problem`` has it) with the task's search (``params``
+    instead when given) and, for MEE, the simulator's escapes when the task configures them (``physics``:
+    :func:`.physics_escape.physics_for`'s; one is made if not given)."""
+    params = params or cfg.search
+    if metric == "mee":
+        if cfg.physics is not None and physics is None:
+            physics = physics_for(problem, cfg.physics)
+        return label_mee(problem, start, params, rng, physics=physics if cfg.physics is not None else None)
+    return label_pcc(problem, start, params, rng, cfg.pcc_tol)
+
+
 def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, index: int,
-              settler: Settler | None = None) -> dict:
+              settler: Settler | None = None, physics: PhysicsEscapes | None = None) -> dict:
     rng = np.random.default_rng([seed, index])
     tool, start, focused, settled = draw_start(problem, cfg, rng, settler)
-    if metric == "mee":
-        lab = label_mee(problem, start, cfg.search, rng)
-    else:
-        lab = label_pcc(problem, start, cfg.search, rng, cfg.pcc_tol)
+    lab = label_start(problem, cfg, metric, start, rng, physics)
     tool_cols, obj_cols = column_names(problem.spec, problem.space)
     row = {"index": index}
     row.update(dict(zip(tool_cols, map(float, tool))))
@@ -278,12 +312,13 @@ def _init_worker(task: str, tool: str, metric: str, seed: int, label_cfg_path):
     spec = load_task(task)
     problem = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
     cfg = load_label_config(spec.name, label_cfg_path)
-    _WORKER.update(problem=problem, cfg=cfg, metric=metric, seed=seed, settler=settler_for(problem, cfg.settle))
+    _WORKER.update(problem=problem, cfg=cfg, metric=metric, seed=seed, settler=settler_for(problem, cfg.settle),
+                   physics=physics_for(problem, cfg.physics) if metric == "mee" else None)
 
 
 def _work(index: int) -> dict:
     w = _WORKER
-    return label_row(w["problem"], w["cfg"], w["metric"], w["seed"], index, w["settler"])
+    return label_row(w["problem"], w["cfg"], w["metric"], w["seed"], index, w["settler"], w["physics"])
 
 
 # --- the job ---------------------------------------------------------------------------------

@@ -18,6 +18,7 @@ import numpy as np
 
 from .bitstar import bitstar_search
 from .bottleneck import BottleneckSearch, SearchParams
+from .physics_escape import PhysicsEscapes
 from .problem import EscapeProblem
 
 METRICS = ("mee", "pcc")
@@ -44,9 +45,10 @@ class Label:
     edges: int
     evals: int
     rounds: int
+    physics: float | None = None   # with physics escapes: their best (J above the start; inf: none; NaN: not tried)
 
     def as_row(self) -> dict:
-        return asdict(self)
+        return {k: v for k, v in asdict(self).items() if v is not None}
 
 
 def check_start(problem: EscapeProblem, start: np.ndarray) -> None:
@@ -55,7 +57,10 @@ def check_start(problem: EscapeProblem, start: np.ndarray) -> None:
 
 
 def label_mee(problem: EscapeProblem, start: np.ndarray, params: SearchParams, rng: np.random.Generator,
-              method: str = "roadmap") -> Label:
+              method: str = "roadmap", physics: "PhysicsEscapes | None" = None) -> Label:
+    """``physics``: when the search's escape rises above the start (the walks did not settle the label),
+    the simulator's escapes (:mod:`.physics_escape`) are tried as well; both are checked paths, so the
+    lower is still an upper bound, and the label is that."""
     check_start(problem, start)
     t0 = time.perf_counter()
     if method == "bitstar":
@@ -67,9 +72,17 @@ def label_mee(problem: EscapeProblem, start: np.ndarray, params: SearchParams, r
                              params, rng).run()
     else:
         raise ValueError(f"unknown search method {method!r}; allowed: {', '.join(METHODS)}")
+    caged, value, bottleneck = not r.escaped, r.value, r.bottleneck
+    from_physics = None if physics is None else float("nan")   # NaN: the walks settled it, not tried
+    if physics is not None and not (r.escaped and r.value <= params.tol_abs):
+        ph = physics.best(start, problem.mee_field(), params.resolution, r.start_cost + params.tol_abs)
+        from_physics = ph.bottleneck - r.start_cost
+        if ph.bottleneck < bottleneck:
+            caged, value, bottleneck = False, from_physics, ph.bottleneck
     return Label(
-        caged=not r.escaped, value=r.value, seconds=time.perf_counter() - t0, start_cost=r.start_cost,
-        bottleneck=r.bottleneck, nodes=r.nodes, edges=r.edges_checked, evals=r.cost_evals, rounds=r.rounds,
+        caged=caged, value=value, seconds=time.perf_counter() - t0, start_cost=r.start_cost,
+        bottleneck=bottleneck, nodes=r.nodes, edges=r.edges_checked, evals=r.cost_evals, rounds=r.rounds,
+        physics=from_physics,
     )
 
 
