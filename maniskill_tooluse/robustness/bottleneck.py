@@ -133,6 +133,7 @@ class SearchResult:
     edges_checked: int
     cost_evals: int
     history: list = field(default_factory=list)   # (seconds, bottleneck, evals) after each round
+    source: str = "roadmap"           # what found the path: "walk", "roadmap" or "given" (escape_source)
 
     @property
     def value(self) -> float:
@@ -144,8 +145,13 @@ class BottleneckSearch:
     """One search from one start. ``run()`` returns a :class:`SearchResult`."""
 
     def __init__(self, space, field_: CostField, escaped: Callable[[np.ndarray], np.ndarray], box: Box,
-                 start: np.ndarray, params: SearchParams | None = None, rng: np.random.Generator | None = None):
+                 start: np.ndarray, params: SearchParams | None = None, rng: np.random.Generator | None = None,
+                 escape_source: Callable[[float], tuple[float, np.ndarray] | None] | None = None):
+        """``escape_source(settle_level) -> (bottleneck, path) | None``: a checked escape from elsewhere
+        (:mod:`.physics_escape`), asked once when the walks do not settle the answer; when it gives one,
+        that is the answer and no roadmap is grown."""
         self.space, self.field, self.escaped_fn, self.box = space, field_, escaped, box
+        self.escape_source = escape_source
         self.p = params or SearchParams()
         self.rng = rng if rng is not None else np.random.default_rng(0)
         start = np.asarray(start, float).reshape(1, -1)
@@ -603,6 +609,8 @@ class BottleneckSearch:
                                                        self.states[0], share, self.rng)
             sub.p = share
             res = sub._run_once()
+            if res.source == "given":
+                return res
             evals += res.cost_evals
             edges += res.edges_checked
             rounds += res.rounds
@@ -732,7 +740,14 @@ class BottleneckSearch:
             return SearchResult(escaped=True, bottleneck=top, start_cost=float(self.costs[0]), path=self.states[nodes],
                                 seconds=time.perf_counter() - t0, rounds=0, nodes=len(self.states),
                                 edges_checked=self.edges_checked, cost_evals=self.cost_evals,
-                                history=[(time.perf_counter() - t0, top, self.cost_evals)])
+                                history=[(time.perf_counter() - t0, top, self.cost_evals)], source="walk")
+        given = self.escape_source(self._settle_level()) if self.escape_source is not None else None
+        if given is not None:
+            top, path = given
+            return SearchResult(escaped=True, bottleneck=float(top), start_cost=float(self.costs[0]), path=path,
+                                seconds=time.perf_counter() - t0, rounds=0, nodes=len(self.states),
+                                edges_checked=self.edges_checked, cost_evals=self.cost_evals,
+                                history=[(time.perf_counter() - t0, float(top), self.cost_evals)], source="given")
         r = getattr(self.space, "radius", 0.05)
         scales = np.array([2 * p.resolution, 0.1 * r, 0.3 * r, r])
         self._add(self.space.sample_uniform(p.initial_uniform, self.box, self.rng), np.inf)

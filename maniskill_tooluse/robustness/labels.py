@@ -58,9 +58,10 @@ def check_start(problem: EscapeProblem, start: np.ndarray) -> None:
 
 def label_mee(problem: EscapeProblem, start: np.ndarray, params: SearchParams, rng: np.random.Generator,
               method: str = "roadmap", physics: "PhysicsEscapes | None" = None) -> Label:
-    """``physics``: when the search's escape rises above the start (the walks did not settle the label),
-    the simulator's escapes (:mod:`.physics_escape`) are tried as well; both are checked paths, so the
-    lower is still an upper bound, and the label is that."""
+    """``physics``: when the walks do not settle the label, the simulator's escapes (:mod:`.physics_escape`)
+    are tried next; a checked one is the label (an upper bound, as a roadmap path is) and the roadmap
+    runs only when no push escapes. On 40 held shovel starts every physics bound was below the roadmap's
+    label (median 0.15 against 37 mJ)."""
     check_start(problem, start)
     t0 = time.perf_counter()
     if method == "bitstar":
@@ -68,21 +69,24 @@ def label_mee(problem: EscapeProblem, start: np.ndarray, params: SearchParams, r
                            time_budget=params.time_budget, resolution=params.resolution,
                            seed=int(rng.integers(2**31)))
     elif method == "roadmap":
-        r = BottleneckSearch(problem.space, problem.mee_field(), problem.escaped, problem.search_box(), start,
-                             params, rng).run()
+        field = problem.mee_field()
+        tried = {}
+
+        def from_physics(level):
+            tried["result"] = ph = physics.best(start, field, params.resolution, level)
+            return (ph.bottleneck, ph.path) if ph.path is not None else None
+        r = BottleneckSearch(problem.space, field, problem.escaped, problem.search_box(), start, params, rng,
+                             escape_source=from_physics if physics is not None else None).run()
     else:
         raise ValueError(f"unknown search method {method!r}; allowed: {', '.join(METHODS)}")
-    caged, value, bottleneck = not r.escaped, r.value, r.bottleneck
-    from_physics = None if physics is None else float("nan")   # NaN: the walks settled it, not tried
-    if physics is not None and not (r.escaped and r.value <= params.tol_abs):
-        ph = physics.best(start, problem.mee_field(), params.resolution, r.start_cost + params.tol_abs)
-        from_physics = ph.bottleneck - r.start_cost
-        if ph.bottleneck < bottleneck:
-            caged, value, bottleneck = False, from_physics, ph.bottleneck
+    bound = None
+    if physics is not None:   # NaN: not tried (the walks settled the label); inf: no push escaped
+        ph = tried.get("result") if method == "roadmap" else None
+        bound = float("nan") if ph is None else float(ph.bottleneck - r.start_cost)
     return Label(
-        caged=caged, value=value, seconds=time.perf_counter() - t0, start_cost=r.start_cost,
-        bottleneck=bottleneck, nodes=r.nodes, edges=r.edges_checked, evals=r.cost_evals, rounds=r.rounds,
-        physics=from_physics,
+        caged=not r.escaped, value=r.value, seconds=time.perf_counter() - t0, start_cost=r.start_cost,
+        bottleneck=r.bottleneck, nodes=r.nodes, edges=r.edges_checked, evals=r.cost_evals, rounds=r.rounds,
+        physics=bound,
     )
 
 

@@ -13,7 +13,9 @@ multiple of ``lift_step`` (at most ``max_lift``) that the labeller's collision c
 the midpoints of its edges; see :meth:`PhysicsEscapes.clear`), and the path (the start first) is then checked by the labeller's own cost field at its edge resolution: a path
 that passes is a collision-free escape and its highest energy above the start an upper bound on
 ``Q_mee``, exactly as a roadmap path is. Headings are tried for each acceleration in turn (smallest
-first); a path that never rises above the start settles the label.
+first; the next acceleration only when no heading of this one got out); a path that never rises above
+the start settles the label. The labeller asks for these escapes when its walks leave a start held, and
+grows a roadmap only when no push escapes (``BottleneckSearch(escape_source=...)``).
 
 Friction and the push only shape which path is found; the bound is the energy along the checked path,
 whatever moved the object along it. The scene is rebuilt (reset with ``reconfigure``) before every push,
@@ -29,6 +31,9 @@ from .bottleneck import edge_max_costs
 from .cspace import states_from_poses
 from .problem import EscapeProblem
 
+RECORD_EVERY = 5
+"""Physics substeps (2 ms at 500 Hz) between recorded states: a 10 ms edge is checked at the labeller's
+resolution like any other, and states every substep cost more in Python than the simulation itself."""
 
 @dataclass(frozen=True)
 class PhysicsEscape:
@@ -88,20 +93,24 @@ class PhysicsEscapes:
         body = pr.obj
         g = float(pr.spec.energy.gravity)
         force = accel * g * np.array([np.cos(heading), np.sin(heading), 0.0])
-        dt = 1.0 / env.sim_freq
+        # One force per link through its centre of mass (a point fixed in the link), in a fixed world
+        # direction, re-applied by the env before every substep for the whole push.
+        coms = body.world_coms(env.object_link_poses()[None])[0]
+        for i, m in enumerate(body.link_masses):
+            env.apply_object_force(m * force, coms[i], self.p.duration, link=i)
         states = [np.asarray(start, float)]
-        for _ in range(max(1, int(round(self.p.duration * env.sim_freq)))):
-            coms = body.world_coms(env.object_link_poses()[None])[0]
-            for i, m in enumerate(body.link_masses):
-                env.apply_object_force(m * force, coms[i], dt, link=i)
-            env.step_physics(1)
+        n = max(1, int(round(self.p.duration * env.sim_freq)))
+        for _ in range(-(-n // RECORD_EVERY)):
+            env.step_physics(RECORD_EVERY)
             root, joints = env.object_state()
             s = states_from_poses(space, root[None], np.asarray(joints)[None])[0]
             if not np.isfinite(s).all():
                 return None
             states.append(s)
             if pr.escaped(s[None])[0]:
+                env.clear_object_forces()
                 return np.array(states)
+        env.clear_object_forces()
         return None
 
     def clear(self, path: np.ndarray) -> np.ndarray | None:

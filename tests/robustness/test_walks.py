@@ -153,3 +153,37 @@ def test_a_pcc_label_that_a_walk_settles_is_no_partial_cage():
         assert row["rounds"] == 0                      # the walks answered
         assert row["start_cost"] - row["bottleneck"] <= cfg.pcc_tol + cfg.search.tol_abs
         assert not row["caged"] and np.isnan(row["value"])
+
+
+def test_a_given_escape_answers_when_the_walks_do_not_and_only_then():
+    """``escape_source``: asked once, after walks that fail (a ball in a bowl cannot leave at its own
+    height), its path is the answer with no roadmap round and no restart; when the walks settle the
+    answer (a ball on a table top) it is never asked."""
+    r = 0.02
+    space = ObjectCSpace(ball(r), "r3")
+    box = Box(np.array([-0.5, -0.5, -0.3]), np.array([0.5, 0.5, 0.3]))
+    params = SearchParams(resolution=0.005, time_budget=20.0, restarts=2, **dict(WALKS, walk_steps=40))
+    asked = []
+
+    def source(level):
+        asked.append(level)
+        return 0.3, np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.3], [0.6, 0.0, 0.3]])
+
+    def escaped(s):
+        return np.hypot(s[:, 0], s[:, 1]) > 0.35
+
+    # At the bottom of a hemispherical bowl (inner radius 0.1 m, rim at z = 0): every move climbs.
+    def bowl(s):
+        return np.where(shell_distance(s, np.zeros(3), 0.1, 0.01) > r, s[:, 2], np.inf)
+    field = CostField(bowl, lambda s: s[:, 2], walkable=True)
+    start = np.array([0.0, 0.0, -0.1 + r + 1e-3])
+    res = BottleneckSearch(space, field, escaped, box, start, params, np.random.default_rng(0), escape_source=source).run()
+    assert res.source == "given" and res.bottleneck == 0.3 and res.rounds == 0
+    assert asked == [pytest.approx(start[2] + params.tol_abs)]
+    # A table top: the walks prove Q_mee = 0 and the source is not asked.
+    lo, hi = np.array([[-0.2, -0.2, -0.05]]), np.array([[0.2, 0.2, 0.0]])
+    table = CostField(lambda s: np.where(box_distance(s, lo, hi) > r, s[:, 2], np.inf), lambda s: s[:, 2], walkable=True)
+    asked.clear()
+    res = BottleneckSearch(space, table, escaped, box, np.array([0.05, -0.03, r + 1e-3]),
+                           dataclasses.replace(params, walk_steps=200), np.random.default_rng(0), escape_source=source).run()
+    assert res.source == "walk" and res.value <= params.tol_abs and asked == []
