@@ -169,5 +169,5 @@ class PhysicsEscapes:
                 if best <= settle_level:
                     return PhysicsResult(best, best_path, pushes, escapes, checked)
             if np.isfinite(best):
-                break   # a larger push only climbs higher
+                break   # the next acceleration only when no heading of this one got out
         return PhysicsResult(best, best_path, pushes, escapes, checked)
