@@ -100,18 +100,19 @@ class PhysicsEscapes:
             env.apply_object_force(m * force, coms[i], self.p.duration, link=i)
         states = [np.asarray(start, float)]
         n = max(1, int(round(self.p.duration * env.sim_freq)))
-        for _ in range(-(-n // RECORD_EVERY)):
-            env.step_physics(RECORD_EVERY)
-            root, joints = env.object_state()
-            s = states_from_poses(space, root[None], np.asarray(joints)[None])[0]
-            if not np.isfinite(s).all():
-                return None
-            states.append(s)
-            if pr.escaped(s[None])[0]:
-                env.clear_object_forces()
-                return np.array(states)
-        env.clear_object_forces()
-        return None
+        try:
+            for _ in range(-(-n // RECORD_EVERY)):
+                env.step_physics(RECORD_EVERY)
+                root, joints = env.object_state()
+                s = states_from_poses(space, root[None], np.asarray(joints)[None])[0]
+                if not np.isfinite(s).all():
+                    return None
+                states.append(s)
+                if pr.escaped(s[None])[0]:
+                    return np.array(states)
+            return None
+        finally:
+            env.clear_object_forces()
 
     def clear(self, path: np.ndarray) -> np.ndarray | None:
         """``path`` with every state but the start raised by the least lift the checker finds clear, and

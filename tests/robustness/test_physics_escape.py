@@ -58,7 +58,7 @@ def test_a_settling_escape_stops_the_pushes(fish_on_shovel):
 
     pr, cfg, start = fish_on_shovel
     res = physics_for(pr, cfg.physics).best(start, pr.mee_field(), cfg.search.resolution, np.inf)
-    assert res.pushes == 1 or res.escapes == 0    # the first checked path settles an infinite level
+    assert res.checked == 1 and res.pushes <= 8    # the first checked path settles an infinite level
 
 
 @pytest.mark.parametrize("node,message", [
