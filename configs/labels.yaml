@@ -81,7 +81,10 @@ tasks:
     # first 40 held test rows of the shipped shovel set (labels median 37 mJ, quartiles 22-64 mJ) every
     # physics bound is lower: median 0.15 mJ, 13 above 1 mJ, max 12 mJ (wide shovel, 8 rows: median
     # 0.08 mJ, max 1.0 mJ; fish slice, its 1 held test row: 0). 5.8 s per held shovel start (2.9 s wide
-    # shovel), on cores shared with a study. The shipped fish MEE sets predate this stage.
+    # shovel), on cores shared with a study. Relabelled with it (2026-12-16, code
+    # 19c23c5): held shovel rows 627 -> 262 of 2000 (median 32.8 -> 4.8 mJ), 4.6 s per held start; 621
+    # of the 653 pushed rows came out lower, 8 higher (up to 2.9x: physics-first skips the roadmap,
+    # which was lower there; taking the minimum of both would cost ~7 s more per held start).
     physics_escape: {headings: 16, accelerations: [0.3, 0.6], duration: 1.5 s}
     # Settled held fish came out held again with a second generator (12 of 12), but their values
     # differed by up to 4x: each search stops at a local optimum of its route. On 8 of them, the
