@@ -383,14 +383,15 @@ class Planner:
         and reuse their scenes (PhysX contact caches); for a fish barely on the blade that can decide the
         outcome, so the chosen plan is one seen to work. Returns (plan, timed trajectory, check info);
         with none succeeding, the lowest-cost candidate and ``passed`` None."""
-        tried = []
+        tried, first = [], None
         for i, cand in enumerate(candidates):
             timed = self.timed(cand)
+            first = first or timed
             ok, why = self.check(tool, start, timed)
             tried.append({"cost": cand.cost, "success": bool(ok), **({"reason": why} if why else {})})
             if ok:
                 return cand, timed, {"passed": i, "tried": tried}
-        return candidates[0], self.timed(candidates[0]), {"passed": None, "tried": tried}
+        return candidates[0], first, {"passed": None, "tried": tried}
 
     def plan(self) -> Plan:
         t0 = time.perf_counter()

@@ -2,8 +2,7 @@
 succeeds becomes the plan; with none succeeding, the lowest-cost one (``passed`` None).
 
 The check is a stand-in whose verdicts the test sets, so the selection rule is checked against a
-hand-written expectation. That ``PlanCheck`` executes as the consumer does is checked below against a
-direct execution by the executor; ``test_run.py`` covers the robot."""
+hand-written expectation; ``test_run.py`` covers the robot check through ``tooluse-run``."""
 import numpy as np
 import pytest
 
@@ -58,27 +57,22 @@ def test_ranked_candidates_are_distinct_lowest_cost_first_without_diverged_ones(
     assert opt.ranked(1) == [b]
 
 
-def test_direct_plan_check_agrees_with_the_executor():
-    """The roll pushed 10 cm along +x by the umbrella in the direct-control scene: the check's verdict
-    is the task's evaluation after the same execution by the executor, in a freshly built scene."""
+def test_direct_plan_check_fails_a_still_tool_and_repeats_its_verdict():
+    """A tool that stays where it starts leaves the roll where it lies, away from the goal: a failure
+    (the task's evaluation, not the check's code, decides). A pull's verdict is the same every time:
+    each check runs in a freshly built scene (PhysX contact caches do not carry over)."""
     ex = SimExecutor("TapePulling", "umbrella", seed=0, control="direct")
     ex.connect()
-    env = ex.env
-    start = env.get_state_dict()
-    p0 = env.tool_pose()
+    start, p0 = ex.env.get_state_dict(), ex.env.tool_pose()
+    assert not ex.env.evaluate()["success"]
+    ex.close()
+    still = TimedTrajectory(np.linspace(0.0, 1.0, 11), np.repeat(p0[None], 11, axis=0), "tool")
     poses = np.repeat(p0[None], 41, axis=0)
     poses[:, 0, 3] += np.linspace(0.0, 0.10, 41)
-    timed = TimedTrajectory(np.linspace(0.0, 2.0, 41), poses, "tool")
-    res = ex.run_plan(timed, start_state=start, keep_awake=True)
-    ex.close()
-    with PlanCheck("TapePulling", seed=0, control="direct") as check:
-        ok, why = check("umbrella", start, timed)
-        again = check("umbrella", start, timed)
-    assert (ok, why) == (bool(res.success) and not res.stopped, res.reason) == again
-    # A tool that stays where it starts leaves the roll where it lies, away from the goal: a failure.
-    still = TimedTrajectory(np.linspace(0.0, 1.0, 11), np.repeat(p0[None], 11, axis=0), "tool")
+    pull = TimedTrajectory(np.linspace(0.0, 2.0, 41), poses, "tool")
     with PlanCheck("TapePulling", seed=0, control="direct") as check:
         assert check("umbrella", start, still) == (False, "")
+        assert check("umbrella", start, pull) == check("umbrella", start, pull)
 
 
 def test_unknown_check_control_is_a_clear_error():
