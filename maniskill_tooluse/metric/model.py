@@ -11,6 +11,13 @@ from torch import nn
 HIDDEN = (128, 128, 64)
 
 
+def clamp_value(metric: str, value: np.ndarray) -> np.ndarray:
+    """The labels' ranges hold by definition (Q_mee >= 0; Q_pcc = -ε_min <= 0): a value the network
+    answers past them (extrapolating, or noise around a label of 0) is clamped back. The planner's
+    queries and the test scores both read the network through this."""
+    return np.maximum(value, 0.0) if metric == "mee" else np.minimum(value, 0.0)
+
+
 class RobustnessMLP(nn.Module):
     """``forward(x) -> (status logit (B,), normalized value (B,))``; x is already normalized."""
 

@@ -18,8 +18,8 @@ from ..geometry.registry import load_object, load_tool
 from ..robustness.cspace import ObjectCSpace
 from ..tasks.spec import load_task
 from .features import FeatureMap
-from .model import FoldedMLP, RobustnessMLP
-from .train import model_path
+from .model import FoldedMLP, clamp_value
+from .train import model_path, network_of
 
 
 @dataclass(frozen=True)
@@ -67,13 +67,9 @@ class RobustnessModel:
         if self.features.names != info["features"]:
             raise ValueError(f"{path}: the checkpoint's features {info['features']} differ from the task's "
                              f"{self.features.names}; retrain with `tooluse-train`")
-        self.net = RobustnessMLP(checkpoint["n_in"])
-        self.net.load_state_dict(checkpoint["state_dict"])
-        self.net.eval()
-        n = checkpoint["norm"]
-        self.x_mean = np.asarray(n["x_mean"], np.float32)
-        self.x_std = np.asarray(n["x_std"], np.float32)
-        self.v_mean, self.v_std = float(n["v_mean"]), float(n["v_std"])
+        self.net, n = network_of(checkpoint)
+        self.x_mean, self.x_std = n["x_mean"], n["x_std"]
+        self.v_mean, self.v_std = n["v_mean"], n["v_std"]
         self.folded = FoldedMLP(self.net)
         self.unified_cfg = load_unified(self.task, self.metric)
 
@@ -94,10 +90,7 @@ class RobustnessModel:
     def predict_features(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         xn = (np.asarray(x, np.float32) - self.x_mean) / self.x_std
         logit, v = self.folded(xn)
-        v = v * self.v_std + self.v_mean
-        # The labels' ranges hold by definition (Q_mee >= 0; Q_pcc = -ε_min <= 0): a network
-        # extrapolating past them (far outside its training region) is clamped back.
-        v = np.maximum(v, 0.0) if self.metric == "mee" else np.minimum(v, 0.0)
+        v = clamp_value(self.metric, v * self.v_std + self.v_mean)
         return 1.0 / (1.0 + np.exp(-logit)), v
 
     def unified(self, status: np.ndarray, value: np.ndarray) -> np.ndarray:

@@ -6,19 +6,14 @@ import os
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from ..config import REPO_ROOT
 from ..tasks.spec import load_task, task_names
 from ..robustness.dataset import dataset_path, read_metadata
 from ..robustness.labels import is_held
-from .train import model_path
+from .train import load_checkpoint, model_path, scores
 
 UNITS = {"mee": (1e-3, "mJ"), "pcc": (1e-3, "mm")}
-
-
-def _load_info(path: Path) -> dict:
-    return torch.load(path, map_location="cpu", weights_only=False)["info"]
 
 
 def _shipped_meta(task: str, tool: str, metric: str) -> dict | None:
@@ -123,13 +118,19 @@ def write_report(root=None) -> Path:
                 p = model_path(task, tool, metric, root)
                 if not p.exists():
                     continue
-                info = _load_info(p)
-                s = info["scores"]["test"]
+                net, norm, info = load_checkpoint(p)
+                meta = _shipped_meta(task, tool, metric)
+                split = _test_split(task, tool, metric, info, meta)
+                # Scored again as the planner reads the network (values clamped to the label's range),
+                # on its own test split of the shipped labels; the scores stored at training otherwise.
+                if split is None:
+                    s = info["scores"]["test"]
+                else:
+                    x, caged, value, _, test = split
+                    s = scores(net, norm, x[test], caged[test], value[test], metric)
                 unit, uname = UNITS[metric]
                 std, mae = s["value_std"], s["value_mae"]
                 ratio = f"{mae / std:.2f}" if np.isfinite(std) and std > 1e-9 else "— (constant labels)"
-                meta = _shipped_meta(task, tool, metric)
-                split = _test_split(task, tool, metric, info, meta)
                 const = _constant_mae(metric, split)
                 const_s = f"{const / unit:.2f} {uname}" if np.isfinite(const) else "—"
                 vs_const = f"{mae / const:.2f}" if np.isfinite(const) and np.isfinite(mae) and const > 1e-9 else "—"

@@ -22,7 +22,7 @@ from ..robustness.cspace import ObjectCSpace
 from ..robustness.dataset import dataset_path, read_dataset
 from ..tasks.spec import load_task
 from .features import FeatureMap
-from .model import RobustnessMLP
+from .model import RobustnessMLP, clamp_value
 
 
 @dataclass
@@ -103,7 +103,7 @@ def scores(net: RobustnessMLP, norm: dict, x: np.ndarray, caged: np.ndarray, val
     with torch.no_grad():
         logit, v = net(torch.from_numpy((x - norm["x_mean"]) / norm["x_std"]).float())
     p = torch.sigmoid(logit).numpy()
-    v = v.numpy() * norm["v_std"] + norm["v_mean"]
+    v = clamp_value(metric, v.numpy() * norm["v_std"] + norm["v_mean"])
     m = value_mask(metric, caged, value)
     err = np.abs(v[m] - value[m])
     return {
@@ -216,6 +216,23 @@ def train_pair(task: str, tool: str, metric: str, cfg: TrainConfig | None = None
         "train_config": cfg.__dict__, "train_seconds": time.perf_counter() - t0,
     })
     return path
+
+
+def load_checkpoint(path: Path) -> tuple[RobustnessMLP, dict, dict]:
+    """(network in eval mode, normalization as arrays, info) of a checkpoint ``save_checkpoint`` wrote."""
+    ck = torch.load(path, map_location="cpu", weights_only=False)
+    return network_of(ck) + (ck["info"],)
+
+
+def network_of(ck: dict) -> tuple[RobustnessMLP, dict]:
+    """(network in eval mode, normalization as arrays) of a loaded checkpoint."""
+    net = RobustnessMLP(ck["n_in"])
+    net.load_state_dict(ck["state_dict"])
+    net.eval()
+    n = ck["norm"]
+    norm = {"x_mean": np.asarray(n["x_mean"], np.float32), "x_std": np.asarray(n["x_std"], np.float32),
+            "v_mean": float(n["v_mean"]), "v_std": float(n["v_std"])}
+    return net, norm
 
 
 def save_checkpoint(path: Path, net: RobustnessMLP, norm: dict, info: dict) -> None:

@@ -131,3 +131,24 @@ def test_bad_queries_are_clear_errors(tmp_path):
         RobustnessModel.for_pair("TapePulling", "spoon", "mee")
     with pytest.raises(FileNotFoundError, match="tooluse-train"):
         RobustnessModel.load(tmp_path / "missing.pt")
+
+
+@pytest.mark.parametrize("metric, bias, labels, expected", [
+    # MEE is >= 0: an answer of -2 J on labels 0 and 1 J scores as 0 -> errors 0 and 1, MAE 0.5.
+    ("mee", -2.0, [0.0, 1.0], 0.5),
+    # PCC's -ε_min is <= 0: an answer of +0.3 m on labels -0.1 and -0.2 m scores as 0 -> MAE 0.15.
+    ("pcc", 0.3, [-0.1, -0.2], 0.15),
+])
+def test_scores_read_values_clamped_to_the_labels_range(metric, bias, labels, expected):
+    """The test scores read the network as the planner's queries do (``RobustnessModel``)."""
+    from maniskill_tooluse.metric.train import scores
+
+    net = RobustnessMLP(2).eval()
+    with torch.no_grad():
+        net.value.weight.zero_()
+        net.value.bias.fill_(bias)
+    norm = {"x_mean": np.zeros(2, np.float32), "x_std": np.ones(2, np.float32), "v_mean": 0.0, "v_std": 1.0}
+    x = np.zeros((2, 2), np.float32)
+    caged = np.array([False, False]) if metric == "mee" else np.array([True, True])
+    s = scores(net, norm, x, caged, np.array(labels), metric)
+    assert s["value_mae"] == pytest.approx(expected)
