@@ -123,17 +123,26 @@ def write_report(root=None) -> Path:
                 split = _test_split(task, tool, metric, info, meta)
                 # Scored again as the planner reads the network (values clamped to the label's range),
                 # on its own test split of the shipped labels; the scores stored at training otherwise.
+                held_rows = None
                 if split is None:
                     s = info["scores"]["test"]
                 else:
                     x, caged, value, _, test = split
                     s = scores(net, norm, x[test], caged[test], value[test], metric)
+                    held_rows = int(is_held(metric, value[test]).sum())
                 unit, uname = UNITS[metric]
                 std, mae = s["value_std"], s["value_mae"]
-                ratio = f"{mae / std:.2f}" if np.isfinite(std) and std > 1e-9 else "— (constant labels)"
+                if not (np.isfinite(std) and std > 1e-9):
+                    ratio = "— (constant labels)"
+                elif metric == "mee" and held_rows == 0:   # every test label below the held threshold
+                    ratio = "— (no held test rows)"
+                else:
+                    ratio = f"{mae / std:.2f}"
                 const = _constant_mae(metric, split)
                 const_s = f"{const / unit:.2f} {uname}" if np.isfinite(const) else "—"
                 vs_const = f"{mae / const:.2f}" if np.isfinite(const) and np.isfinite(mae) and const > 1e-9 else "—"
+                if ratio == "— (no held test rows)":
+                    vs_const = "—"
                 mae_s = f"{mae / unit:.2f} {uname}" if np.isfinite(mae) else "— (no values)"
                 std_s = f"{std / unit:.2f} {uname}" if np.isfinite(std) else "—"
                 lines.append(
