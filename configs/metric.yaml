@@ -19,3 +19,15 @@ unified:
   TapePulling:  {q_thres: 0.5, Q_max: 0.2 J, q_thres_pcc: 0.5, Q_max_pcc: 5 cm}
   FishScooping: {q_thres: 0.5, Q_max: 0.3 J, q_thres_pcc: 0.5, Q_max_pcc: 5 cm}
   ScissorsHanging: {q_thres: 0.5, Q_max: 0.2 J, q_thres_pcc: 0.5, Q_max_pcc: 5 cm}
+
+# Per-task overrides of the training keys (lr, weight_decay, epochs, bound_loss, link_positions);
+# the paper's defaults above hold for the other tasks.
+#   bound_loss: a label at the range's bound (Q_mee = 0: not held) counts as missed only by an answer
+#     past it, since the planner reads the network clamped to the range (metric/model.py clamp_value).
+#   link_positions: the object's other links' positions in the tool's frame as extra inputs (a function
+#     of the configuration; metric/features.py).
+tasks:
+  FishScooping:
+    lr: 2.0e-4
+    bound_loss: true
+    link_positions: true

@@ -28,17 +28,18 @@ def main(argv=None) -> int:
         from .train import load_train_config, train_pair
 
         if args.all or (args.task and args.tool and args.metric):
-            cfg = load_train_config()
-            if args.epochs:
-                if args.epochs < 1:
-                    raise ValueError(f"--epochs must be at least 1, got {args.epochs}")
-                cfg.epochs = args.epochs
+            load_train_config()   # a bad config fails before any training
+            if args.epochs is not None and args.epochs < 1:
+                raise ValueError(f"--epochs must be at least 1, got {args.epochs}")
             if args.all:
                 tasks = [load_task(args.task).name] if args.task else task_names()
                 jobs = [(t, tool, m) for t in tasks for tool in load_task(t).tools for m in ([args.metric] if args.metric else ("mee", "pcc"))]
             else:
                 jobs = [(args.task, args.tool, args.metric)]
             for task, tool, metric in jobs:
+                cfg = load_train_config(task=task)   # the task's overrides (configs/metric.yaml, tasks)
+                if args.epochs:
+                    cfg.epochs = args.epochs
                 path = train_pair(task, tool, metric, cfg, progress=not args.no_progress)
                 import torch
 

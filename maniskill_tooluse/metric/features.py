@@ -4,7 +4,10 @@ The paper's input is the object's and the tool's configurations. We feed the too
 are and the object's root pose *relative to the tool's work frame* (every energy field and the
 collision geometry are invariant to a common translation, so this is the part the label depends on),
 with rotations in a continuous form: (cos, sin) of the yaw for SE(2), the first two columns of the
-rotation matrix (the 6-D representation) for SE(3); joint angles as they are (radians).
+rotation matrix (the 6-D representation) for SE(3); joint angles as they are (radians). With
+``link_positions`` (an articulated object's option, ``configs/metric.yaml``) the positions of the
+other links in the same frame follow: a function of the configuration that spares a small network
+from learning the chain's forward kinematics (the fish: where each of its ten links lies on the blade).
 """
 from __future__ import annotations
 
@@ -20,8 +23,8 @@ from ..tasks.spec import TaskSpec
 class FeatureMap:
     """Feature map of one task–tool pair; ``fm(tool_values (B, k), obj_states (B, d)) -> (B, F)``."""
 
-    def __init__(self, spec: TaskSpec, tool: Body, space: ObjectCSpace):
-        self.spec, self.space = spec, space
+    def __init__(self, spec: TaskSpec, tool: Body, space: ObjectCSpace, link_positions: bool = False):
+        self.spec, self.space, self.link_positions = spec, space, bool(link_positions)
         self.work_local = tool.info.get("frames", {}).get("work", np.eye(4))
         self.tool_cols, self.obj_cols = column_names(spec, space)
         names = list(self.tool_cols)
@@ -30,6 +33,11 @@ class FeatureMap:
         else:
             names += ["rel_x", "rel_y", "rel_z"] + [f"rel_r{i}{j}" for j in range(2) for i in range(3)]
         names += [f"j{i}" for i in range(space.dof)]
+        if self.link_positions:
+            if not space.dof:
+                raise ValueError(f"{spec.name}: link_positions needs an articulated object; "
+                                 f"{spec.object} has one link")
+            names += [f"link{k}_{a}" for k in range(1, len(space.body.links)) for a in "xyz"]
         self.names = names
 
     @property
@@ -60,7 +68,8 @@ class FeatureMap:
         work = self.spec.tool_space.pose(t if t.shape[1] else np.zeros((1, 0))) @ self.work_local
         if len(work) == 1:
             work = np.broadcast_to(work, (n, 4, 4))
-        rel = invert(work) @ self.space.root_poses(o)
+        to_tool = invert(work)
+        rel = to_tool @ self.space.root_poses(o)
         parts = [np.broadcast_to(t, (n, t.shape[1]))]
         if self.space.base == "se2":
             parts.append(rel[:, :2, 3])
@@ -70,4 +79,7 @@ class FeatureMap:
             parts.append(rel[:, :3, :2].transpose(0, 2, 1).reshape(n, 6))
         if self.space.dof:
             parts.append(o[:, self.space.n_root:])
+        if self.link_positions:
+            links = np.einsum("nij,nljk->nlik", to_tool, self.space.link_poses(o))[:, 1:, :3, 3]
+            parts.append(links.reshape(n, -1))
         return np.concatenate(parts, 1).astype(np.float32)

@@ -63,7 +63,8 @@ class RobustnessModel:
         spec = load_task(self.task)
         space = ObjectCSpace(load_object(spec.object), spec.object_space.base, spec.object_space.z,
                              spec.object_space.joint_bounds)
-        self.features = FeatureMap(spec, load_tool(self.tool), space)
+        self.features = FeatureMap(spec, load_tool(self.tool), space,
+                                   info.get("train_config", {}).get("link_positions", False))
         if self.features.names != info["features"]:
             raise ValueError(f"{path}: the checkpoint's features {info['features']} differ from the task's "
                              f"{self.features.names}; retrain with `tooluse-train`")

@@ -46,8 +46,8 @@ def _test_split(task: str, tool: str, metric: str, info: dict, meta: dict | None
 
     if not _trained_on(info, meta):
         return None
-    _, x, caged, value, _ = load_arrays(task, tool, metric)
     cfg = info.get("train_config", {})
+    _, x, caged, value, _ = load_arrays(task, tool, metric, link_positions=cfg.get("link_positions", False))
     train, _, test = split_indices(len(x), cfg.get("split", (0.8, 0.1, 0.1)), cfg.get("seed", 0))
     return x, caged, value, train, test
 

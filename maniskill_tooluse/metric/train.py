@@ -34,9 +34,16 @@ class TrainConfig:
     patience: int = 40
     split: tuple = (0.8, 0.1, 0.1)
     seed: int = 0
+    bound_loss: bool = False       # labels at the range's bound (MEE 0) are missed only by answers past it
+    link_positions: bool = False   # features: the object's other links' positions (FeatureMap)
 
 
-def load_train_config(path=None) -> TrainConfig:
+# Keys a task may override under `tasks.<Task>` in configs/metric.yaml, and their types.
+TASK_OVERRIDES = {"lr": float, "weight_decay": float, "epochs": int, "bound_loss": bool, "link_positions": bool}
+
+
+def load_train_config(path=None, task: str | None = None) -> TrainConfig:
+    """The `training` section; with ``task``, that task's overrides (`tasks.<Task>`) applied."""
     c = load_yaml(path or config_dir() / "metric.yaml")
     t = c.node("training")
     split = t.req("split", "vec", length=3, min=0)
@@ -45,10 +52,28 @@ def load_train_config(path=None) -> TrainConfig:
     cfg = TrainConfig(lr=t.req("lr", float, min=0), weight_decay=t.req("weight_decay", float, min=0),
                       batch_size=t.req("batch_size", int, min=1), epochs=t.req("epochs", int, min=1),
                       patience=t.req("early_stopping_patience", int, min=0), split=tuple(split),
-                      seed=t.req("seed", int))
+                      seed=t.req("seed", int), bound_loss=t.opt("bound_loss", False, bool),
+                      link_positions=t.opt("link_positions", False, bool))
     t.done()
+    overrides = {}
+    tasks = c.node("tasks", optional=True)
+    if tasks is not None:
+        from ..tasks.spec import task_names
+
+        for name in tasks.keys():
+            if name not in task_names():
+                raise tasks.error(name, f"unknown task; allowed: {', '.join(task_names())}")
+            node = tasks.node(name)
+            vals = {k: node.opt(k, None, kind, min=0 if kind in (float, int) else None)
+                    for k, kind in TASK_OVERRIDES.items()}
+            node.done()
+            overrides[name] = {k: v for k, v in vals.items() if v is not None}
+        tasks.done()
     c.node("unified")  # validated by query.load_unified
     c.done()
+    if task is not None:
+        for k, v in overrides.get(load_task(task).name, {}).items():
+            setattr(cfg, k, v)
     return cfg
 
 
@@ -68,8 +93,9 @@ def model_path(task: str, tool: str, metric: str, root=None) -> Path:
     return root / task / tool / f"{metric}.pt"
 
 
-def load_arrays(task: str, tool: str, metric: str, data_root=None):
-    """(feature map, X, caged, value, provenance) of a pair's dataset."""
+def load_arrays(task: str, tool: str, metric: str, data_root=None, link_positions: bool | None = None):
+    """(feature map, X, caged, value, provenance) of a pair's dataset; the features' ``link_positions``
+    option as given, or (None) as the task's training config sets it."""
     spec = load_task(task)
     path = dataset_path(spec.name, spec.check_tool(tool), metric, data_root)
     if not path.exists():
@@ -78,7 +104,9 @@ def load_arrays(task: str, tool: str, metric: str, data_root=None):
     table, meta = read_dataset(path)
     obj = load_object(spec.object)
     space = ObjectCSpace(obj, spec.object_space.base, spec.object_space.z, spec.object_space.joint_bounds)
-    fm = FeatureMap(spec, load_tool(tool), space)
+    if link_positions is None:
+        link_positions = load_train_config(task=spec.name).link_positions
+    fm = FeatureMap(spec, load_tool(tool), space, link_positions)
     cols = table.to_pydict()
     tv = np.stack([cols[c] for c in fm.tool_cols], 1) if fm.tool_cols else np.zeros((table.num_rows, 0))
     ov = np.stack([cols[c] for c in fm.obj_cols], 1)
@@ -160,11 +188,22 @@ def _train_arrays(x, caged, value, metric, cfg, progress, desc):
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     bce, sl1 = nn.BCEWithLogitsLoss(), nn.SmoothL1Loss(reduction="sum")
 
+    # The label range's bound in normalized units (Q_mee >= 0, Q_pcc <= 0): the planner reads the
+    # network clamped to it (model.clamp_value), so with ``bound_loss`` a label at the bound is missed
+    # only by an answer past it (inside the range); other labels are fitted as they are, so a held
+    # label answered below the bound still gets its gradient.
+    bound = (0.0 - v_mean) / v_std
+    beyond = (lambda v: torch.clamp(v, min=bound)) if metric == "mee" else (lambda v: torch.clamp(v, max=bound))
+
     def loss_of(xx, cc, vv, mm):
         logit, v = net(xx)
         loss = bce(logit, cc)
         if mm.any():
-            loss = loss + sl1(v[mm], vv[mm]) / len(xx)
+            v, vv = v[mm], vv[mm]
+            if cfg.bound_loss:
+                at_bound = torch.abs(vv - bound) < 1e-6
+                v = torch.where(at_bound, beyond(v), v)
+            loss = loss + sl1(v, vv) / len(xx)
         return loss
 
     best, best_state, since, history = np.inf, None, 0, []
@@ -204,9 +243,9 @@ def _train_arrays(x, caged, value, metric, cfg, progress, desc):
 
 def train_pair(task: str, tool: str, metric: str, cfg: TrainConfig | None = None, *, data_root=None,
                model_root=None, progress: bool = True) -> Path:
-    cfg = cfg or load_train_config()
     spec = load_task(task)
-    fm, x, caged, value, meta = load_arrays(spec.name, tool, metric, data_root)
+    cfg = cfg or load_train_config(task=spec.name)
+    fm, x, caged, value, meta = load_arrays(spec.name, tool, metric, data_root, cfg.link_positions)
     t0 = time.perf_counter()
     net, norm, sc, history = train_arrays(x, caged, value, metric, cfg, progress, f"{spec.name}/{tool}/{metric}")
     path = model_path(spec.name, tool, metric, model_root)

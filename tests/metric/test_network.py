@@ -152,3 +152,15 @@ def test_scores_read_values_clamped_to_the_labels_range(metric, bias, labels, ex
     caged = np.array([False, False]) if metric == "mee" else np.array([True, True])
     s = scores(net, norm, x, caged, np.array(labels), metric)
     assert s["value_mae"] == pytest.approx(expected)
+
+
+def test_bound_loss_learns_a_hinge_whose_flat_part_is_at_the_bound():
+    """Q = 0.01 max(0, x0 - 0.5) J: three quarters of the labels sit at MEE's bound 0. With
+    ``bound_loss`` any answer at or below 0 is right there (the planner reads the network clamped), and
+    the clamped test MAE falls under 1.5 % of the labels' spread."""
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1, 1, (2000, 2)).astype(np.float32)
+    value = 0.01 * np.maximum(0, x[:, 0] - 0.5)
+    cfg = TrainConfig(lr=2e-3, weight_decay=1e-5, batch_size=64, epochs=40, patience=10, bound_loss=True)
+    _, _, scores, _ = train_arrays(x, np.zeros(len(x), bool), value, "mee", cfg, progress=False)
+    assert scores["test"]["value_mae"] < 0.015 * scores["test"]["value_std"]
