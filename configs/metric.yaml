@@ -22,6 +22,12 @@ unified:
 
 # Per-task overrides of the training keys (lr, weight_decay, epochs, bound_loss, link_positions);
 # the paper's defaults above hold for the other tasks.
+# FishScooping: its MEE labels are 0 on ~87-97 % of the rows and held values vary with the start at the
+# millimetre scale (a held shovel start moved 1 mm along the blade relabels ~20 % differently, up to
+# 3x), so a network must answer exactly 0 where the fish is not held to beat answering the median, 0.
+# On the 3500-row shovel set (test MAE, the constant's 0.91 mJ): the paper's settings 0.91 mJ
+# (held 3.6 mJ, the constant's 6.0); with bound_loss 0.76 mJ; with all three below 0.72 mJ (held
+# 3.5 mJ). Wide shovel, 8000 rows: 0.17 / 0.16 / 0.15 mJ against the constant's 0.14 mJ.
 #   bound_loss: a label at the range's bound (Q_mee = 0: not held) counts as missed only by an answer
 #     past it, since the planner reads the network clamped to the range (metric/model.py clamp_value).
 #   link_positions: the object's other links' positions in the tool's frame as extra inputs (a function

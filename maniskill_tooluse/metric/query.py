@@ -92,7 +92,7 @@ class RobustnessModel:
         xn = (np.asarray(x, np.float32) - self.x_mean) / self.x_std
         logit, v = self.folded(xn)
         v = clamp_value(self.metric, v * self.v_std + self.v_mean)
-        return 1.0 / (1.0 + np.exp(-logit)), v
+        return 0.5 * (1.0 + np.tanh(0.5 * logit)), v   # the sigmoid, without overflow for large |logit|
 
     def unified(self, status: np.ndarray, value: np.ndarray) -> np.ndarray:
         u = self.unified_cfg
