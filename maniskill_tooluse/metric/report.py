@@ -52,23 +52,24 @@ def _test_split(task: str, tool: str, metric: str, info: dict, meta: dict | None
     return x, caged, value, train, test
 
 
-def _held_mae(task: str, tool: str, root: Path, split) -> str:
-    """MAE (and its count) over the MEE test rows whose label is held (Q_mee > 0.1 mJ): most starts
+def _held_mae(metric: str, split, s: dict) -> str:
+    """MAE (and its count) over the MEE test rows whose label is held (Q_mee > 0.1 mJ), from the test
+    scores ``s`` (whose errors cover the rows with a defined value, held ones among them): most starts
     are not held at all, so the all-rows MAE can be small while these, the rows that steer the
     planner, are missed."""
-    from .query import RobustnessModel
+    from .train import value_mask
 
     if split is None:
         return "—"
-    x, _, value, _, test = split
-    held = test[is_held("mee", value[test])]
-    if not len(held):
+    _, caged, value, _, test = split
+    defined = value[test][value_mask(metric, caged[test], value[test])]
+    held = is_held(metric, defined)
+    if not held.any():
         return "— (0 rows)"
-    model = RobustnessModel.for_pair(task, tool, "mee", root)
-    _, v = model.predict_features(x[held])
-    unit, uname = UNITS["mee"]
-    return (f"{np.abs(v - value[held]).mean() / unit:.2f} {uname} ({len(held)} rows, labels "
-            f"{np.median(value[held]) / unit:.1f} {uname} median)")
+    unit, uname = UNITS[metric]
+    err = np.asarray(s["abs_errors"])[held]
+    return (f"{err.mean() / unit:.2f} {uname} ({int(held.sum())} rows, labels "
+            f"{np.median(defined[held]) / unit:.1f} {uname} median)")
 
 
 def _constant_mae(metric: str, split) -> float:
@@ -123,32 +124,31 @@ def write_report(root=None) -> Path:
                 split = _test_split(task, tool, metric, info, meta)
                 # Scored again as the planner reads the network (values clamped to the label's range),
                 # on its own test split of the shipped labels; the scores stored at training otherwise.
-                held_rows = None
+                no_held = False
                 if split is None:
                     s = info["scores"]["test"]
                 else:
                     x, caged, value, _, test = split
                     s = scores(net, norm, x[test], caged[test], value[test], metric)
-                    held_rows = int(is_held(metric, value[test]).sum())
+                    no_held = metric == "mee" and not is_held(metric, value[test]).any()
                 unit, uname = UNITS[metric]
                 std, mae = s["value_std"], s["value_mae"]
                 if not (np.isfinite(std) and std > 1e-9):
                     ratio = "— (constant labels)"
-                elif metric == "mee" and held_rows == 0:   # every test label below the held threshold
+                elif no_held:   # every test label below the held threshold: its spread is noise
                     ratio = "— (no held test rows)"
                 else:
                     ratio = f"{mae / std:.2f}"
                 const = _constant_mae(metric, split)
                 const_s = f"{const / unit:.2f} {uname}" if np.isfinite(const) else "—"
-                vs_const = f"{mae / const:.2f}" if np.isfinite(const) and np.isfinite(mae) and const > 1e-9 else "—"
-                if ratio == "— (no held test rows)":
-                    vs_const = "—"
+                vs_const = (f"{mae / const:.2f}" if np.isfinite(const) and np.isfinite(mae) and const > 1e-9
+                            and not no_held else "—")
                 mae_s = f"{mae / unit:.2f} {uname}" if np.isfinite(mae) else "— (no values)"
                 std_s = f"{std / unit:.2f} {uname}" if np.isfinite(std) else "—"
                 lines.append(
                     f"| {task} | {tool} | {metric.upper()} | {s['n']} | {s['status_accuracy']:.3f} | {s['caged_fraction']:.2f} | "
                     f"{s['value_n']} | {mae_s} | {std_s} | {ratio} | {const_s} | {vs_const} | "
-                    f"{_held_mae(task, tool, root, split) if metric == 'mee' else '—'} | {_provenance(info, meta)} |")
+                    f"{_held_mae(metric, split, s) if metric == 'mee' else '—'} | {_provenance(info, meta)} |")
                 errs[(tool, metric)] = np.asarray(s["abs_errors"]) / unit
         for metric in ("mee", "pcc"):
             data = [(tool, e) for (tool, m), e in errs.items() if m == metric and len(e) > 1]
