@@ -11,7 +11,7 @@ from ..config import REPO_ROOT
 from ..tasks.spec import load_task, task_names
 from ..robustness.dataset import dataset_path, read_metadata
 from ..robustness.labels import is_held
-from .train import load_checkpoint, model_path, scores
+from .train import load_checkpoint, model_path, predict, scores
 
 UNITS = {"mee": (1e-3, "mJ"), "pcc": (1e-3, "mm")}
 
@@ -86,6 +86,31 @@ def _constant_mae(metric: str, split) -> float:
     return float(np.abs(te - np.median(tr)).mean()) if len(tr) and len(te) else float("nan")
 
 
+def rank_auc(pos: np.ndarray, neg: np.ndarray) -> float:
+    """P(a score from ``pos`` > one from ``neg``), ties counting half (the ROC curve's area); NaN when
+    either is empty. 0.5 for any constant."""
+    pos, neg = np.asarray(pos, float).reshape(-1), np.asarray(neg, float).reshape(-1)
+    if not len(pos) or not len(neg):
+        return float("nan")
+    neg = np.sort(neg)
+    below = np.searchsorted(neg, pos, side="left")
+    ties = np.searchsorted(neg, pos, side="right") - below
+    return float((below + 0.5 * ties).sum() / (len(pos) * len(neg)))
+
+
+def held_auc(metric: str, caged: np.ndarray, value: np.ndarray, predicted: np.ndarray) -> float:
+    """How well the predicted MEE values (clamped, as the planner reads them) rank the held test rows
+    (Q_mee > 0.1 mJ) above those that are not, over the rows whose value is defined: :func:`rank_auc`.
+    NaN for PCC, or without both kinds of rows."""
+    from .train import value_mask
+
+    if metric != "mee":
+        return float("nan")
+    m = value_mask(metric, caged, value)
+    held = is_held(metric, value[m])
+    return rank_auc(predicted[m][held], predicted[m][~held])
+
+
 def write_report(root=None) -> Path:
     import matplotlib
 
@@ -105,11 +130,17 @@ def write_report(root=None) -> Path:
         "`held MAE` (MEE) is the MAE over the test rows whose label says held (Q_mee > 0.1 mJ): in most",
         "pairs few starts are held, and these are the rows that steer the planner. `constant MAE` is the",
         "test MAE of answering the training labels' median everywhere; the labels are skewed (mostly 0),",
-        "so that constant reaches a small MAE/std too, and `MAE/const.` < 1 is what says a network has",
-        "learned where the value lies.",
+        "so that constant reaches a small MAE/std too. The answer with the least expected absolute error",
+        "at a configuration is the median of its possible labels, and that is 0 wherever a start there is",
+        "more likely not held than held: where held starts are a minority everywhere (the wide shovel:",
+        "2.6 % of its rows), the constant is close to the best MAE any predictor can reach, and",
+        "`MAE/const.` ≈ 1 does not say the network has learned nothing. `held AUC` says whether it has:",
+        "the probability that the network (clamped, as the planner reads it) answers a held test row",
+        "above one that is not, ties counting half. Any constant scores 0.5; the planner keeps the",
+        "configuration it answers highest.",
         "",
-        "| task | tool | metric | test rows | status acc. | caged frac. | value rows | value MAE | label std | MAE/std | constant MAE | MAE/const. | held MAE | trained on |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| task | tool | metric | test rows | status acc. | caged frac. | value rows | value MAE | label std | MAE/std | constant MAE | MAE/const. | held MAE | held AUC | trained on |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     figures = []
     for task in task_names():
@@ -124,13 +155,14 @@ def write_report(root=None) -> Path:
                 split = _test_split(task, tool, metric, info, meta)
                 # Scored again as the planner reads the network (values clamped to the label's range),
                 # on its own test split of the shipped labels; the scores stored at training otherwise.
-                no_held = False
+                no_held, auc = False, float("nan")
                 if split is None:
                     s = info["scores"]["test"]
                 else:
                     x, caged, value, _, test = split
                     s = scores(net, norm, x[test], caged[test], value[test], metric)
                     no_held = metric == "mee" and not is_held(metric, value[test]).any()
+                    auc = held_auc(metric, caged[test], value[test], predict(net, norm, x[test], metric)[1])
                 unit, uname = UNITS[metric]
                 std, mae = s["value_std"], s["value_mae"]
                 if not (np.isfinite(std) and std > 1e-9):
@@ -148,7 +180,8 @@ def write_report(root=None) -> Path:
                 lines.append(
                     f"| {task} | {tool} | {metric.upper()} | {s['n']} | {s['status_accuracy']:.3f} | {s['caged_fraction']:.2f} | "
                     f"{s['value_n']} | {mae_s} | {std_s} | {ratio} | {const_s} | {vs_const} | "
-                    f"{_held_mae(metric, split, s) if metric == 'mee' else '—'} | {_provenance(info, meta)} |")
+                    f"{_held_mae(metric, split, s) if metric == 'mee' else '—'} | "
+                    f"{f'{auc:.3f}' if np.isfinite(auc) else '—'} | {_provenance(info, meta)} |")
                 errs[(tool, metric)] = np.asarray(s["abs_errors"]) / unit
         for metric in ("mee", "pcc"):
             data = [(tool, e) for (tool, m), e in errs.items() if m == metric and len(e) > 1]

@@ -125,13 +125,18 @@ def split_indices(n: int, split, seed: int):
     return perm[:a], perm[a:b], perm[b:]
 
 
-def scores(net: RobustnessMLP, norm: dict, x: np.ndarray, caged: np.ndarray, value: np.ndarray, metric: str) -> dict:
-    """Status accuracy and value MAE (label units) on a set, with the labels' spread."""
+def predict(net: RobustnessMLP, norm: dict, x: np.ndarray, metric: str) -> tuple[np.ndarray, np.ndarray]:
+    """(status probability, value in label units) of raw features ``x``, the value clamped to the
+    label's range as the planner reads it (model.clamp_value)."""
     net.eval()
     with torch.no_grad():
         logit, v = net(torch.from_numpy((x - norm["x_mean"]) / norm["x_std"]).float())
-    p = torch.sigmoid(logit).numpy()
-    v = clamp_value(metric, v.numpy() * norm["v_std"] + norm["v_mean"])
+    return torch.sigmoid(logit).numpy(), clamp_value(metric, v.numpy() * norm["v_std"] + norm["v_mean"])
+
+
+def scores(net: RobustnessMLP, norm: dict, x: np.ndarray, caged: np.ndarray, value: np.ndarray, metric: str) -> dict:
+    """Status accuracy and value MAE (label units) on a set, with the labels' spread."""
+    p, v = predict(net, norm, x, metric)
     m = value_mask(metric, caged, value)
     err = np.abs(v[m] - value[m])
     return {

@@ -26,3 +26,26 @@ def test_constant_mae_without_a_split_or_values_is_nan():
     assert np.isnan(_constant_mae("mee", None))
     value, caged = np.array([np.inf, np.inf]), np.array([True, True])
     assert np.isnan(_constant_mae("mee", (None, caged, value, np.arange(1), np.arange(1, 2))))
+
+
+def test_rank_auc_counts_pairs_and_half_ties_by_hand():
+    from maniskill_tooluse.metric.report import rank_auc
+
+    # pos 3 beats 2, 1, 0 (3 pairs); pos 1 loses to 2, ties 1 (half), beats 0 -> 4.5 of 6 pairs
+    assert np.isclose(rank_auc(np.array([3.0, 1.0]), np.array([2.0, 1.0, 0.0])), 0.75)
+    assert rank_auc(np.array([5.0, 5.0]), np.array([5.0])) == 0.5     # a constant ranks nothing
+    assert rank_auc(np.array([2.0]), np.array([1.0, 0.0])) == 1.0
+    assert np.isnan(rank_auc(np.array([]), np.array([1.0])))
+
+
+def test_held_auc_ranks_only_rows_with_a_defined_value():
+    from maniskill_tooluse.metric.report import held_auc
+
+    # held rows (Q_mee > 0.1 mJ): 0 and 2; not held: 1 and 4; row 3 completely caged (left out even
+    # though its prediction is the highest)
+    value = np.array([5e-3, 0.0, 2e-3, np.inf, 0.0])
+    caged = np.array([False, False, False, True, False])
+    pred = np.array([1e-3, 0.0, 0.0, 9.0, 2e-3])
+    # held 1e-3 beats 0 and loses to 2e-3 (1 of 2); held 0 ties 0 (half) and loses to 2e-3 -> 1.5 / 4
+    assert np.isclose(held_auc("mee", caged, value, pred), 0.375)
+    assert np.isnan(held_auc("pcc", caged, value, pred))
