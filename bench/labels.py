@@ -13,6 +13,11 @@ budget (evaluations and nodes; an independent generator), for MEE and PCC. Repor
 - the same median over the configurations either run finds held (MEE: Q or Q10 above 1 mJ; PCC: either
   partially caged), where the searches have real work to do: most random starts are not held, both
   runs answer 0 there, and the plain median is 0 whatever happens on the held ones;
+- over the same held configurations, how far the configured label lies above the best bound either
+  run found (MEE: (Q - min(Q, Q10)) / max(min(Q, Q10), floor); PCC: the same on ε_min, whose best is
+  the highest). Every value is a checked path's, an upper bound on the true Q_mee (ε_min: a lower
+  bound), so the tightest one known is the best estimate of the truth and a long run that stalls
+  above the configured one shows no error in it; the plain relative error counts that case too;
 - agreement of the caged flag (q_c for MEE, q_pc for PCC) between the two runs;
 - how often the long run found a lower value (every value is an upper bound, so lower is better).
 
@@ -88,7 +93,7 @@ def main() -> None:
     print(f"# n={a.n} seed={a.seed} long run = {a.mult:g}x max_evals and max_nodes, best of {a.refs}")
     header = (f"{'task':16s} {'tool':14s} {'metric':4s} {'med s':>6s} {'p75 s':>6s} {'p90 s':>6s} "
               f"{'med 10x s':>9s} {'relerr med':>10s} {'p75':>6s} {'held':>5s} {'held med':>8s} {'caged agree':>11s} {'caged':>6s} "
-              f"{'10x lower':>9s} {'evals med':>9s}")
+              f"{'10x lower':>9s} {'held over best':>14s} {'evals med':>9s}")
     rows = []
     for task in a.tasks:
         spec = load_task(task)
@@ -104,7 +109,7 @@ def main() -> None:
                 base = cfg.search
                 long = dataclasses.replace(base, max_evals=int(base.max_evals * a.mult),
                                            max_nodes=int(base.max_nodes * a.mult), time_budget=base.time_budget * a.mult)
-                secs, secs10, err, agree, caged, lower, evals, held_err = [], [], [], [], [], [], [], []
+                secs, secs10, err, agree, caged, lower, evals, held_err, held_over = [], [], [], [], [], [], [], [], []
                 for i in range(a.n):
                     lab = run_one(problem, cfg, metric, a.seed, i, base, settler=settler, physics=physics)
                     refs = [run_one(problem, cfg, metric, a.seed, i, long, search_seed=1 + k, settler=settler, physics=physics) for k in range(max(a.refs, 1))]
@@ -120,6 +125,8 @@ def main() -> None:
                         held = max(q, q10) > FLOOR[metric] if metric == "mee" else (lab.caged or ref.caged)
                         if held:
                             held_err.append(err[-1])
+                            best = min(q, q10) if metric == "mee" else max(q, q10)
+                            held_over.append(abs(q - best) / max(abs(best), FLOOR[metric]))
                         lower.append(q10 < q - 1e-12 if metric == "mee" else q10 > q + 1e-12)
                     if a.verbose:
                         print(f"  {task} {tool} {metric} #{i}: Q={q:.6g} ({lab.seconds:.2f} s, {lab.evals} evals, "
@@ -127,7 +134,8 @@ def main() -> None:
                 row = (f"{task:16s} {tool:14s} {metric:4s} {np.median(secs):6.2f} {pct(secs, 75):6.2f} {pct(secs, 90):6.2f} "
                        f"{np.median(secs10):9.2f} {pct(err, 50):10.4f} {pct(err, 75):6.4f} {len(held_err) / a.n:5.2f} "
                        f"{pct(held_err, 50):8.4f} {np.mean(agree):11.2f} "
-                       f"{np.mean(caged):6.2f} {np.mean(lower) if lower else float('nan'):9.2f} {np.median(evals):9.0f}")
+                       f"{np.mean(caged):6.2f} {np.mean(lower) if lower else float('nan'):9.2f} {pct(held_over, 50):14.4f} "
+                       f"{np.median(evals):9.0f}")
                 rows.append(row)
                 print(header + "\n" + row, flush=True)
                 if metric == "mee" and a.bitstar:

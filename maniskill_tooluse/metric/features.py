@@ -70,16 +70,28 @@ class FeatureMap:
             work = np.broadcast_to(work, (n, 4, 4))
         to_tool = invert(work)
         rel = to_tool @ self.space.root_poses(o)
-        parts = [np.broadcast_to(t, (n, t.shape[1]))]
+        # Written in place into the float32 output (a concatenation of float64 parts, then a cast, cost
+        # a third of the feature time on the planner's batches of 10^4).
+        out = np.empty((n, self.width), np.float32)
+        k = t.shape[1]
+        out[:, :k] = t
         if self.space.base == "se2":
-            parts.append(rel[:, :2, 3])
-            parts.append(np.stack([rel[:, 0, 0], rel[:, 1, 0]], 1))
+            out[:, k:k + 2] = rel[:, :2, 3]
+            out[:, k + 2] = rel[:, 0, 0]
+            out[:, k + 3] = rel[:, 1, 0]
+            k += 4
         else:
-            parts.append(rel[:, :3, 3])
-            parts.append(rel[:, :3, :2].transpose(0, 2, 1).reshape(n, 6))
+            out[:, k:k + 3] = rel[:, :3, 3]
+            out[:, k + 3:k + 6] = rel[:, :3, 0]
+            out[:, k + 6:k + 9] = rel[:, :3, 1]
+            k += 9
         if self.space.dof:
-            parts.append(o[:, self.space.n_root:])
+            out[:, k:k + self.space.dof] = o[:, self.space.n_root:]
+            k += self.space.dof
         if self.link_positions:
-            links = np.einsum("nij,nljk->nlik", to_tool, self.space.link_poses(o))[:, 1:, :3, 3]
-            parts.append(links.reshape(n, -1))
-        return np.concatenate(parts, 1).astype(np.float32)
+            # p' = R p + t per link (an einsum over the full 4x4 poses cost ~20 ms per 10^4
+            # configurations, half the planner's query time for the fish; this, ~2 ms)
+            p = self.space.link_poses(o)[:, 1:, :3, 3]
+            links = np.einsum("nij,nlj->nli", to_tool[:, :3, :3], p, optimize=True) + to_tool[:, None, :3, 3]
+            out[:, k:] = links.reshape(n, -1)
+        return out
