@@ -56,9 +56,16 @@ def test_dataset_rows_and_provenance(reference):
     assert meta["code_version"]
 
 
+def _default_sigint():
+    # As started from a terminal: a test run launched in the background of a non-interactive shell
+    # (`make test &`) has SIGINT ignored, the labeller inherits that, and Ctrl-C never reaches it.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _cli(args, **kw):
     return subprocess.Popen([sys.executable, "-m", "maniskill_tooluse.robustness.cli", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint, **kw)
 
 
 def _wait_rows(path: Path, at_least: int, proc, timeout=120):
@@ -82,24 +89,17 @@ def _args(out, cfg, *extra):
 
 
 def test_sigint_then_resume_reproduces_the_rows(reference, tiny_config, tmp_path):
+    path = tmp_path / TASK / TOOL / "mee.parquet"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    # The interrupt races the job (~8 s of labelling after the first save, idle): a test process
-    # starved on the 2 cores has once sent it after the last row (the job then ends normally, 0).
-    # That says nothing about Ctrl-C, so the run is repeated, in a fresh directory, up to 3 times.
-    for attempt in range(3):
-        out_dir = tmp_path / f"run{attempt}"
-        path = out_dir / TASK / TOOL / "mee.parquet"
-        proc = _cli(_args(out_dir, tiny_config), env=env)
-        _wait_rows(path, 1, proc)
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-        if not (proc.returncode == 0 and pq.read_metadata(path).num_rows == N):
-            break
+    proc = _cli(_args(tmp_path, tiny_config), env=env)
+    _wait_rows(path, 1, proc)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "--resume" in err
     saved = pq.read_table(path).num_rows
     assert 1 <= saved < N
-    assert label_main(_args(out_dir, tiny_config, "--resume")) == 0
+    assert label_main(_args(tmp_path, tiny_config, "--resume")) == 0
     table, _ = read_dataset(path)
     assert rows_without_timing(table) == rows_without_timing(reference[0])
 
