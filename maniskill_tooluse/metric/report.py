@@ -11,7 +11,7 @@ from ..config import REPO_ROOT
 from ..tasks.spec import load_task, task_names
 from ..robustness.dataset import dataset_path, read_metadata
 from ..robustness.labels import is_held
-from .train import load_checkpoint, model_path, predict, scores
+from .train import load_checkpoint, model_path, predict, scores_of
 
 UNITS = {"mee": (1e-3, "mJ"), "pcc": (1e-3, "mm")}
 
@@ -160,9 +160,10 @@ def write_report(root=None) -> Path:
                     s = info["scores"]["test"]
                 else:
                     x, caged, value, _, test = split
-                    s = scores(net, norm, x[test], caged[test], value[test], metric)
+                    status, predicted = predict(net, norm, x[test], metric)
+                    s = scores_of(status, predicted, caged[test], value[test], metric)
                     no_held = metric == "mee" and not is_held(metric, value[test]).any()
-                    auc = held_auc(metric, caged[test], value[test], predict(net, norm, x[test], metric)[1])
+                    auc = held_auc(metric, caged[test], value[test], predicted)
                 unit, uname = UNITS[metric]
                 std, mae = s["value_std"], s["value_mae"]
                 if not (np.isfinite(std) and std > 1e-9):

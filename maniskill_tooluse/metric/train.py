@@ -136,12 +136,16 @@ def predict(net: RobustnessMLP, norm: dict, x: np.ndarray, metric: str) -> tuple
 
 def scores(net: RobustnessMLP, norm: dict, x: np.ndarray, caged: np.ndarray, value: np.ndarray, metric: str) -> dict:
     """Status accuracy and value MAE (label units) on a set, with the labels' spread."""
-    p, v = predict(net, norm, x, metric)
+    return scores_of(*predict(net, norm, x, metric), caged, value, metric)
+
+
+def scores_of(p: np.ndarray, v: np.ndarray, caged: np.ndarray, value: np.ndarray, metric: str) -> dict:
+    """:func:`scores` of predictions already made (status probability ``p``, clamped value ``v``)."""
     m = value_mask(metric, caged, value)
     err = np.abs(v[m] - value[m])
     return {
-        "n": int(len(x)), "status_accuracy": float(((p >= 0.5) == caged).mean()) if len(x) else float("nan"),
-        "caged_fraction": float(caged.mean()) if len(x) else float("nan"),
+        "n": int(len(caged)), "status_accuracy": float(((p >= 0.5) == caged).mean()) if len(caged) else float("nan"),
+        "caged_fraction": float(caged.mean()) if len(caged) else float("nan"),
         "value_n": int(m.sum()), "value_mae": float(err.mean()) if m.any() else float("nan"),
         "value_median_ae": float(np.median(err)) if m.any() else float("nan"),
         "value_std": float(value[m].std()) if m.any() else float("nan"),
