@@ -65,10 +65,9 @@ class FeatureMap:
     def __call__(self, tool_values: np.ndarray, obj_states: np.ndarray) -> np.ndarray:
         t, o = self.check(tool_values, obj_states)
         n = len(o)
-        work = self.spec.tool_space.pose(t if t.shape[1] else np.zeros((1, 0))) @ self.work_local
-        if len(work) == 1:
-            work = np.broadcast_to(work, (n, 4, 4))
-        to_tool = invert(work)
+        to_tool = invert(self.spec.tool_space.pose(t if t.shape[1] else np.zeros((1, 0))) @ self.work_local)
+        if len(to_tool) == 1:   # one tool pose for every state: inverted once, then shared
+            to_tool = np.broadcast_to(to_tool, (n, 4, 4))
         rel = to_tool @ self.space.root_poses(o)
         # Written in place into the float32 output (a concatenation of float64 parts, then a cast, cost
         # a third of the feature time on the planner's batches of 10^4).
