@@ -59,7 +59,7 @@ _W: dict = {}
 
 def _init(task: str, tool: str, metric: str) -> None:
     from maniskill_tooluse.geometry.registry import load_object, load_tool
-    from maniskill_tooluse.robustness.dataset import load_label_config
+    from maniskill_tooluse.robustness.dataset import load_label_config, routes_for
     from maniskill_tooluse.robustness.problem import EscapeProblem
     from maniskill_tooluse.robustness.physics_escape import physics_for
     from maniskill_tooluse.robustness.settling import settler_for
@@ -68,7 +68,7 @@ def _init(task: str, tool: str, metric: str) -> None:
     spec = load_task(task)
     problem, cfg = EscapeProblem(spec, load_object(spec.object), load_tool(tool)), load_label_config(spec.name)
     _W.update(problem=problem, cfg=cfg, metric=metric, settler=settler_for(problem, cfg.settle),
-              physics=physics_for(problem, cfg.physics))
+              physics=physics_for(problem, cfg.physics), routes=routes_for(spec.name, tool, cfg, metric))
 
 
 def _relabel(args) -> dict:
@@ -79,7 +79,8 @@ def _relabel(args) -> dict:
     tool, start, _, _ = draw_start(pr, cfg, np.random.default_rng([seed, index]), _W["settler"])
     if not np.allclose(np.concatenate([tool, start]), stored, atol=1e-12):
         raise RuntimeError(f"row {index}: the redrawn start differs from the stored one (a changed config?)")
-    lab = label_start(pr, cfg, _W["metric"], start, np.random.default_rng([seed, index, gen]), _W["physics"])
+    lab = label_start(pr, cfg, _W["metric"], start, np.random.default_rng([seed, index, gen]), _W["physics"],
+                      routes=_W["routes"])
     return {"index": index, "generator": gen, "value": lab.value, "caged": lab.caged, "seconds": lab.seconds}
 
 

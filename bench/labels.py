@@ -47,7 +47,7 @@ sys.path.insert(0, str(ROOT))
 
 from maniskill_tooluse.evaluation.report import machine_line  # noqa: E402
 from maniskill_tooluse.geometry.registry import load_object, load_tool  # noqa: E402
-from maniskill_tooluse.robustness.dataset import draw_start, label_start, load_label_config  # noqa: E402
+from maniskill_tooluse.robustness.dataset import draw_start, label_start, load_label_config, routes_for  # noqa: E402
 from maniskill_tooluse.robustness.labels import label_mee  # noqa: E402
 from maniskill_tooluse.robustness.physics_escape import physics_for  # noqa: E402
 from maniskill_tooluse.robustness.problem import EscapeProblem  # noqa: E402
@@ -63,12 +63,14 @@ def scalar(metric: str, lab) -> float:
     return lab.value if metric == "mee" else lab.bottleneck
 
 
-def run_one(problem, cfg, metric, seed, i, params, search_seed=None, settler=None, physics=None):
+def run_one(problem, cfg, metric, seed, i, params, search_seed=None, settler=None, physics=None, routes=None):
     rng = np.random.default_rng([seed, i])
     _, start, _, _ = draw_start(problem, cfg, rng, settler)
     if search_seed is not None:
         rng = np.random.default_rng([seed, i, search_seed])
-    return label_start(problem, cfg, metric, start, rng, physics, params)
+    if routes is None:
+        cfg = dataclasses.replace(cfg, routes=None)   # a search of its own, without the pair's route library
+    return label_start(problem, cfg, metric, start, rng, physics, params, routes=routes)
 
 
 def pct(x, q):
@@ -85,12 +87,15 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--mult", type=float, default=10.0)
     ap.add_argument("--refs", type=int, default=1, help="long runs per configuration (independent generators); the best is the reference")
+    ap.add_argument("--refs-without-routes", action="store_true",
+                    help="long runs search without the pair's route library (robustness/routes.py): a reference the library cannot bias")
     ap.add_argument("--bitstar", type=int, default=0, help="configurations also labelled with BIT*")
     ap.add_argument("--bitstar-seconds", type=float, default=3.0)
     ap.add_argument("--verbose", action="store_true", help="one line per configuration")
     a = ap.parse_args()
     print(f"# machine: {machine_line()}")
-    print(f"# n={a.n} seed={a.seed} long run = {a.mult:g}x max_evals and max_nodes, best of {a.refs}")
+    print(f"# n={a.n} seed={a.seed} long run = {a.mult:g}x max_evals and max_nodes, best of {a.refs}"
+          + (", without the route libraries" if a.refs_without_routes else ""))
     header = (f"{'task':16s} {'tool':14s} {'metric':4s} {'med s':>6s} {'p75 s':>6s} {'p90 s':>6s} "
               f"{'med 10x s':>9s} {'relerr med':>10s} {'p75':>6s} {'held':>5s} {'held med':>8s} {'caged agree':>11s} {'caged':>6s} "
               f"{'10x lower':>9s} {'held over best':>14s} {'evals med':>9s}")
@@ -106,13 +111,16 @@ def main() -> None:
             settler = settler_for(problem, cfg.settle)
             physics = physics_for(problem, cfg.physics)   # used by MEE labels only
             for metric in a.metrics:
+                routes = routes_for(spec.name, tool, cfg, metric)
+                ref_routes = None if a.refs_without_routes else routes
                 base = cfg.search
                 long = dataclasses.replace(base, max_evals=int(base.max_evals * a.mult),
                                            max_nodes=int(base.max_nodes * a.mult), time_budget=base.time_budget * a.mult)
                 secs, secs10, err, agree, caged, lower, evals, held_err, held_over = [], [], [], [], [], [], [], [], []
                 for i in range(a.n):
-                    lab = run_one(problem, cfg, metric, a.seed, i, base, settler=settler, physics=physics)
-                    refs = [run_one(problem, cfg, metric, a.seed, i, long, search_seed=1 + k, settler=settler, physics=physics) for k in range(max(a.refs, 1))]
+                    lab = run_one(problem, cfg, metric, a.seed, i, base, settler=settler, physics=physics, routes=routes)
+                    refs = [run_one(problem, cfg, metric, a.seed, i, long, search_seed=1 + k, settler=settler, physics=physics,
+                                    routes=ref_routes) for k in range(max(a.refs, 1))]
                     ref = min(refs, key=lambda r: scalar(metric, r) if metric == "mee" else -scalar(metric, r))
                     q, q10 = scalar(metric, lab), scalar(metric, ref)
                     secs.append(lab.seconds)
@@ -145,7 +153,8 @@ def main() -> None:
                         p = dataclasses.replace(base, time_budget=a.bitstar_seconds)
                         t0 = time.perf_counter()
                         bl = label_mee(problem, start, p, rng, method="bitstar")
-                        ref = run_one(problem, cfg, "mee", a.seed, i, long, search_seed=1, settler=settler, physics=physics)
+                        ref = run_one(problem, cfg, "mee", a.seed, i, long, search_seed=1, settler=settler, physics=physics,
+                                      routes=ref_routes)
                         print(f"  bitstar {task} {tool} #{i}: Q_bit={bl.value:.6g} caged={bl.caged} "
                               f"({time.perf_counter() - t0:.1f} s)  Q10={ref.value:.6g} caged={ref.caged}", flush=True)
     print("\n# summary")

@@ -119,3 +119,11 @@ tasks:
     # hold) and higher on none; the first roadmap reproduces the single search's label exactly.
     # ~2.4x the time per held start (9.2 s against 3.9 s); starts that escape stop at the first.
     restarts: 2
+    # Every held start's cheapest escape crosses nearly the same pass, but each search settles on its own
+    # (robustness/routes.py): the best of eight converged searches from each of the coat hook's 13 held
+    # bench starts crossed at 0.3159-0.3166 J, one search a median 19 % higher (in Q_mee). The pair's
+    # route library (tooluse-label --routes: `starts` held starts of its own, each searched `searches`
+    # times with `max_evals` / `max_nodes`, then once more given the routes so far) is in every MEE
+    # search's first roadmap. With it, the coat hook's 13 held bench starts label in ~2 s (was ~11 s),
+    # a median 2.3 % below the best of those eight searches (at most 4.4 % above).
+    routes: {starts: 12, searches: 6, max_evals: 750000, max_nodes: 75000}

@@ -36,7 +36,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -146,12 +146,20 @@ class BottleneckSearch:
 
     def __init__(self, space, field_: CostField, escaped: Callable[[np.ndarray], np.ndarray], box: Box,
                  start: np.ndarray, params: SearchParams | None = None, rng: np.random.Generator | None = None,
-                 escape_source: Callable[[float], tuple[float, np.ndarray] | None] | None = None):
+                 escape_source: Callable[[float], tuple[float, np.ndarray] | None] | None = None,
+                 routes: Sequence[np.ndarray] = ()):
         """``escape_source(settle_level) -> (bottleneck, path) | None``: a checked escape from elsewhere
         (:mod:`.physics_escape`), asked once when the walks do not settle the answer; when it gives one,
-        that is the answer and no roadmap is grown."""
+        that is the answer and no roadmap is grown.
+
+        ``routes``: escape paths known from other starts of the same problem (:mod:`.routes`), each a
+        (P, dim) array of states. When the walks do not settle the answer, their states join the first
+        round's roadmap with the edges between consecutive states; the search checks them like any
+        other (a state or edge that collides is dropped), so the answer stays a checked path and an
+        upper bound."""
         self.space, self.field, self.escaped_fn, self.box = space, field_, escaped, box
         self.escape_source = escape_source
+        self.routes = [np.asarray(r, float).reshape(len(r), -1) for r in routes]
         self.p = params or SearchParams()
         self.rng = rng if rng is not None else np.random.default_rng(0)
         start = np.asarray(start, float).reshape(1, -1)
@@ -198,6 +206,38 @@ class BottleneckSearch:
         self.goal = np.concatenate([self.goal, np.asarray(self.escaped_fn(states), bool)])
         self.clear = np.concatenate([self.clear, np.full(len(states), np.nan)])
         self.x = np.concatenate([self.x, self.space.embed(states)])
+
+    def _add_routes(self) -> None:
+        """The known escape routes as roadmap nodes (the valid states; each costs one evaluation) and
+        the edges between consecutive valid states, besides the nearest-neighbour edges every node gets;
+        the edges are checked lazily, as the others are."""
+        for route in self.routes:
+            if len(route) == 0:
+                continue
+            c = self.field.cost(route)
+            self.cost_evals += len(route)
+            ok = np.isfinite(c)
+            if not ok.any():
+                continue
+            n0 = len(self.states)
+            self._append(route[ok], c[ok])
+            self._neighbours()
+            node = np.full(len(route), -1, np.int64)
+            node[ok] = n0 + np.arange(int(ok.sum()))
+            chain = np.flatnonzero(ok[:-1] & ok[1:])
+            us, vs = node[chain], node[chain + 1]
+            mine = self._eu >= n0   # the new nodes' edges (u < v): skip chain edges already among them
+            have = set(zip(self._eu[mine].tolist(), self._ev[mine].tolist()))
+            new = np.array([(u, v) not in have for u, v in zip(us.tolist(), vs.tolist())], bool)
+            us, vs = us[new], vs[new]
+            if len(us) == 0:
+                continue
+            lb = (self._edge_lower(us, vs, interior=3) if self.field.lower_bound is not None
+                  else np.maximum(self.costs[us], self.costs[vs]))
+            self._eu = np.concatenate([self._eu, us])
+            self._ev = np.concatenate([self._ev, vs])
+            self._elb = np.concatenate([self._elb, lb])
+            self._ew = np.concatenate([self._ew, np.full(len(us), np.nan)])
 
     def _neighbours(self) -> None:
         """Roadmap edges, extended incrementally: only nodes added since the last call are queried
@@ -606,7 +646,7 @@ class BottleneckSearch:
         best, evals, edges, history, rounds = None, 0, 0, [], 0
         for r in range(p.restarts):
             sub = self if r == 0 else BottleneckSearch(self.space, self.field, self.escaped_fn, self.box,
-                                                       self.states[0], share, self.rng)
+                                                       self.states[0], share, self.rng, routes=self.routes)
             sub.p = share
             res = sub._run_once()
             if res.source == "given":
@@ -752,6 +792,7 @@ class BottleneckSearch:
         scales = np.array([2 * p.resolution, 0.1 * r, 0.3 * r, r])
         self._add(self.space.sample_uniform(p.initial_uniform, self.box, self.rng), np.inf)
         self._add(self._local(self.states[:1], p.initial_local, scales), np.inf)
+        self._add_routes()
         incumbent, path, history, stale, rounds = np.inf, None, [], 0, 0
         while True:
             rounds += 1

@@ -5,6 +5,7 @@
     tooluse-label --all --n 1000 --resume                  # every pair of every task, both metrics
     tooluse-label --task TapePulling --tool mug_tree --metric mee --at 0.55,0,0.3 --tool-at 0.55,0,0
     tooluse-label --summary                                # data/labels/README.md from the datasets
+    tooluse-label --task ScissorsHanging --tool coat_hook --routes   # the pair's route library (MEE labels search with it)
 """
 from __future__ import annotations
 
@@ -27,8 +28,7 @@ def _floats(text: str, what: str) -> np.ndarray:
 def _single(args) -> int:
     from ..geometry.registry import load_object, load_tool
     from ..tasks.spec import load_task
-    from .dataset import column_names, load_label_config
-    from .labels import label_mee, label_pcc
+    from .dataset import column_names, label_start, load_label_config, routes_for
     from .problem import EscapeProblem
 
     spec = load_task(args.task)
@@ -45,7 +45,8 @@ def _single(args) -> int:
     problem.set_tool(tool)
     cfg = load_label_config(spec.name, args.label_config)
     rng = np.random.default_rng(args.seed)
-    lab = (label_mee if args.metric == "mee" else label_pcc)(problem, state, cfg.search, rng)
+    lab = label_start(problem, cfg, args.metric, state, rng,
+                      routes=routes_for(spec.name, spec.check_tool(args.tool), cfg, args.metric))
     for k, v in lab.as_row().items():
         print(f"{k:>12}: {v}")
     return 0
@@ -68,6 +69,8 @@ def main(argv=None) -> int:
     ap.add_argument("--at", help="label one object state instead of a dataset (comma-separated state vector)")
     ap.add_argument("--tool-at", help="with --at: the tool's configuration (comma-separated)")
     ap.add_argument("--summary", action="store_true", help="write data/labels/README.md from the datasets")
+    ap.add_argument("--routes", action="store_true",
+                    help="build the (--task, --tool) pair's route library instead of a dataset (see robustness/routes.py)")
     ap.add_argument("--save-every", type=float, default=5.0, help="seconds between saves (default 5)")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
@@ -76,6 +79,15 @@ def main(argv=None) -> int:
             from .summary import write_summary
 
             print(write_summary(args.out))
+            return 0
+        if args.routes:
+            if not (args.task and args.tool):
+                ap.error("--routes needs --task and --tool")
+            from .routes import build_routes
+
+            path = build_routes(args.task, args.tool, seed=args.seed, resume=args.resume, overwrite=args.overwrite, root=args.out,
+                                label_config=args.label_config, progress=not args.no_progress)
+            print(f"{path}: built")
             return 0
         if args.at is not None:
             if not (args.task and args.tool and args.metric):

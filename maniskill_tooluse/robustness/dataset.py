@@ -32,6 +32,7 @@ from .bottleneck import SearchParams
 from .labels import METRICS, label_mee, label_pcc
 from .problem import EscapeProblem
 from .physics_escape import PhysicsEscape, PhysicsEscapes, physics_for
+from .routes import RouteLibrary, RoutesConfig, load_routes, routes_path
 from .settling import Settle, Settler, settler_for
 
 SEARCH_KEYS = {
@@ -71,6 +72,7 @@ class LabelConfig:
     focus: Focus | None = None
     settle: Settle | None = None
     physics: PhysicsEscape | None = None
+    routes: RoutesConfig | None = None     # MEE searches start with the pair's route library (.routes)
 
 
 def load_label_config(task: str, path: str | os.PathLike | None = None) -> LabelConfig:
@@ -87,14 +89,14 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     dn = c.node("descent", optional=True)
     descent = _keys_of(dn, DESCENT_KEYS, "descent", 1) if dn is not None else {}
     tasks = c.node("tasks")
-    focus = settle = physics = None
+    focus = settle = physics = routes = None
     for name in tasks.keys():
         node = tasks.node(name)
         try:
             canon = load_task(name).name
         except KeyError as e:
             raise tasks.error(name, str(e)) from None
-        search, walks, descents, focus_of, settle_of, physics_of = {}, {}, {}, None, None, None
+        search, walks, descents, focus_of, settle_of, physics_of, routes_of = {}, {}, {}, None, None, None, None
         for k in node.keys():
             if k == "descent":
                 descents = _keys_of(node.node("descent"), DESCENT_KEYS, "descent", 1)
@@ -106,11 +108,13 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
                 settle_of = _settle_of(node.node("settle"), load_task(canon))
             elif k == "physics_escape":
                 physics_of = _physics_of(node.node("physics_escape"), load_task(canon))
+            elif k == "routes":
+                routes_of = _routes_of(node.node("routes"), load_task(canon))
             elif k in SEARCH_OPTIONAL:
                 search[k] = node.req(k, SEARCH_OPTIONAL[k], min=1)
             elif k not in SEARCH_KEYS:
                 raise node.error(k, f"is not a search key; allowed: {', '.join([*SEARCH_KEYS, *SEARCH_OPTIONAL])}, "
-                                    "walk, descent, focus, settle, physics_escape")
+                                    "walk, descent, focus, settle, physics_escape, routes")
             else:
                 search[k] = node.req(k, SEARCH_KEYS[k], min=0)
         node.done()
@@ -118,7 +122,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
             values.update(search)
             walk.update(walks)
             descent.update(descents)
-            focus, settle, physics = focus_of, settle_of, physics_of
+            focus, settle, physics, routes = focus_of, settle_of, physics_of, routes_of
     tasks.done()
     p = c.node("pcc")
     tol = p.req("tol", float, min=0)
@@ -138,9 +142,28 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     if physics is not None:
         raw["physics_escape"] = {"headings": physics.headings, "accelerations": list(physics.accelerations),
                                  "duration": physics.duration, "max_lift": physics.max_lift, "lift_step": physics.lift_step}
+    if routes is not None:
+        raw["routes"] = routes.as_dict()
     params = SearchParams(time_budget=time_cap, **values, **{WALK_KEYS[k][0]: v for k, v in walk.items()},
                           **{DESCENT_KEYS[k][0]: v for k, v in descent.items()})
-    return LabelConfig(params, tol, draws, raw, focus, settle, physics)
+    return LabelConfig(params, tol, draws, raw, focus, settle, physics, routes)
+
+
+def _routes_of(node, spec) -> RoutesConfig:
+    """A task's ``routes`` node (see :mod:`.routes`): ``starts``, ``searches``, ``max_evals`` and
+    ``max_nodes`` (each >= 1), optional ``max_tries``; only for tasks whose tool has no variables (a
+    route is a path of world-frame states, valid for one placement of the tool)."""
+    if spec.tool_space.variables:
+        names = ", ".join(v.name for v in spec.tool_space.variables)
+        raise node.error("starts", f"{spec.name}'s tool moves (variables {names}): routes need a fixed tool")
+    allowed = ("starts", "searches", "max_evals", "max_nodes", "max_tries")
+    for k in node.keys():
+        if k not in allowed:
+            raise node.error(k, f"is not a routes key; allowed: {', '.join(allowed)}")
+    values = {k: node.req(k, int, min=1) for k in allowed[:4]}
+    values["max_tries"] = node.opt("max_tries", 400, int, min=1)
+    node.done()
+    return RoutesConfig(**values)
 
 
 def _physics_of(node, spec) -> PhysicsEscape:
@@ -269,23 +292,48 @@ def draw_start(problem: EscapeProblem, cfg: LabelConfig, rng: np.random.Generato
 
 
 def label_start(problem: EscapeProblem, cfg: LabelConfig, metric: str, start: np.ndarray, rng: np.random.Generator,
-                physics: PhysicsEscapes | None = None, params: SearchParams | None = None):
+                physics: PhysicsEscapes | None = None, params: SearchParams | None = None,
+                routes: RouteLibrary | None = None):
     """The label of ``start`` (the tool where ``problem`` has it) with the task's search (``params``
     instead when given) and, for MEE, the simulator's escapes when the task configures them (``physics``:
-    :func:`.physics_escape.physics_for`'s; one is made if not given)."""
+    :func:`.physics_escape.physics_for`'s; one is made if not given) and the pair's route library when
+    the task configures routes (``routes``: :func:`routes_for`'s; required then)."""
     params = params or cfg.search
     if metric == "mee":
         if cfg.physics is not None and physics is None:
             physics = physics_for(problem, cfg.physics)
-        return label_mee(problem, start, params, rng, physics=physics if cfg.physics is not None else None)
+        if cfg.routes is not None and routes is None:
+            raise ValueError("this task's MEE labels search with its route library: pass routes=routes_for(...)")
+        return label_mee(problem, start, params, rng, physics=physics if cfg.physics is not None else None,
+                         routes=routes.routes if cfg.routes is not None else ())
     return label_pcc(problem, start, params, rng, cfg.pcc_tol)
 
 
+def routes_for(task: str, tool: str, cfg: LabelConfig, metric: str = "mee",
+               root: str | os.PathLike | None = None) -> RouteLibrary | None:
+    """The route library the (task, tool) pair's ``metric`` labels search with, or None when they use
+    none (PCC labels, tasks without ``routes``). A missing library, or one built with other
+    configs, is an error that names the command that builds it."""
+    if metric != "mee" or cfg.routes is None:
+        return None
+    path = routes_path(task, tool, root)
+    build = f"tooluse-label --task {task} --tool {tool} --routes"
+    if not path.exists():
+        raise FileNotFoundError(f"{path} is missing: {task}'s MEE labels search with a route library; build it with `{build}`")
+    lib = load_routes(path)
+    if lib.meta.get("routes") != cfg.routes.as_dict() or lib.meta.get("budget") != cfg.raw:
+        raise ValueError(f"{path} was built with other label configs; rebuild it with `{build} --overwrite`")
+    if len(lib.routes) < cfg.routes.starts:
+        raise ValueError(f"{path} holds {len(lib.routes)} of its {cfg.routes.starts} routes; finish it with `{build} --resume`")
+    return lib
+
+
 def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, index: int,
-              settler: Settler | None = None, physics: PhysicsEscapes | None = None) -> dict:
+              settler: Settler | None = None, physics: PhysicsEscapes | None = None,
+              routes: RouteLibrary | None = None) -> dict:
     rng = np.random.default_rng([seed, index])
     tool, start, focused, settled = draw_start(problem, cfg, rng, settler)
-    lab = label_start(problem, cfg, metric, start, rng, physics)
+    lab = label_start(problem, cfg, metric, start, rng, physics, routes=routes)
     tool_cols, obj_cols = column_names(problem.spec, problem.space)
     row = {"index": index}
     row.update(dict(zip(tool_cols, map(float, tool))))
@@ -302,7 +350,7 @@ def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, 
 _WORKER: dict = {}
 
 
-def _init_worker(task: str, tool: str, metric: str, seed: int, label_cfg_path):
+def _init_worker(task: str, tool: str, metric: str, seed: int, label_cfg_path, routes_root=None):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and saves
     from ..workers import exit_with_parent
 
@@ -313,12 +361,13 @@ def _init_worker(task: str, tool: str, metric: str, seed: int, label_cfg_path):
     problem = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
     cfg = load_label_config(spec.name, label_cfg_path)
     _WORKER.update(problem=problem, cfg=cfg, metric=metric, seed=seed, settler=settler_for(problem, cfg.settle),
-                   physics=physics_for(problem, cfg.physics) if metric == "mee" else None)
+                   physics=physics_for(problem, cfg.physics) if metric == "mee" else None,
+                   routes=routes_for(spec.name, tool, cfg, metric, routes_root))
 
 
 def _work(index: int) -> dict:
     w = _WORKER
-    return label_row(w["problem"], w["cfg"], w["metric"], w["seed"], index, w["settler"], w["physics"])
+    return label_row(w["problem"], w["cfg"], w["metric"], w["seed"], index, w["settler"], w["physics"], w["routes"])
 
 
 # --- the job ---------------------------------------------------------------------------------
@@ -348,7 +397,10 @@ class LabelJob:
 
     def __init__(self, task: str, tool: str, metric: str, n: int, *, seed: int = 0, workers: int = 2,
                  resume: bool = False, overwrite: bool = False, out: str | os.PathLike | None = None,
-                 label_config: str | os.PathLike | None = None, save_every: float = 5.0, progress: bool = True):
+                 label_config: str | os.PathLike | None = None, save_every: float = 5.0, progress: bool = True,
+                 routes_root: str | os.PathLike | None = None):
+        """``routes_root``: where the pair's route library is (default: the shipped ``data/labels``,
+        whatever ``out`` is)."""
         spec = load_task(task)
         self.task, self.tool = spec.name, spec.check_tool(tool)
         if metric not in METRICS:
@@ -360,6 +412,8 @@ class LabelJob:
         self.metric, self.n, self.seed, self.workers = metric, n, seed, workers
         self.label_config = label_config
         self.cfg = load_label_config(self.task, label_config)
+        self.routes_root = routes_root
+        self.routes = routes_for(self.task, self.tool, self.cfg, metric, routes_root)
         self.path = dataset_path(self.task, self.tool, metric, out)
         self.save_every, self.progress = save_every, progress
         self.rows: dict[int, dict] = {}
@@ -381,8 +435,12 @@ class LabelJob:
                 self.rows = {r["index"]: r for r in table.to_pylist()}
 
     def budget(self) -> dict:
-        """The budget this metric's labels depend on."""
-        return self.cfg.raw
+        """The budget this metric's labels depend on: the route library's (with its digest) only
+        for MEE labels that search with one."""
+        raw = {k: v for k, v in self.cfg.raw.items() if k != "routes"}
+        if self.routes is not None:
+            raw["routes"] = dict(self.cfg.raw["routes"], digest=self.routes.digest)
+        return raw
 
     def _config_files(self, spec) -> dict[str, str]:
         return {"task": f"tasks/{Path(spec.file).name}", "tool": f"tools/{self.tool}.yaml",
@@ -426,7 +484,8 @@ class LabelJob:
         ctx = mp.get_context("spawn")
         last = time.monotonic()
         with ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(self.task, self.tool, self.metric, self.seed, self.label_config)) as ex:
+                                 initargs=(self.task, self.tool, self.metric, self.seed, self.label_config,
+                                           self.routes_root)) as ex:
             pending = {}
             it = iter(todo)
             try:

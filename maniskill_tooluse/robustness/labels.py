@@ -57,11 +57,11 @@ def check_start(problem: EscapeProblem, start: np.ndarray) -> None:
 
 
 def label_mee(problem: EscapeProblem, start: np.ndarray, params: SearchParams, rng: np.random.Generator,
-              method: str = "roadmap", physics: "PhysicsEscapes | None" = None) -> Label:
+              method: str = "roadmap", physics: "PhysicsEscapes | None" = None, routes=()) -> Label:
     """``physics``: when the walks do not settle the label, the simulator's escapes (:mod:`.physics_escape`)
     are tried next; a checked one is the label (an upper bound, as a roadmap path is) and the roadmap
     runs only when no push escapes. On 40 held shovel starts every physics bound was below the roadmap's
-    label (median 0.15 against 37 mJ)."""
+    label (median 0.15 against 37 mJ). ``routes``: known escape paths the roadmap starts with (:mod:`.routes`)."""
     check_start(problem, start)
     t0 = time.perf_counter()
     if method == "bitstar":
@@ -76,7 +76,7 @@ def label_mee(problem: EscapeProblem, start: np.ndarray, params: SearchParams, r
             tried["result"] = ph = physics.best(start, field, params.resolution, level)
             return (ph.bottleneck, ph.path) if ph.path is not None else None
         r = BottleneckSearch(problem.space, field, problem.escaped, problem.search_box(), start, params, rng,
-                             escape_source=from_physics if physics is not None else None).run()
+                             escape_source=from_physics if physics is not None else None, routes=routes).run()
     else:
         raise ValueError(f"unknown search method {method!r}; allowed: {', '.join(METHODS)}")
     bound = None
