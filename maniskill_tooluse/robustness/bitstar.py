@@ -19,6 +19,9 @@ from .bottleneck import CostField, SearchResult
 from .cspace import Box, ObjectCSpace
 
 
+_OMPL_SEEDED = False
+
+
 class _Adapter:
     """Converts between OMPL states and our state vectors for one C-space."""
 
@@ -140,7 +143,13 @@ def bitstar_search(space: ObjectCSpace, field: CostField, escaped, box: Box, sta
     """Minimum-bottleneck escape with BIT*; same result type as :class:`.bottleneck.BottleneckSearch`."""
     t0 = time.perf_counter()
     ou.setLogLevel(ou.LogLevel.LOG_WARN)
-    ou.RNG.setSeed(int(seed) + 1)
+    global _OMPL_SEEDED
+    if not _OMPL_SEEDED:
+        # OMPL takes a seed only before its first random number in a process (later calls print an
+        # error and change nothing): the first search of a process is reproducible, later ones
+        # continue OMPL's stream.
+        ou.RNG.setSeed(int(seed) + 1)
+        _OMPL_SEEDED = True
     rng = np.random.default_rng(seed)
     start = np.asarray(start, float)
     c0 = float(field.cost(start[None])[0])
@@ -170,6 +179,10 @@ def bitstar_search(space: ObjectCSpace, field: CostField, escaped, box: Box, sta
     goal = _EscapeGoal(si, a, escaped, goals)
     pdef.setGoal(goal)
     obj = _MinimaxObjective(si, a, field, resolution, c0)
+    # OMPL stops at the first path whose cost beats the objective's threshold, 0 by default: with
+    # energies below 0 (the tape's pulling field) BIT* returned its first solution. Only an escape
+    # that never rises above the start settles the answer.
+    obj.setCostThreshold(ob.Cost(c0 + 1e-9))
     pdef.setOptimizationObjective(obj)
     planner = og.BITstar(si)
     planner.setProblemDefinition(pdef)

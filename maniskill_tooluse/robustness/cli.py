@@ -46,7 +46,7 @@ def _single(args) -> int:
     cfg = load_label_config(spec.name, args.label_config)
     rng = np.random.default_rng(args.seed)
     lab = label_start(problem, cfg, args.metric, state, rng,
-                      routes=routes_for(spec.name, spec.check_tool(args.tool), cfg, args.metric))
+                      routes=routes_for(spec.name, spec.check_tool(args.tool), cfg, args.metric, args.out))
     for k, v in lab.as_row().items():
         print(f"{k:>12}: {v}")
     return 0
@@ -64,7 +64,7 @@ def main(argv=None) -> int:
     ap.add_argument("--resume", action="store_true", help="continue an existing dataset up to --n rows")
     ap.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
     ap.add_argument("--all", action="store_true", help="every tool of every task (or of --task), both metrics (or --metric)")
-    ap.add_argument("--out", help="dataset root (default data/labels)")
+    ap.add_argument("--out", help="dataset root (default data/labels); route libraries are read from and built into it too")
     ap.add_argument("--label-config", help="search budgets YAML (default configs/labels.yaml)")
     ap.add_argument("--at", help="label one object state instead of a dataset (comma-separated state vector)")
     ap.add_argument("--tool-at", help="with --at: the tool's configuration (comma-separated)")
@@ -94,7 +94,7 @@ def main(argv=None) -> int:
                 ap.error("--at needs --task, --tool and --metric")
             return _single(args)
         from ..tasks.spec import load_task, task_names
-        from .dataset import LabelJob
+        from .dataset import LabelJob, load_label_config
 
         if args.all:
             tasks = [load_task(args.task).name] if args.task else task_names()
@@ -105,8 +105,13 @@ def main(argv=None) -> int:
                 ap.error("give --task, --tool and --metric (or --all, --summary)")
             jobs = [(args.task, args.tool, args.metric)]
         for task, tool, metric in jobs:
+            if args.all and metric == "mee" and load_label_config(task, args.label_config).routes is not None:
+                from .routes import build_routes   # the labels search with the pair's routes: build them first
+
+                build_routes(task, tool, seed=args.seed, resume=True, root=args.out, label_config=args.label_config,
+                             progress=not args.no_progress)
             job = LabelJob(task, tool, metric, args.n, seed=args.seed, workers=args.workers,
-                           resume=args.resume or args.all, overwrite=args.overwrite, out=args.out,
+                           resume=args.resume or args.all, overwrite=args.overwrite, out=args.out, routes_root=args.out,
                            label_config=args.label_config, save_every=args.save_every,
                            progress=not args.no_progress)
             path = job.run()

@@ -37,21 +37,25 @@ DESCENTS = {"plain": {}, "split": {"descent_fails": 3, "descent_sweeps": 3, "des
             "split, 2 restarts": {"descent_fails": 3, "descent_sweeps": 3, "descent_split": True, "restarts": 2}}
 
 
-@pytest.mark.parametrize("descent", sorted(DESCENTS))
-def test_point_over_three_walls(descent):
-    """A ball in a corridor must pass over walls 0.5, 0.85 and 0.6 high (a 2 m wall behind it): its
-    minimum escape energy is the highest wall, 0.85 J for a 1 N ball (centre rises by 0.85 m)."""
-    r = 0.02
+def three_walls(r=0.02):
+    """A 1 N ball of radius r in a corridor with walls 0.5, 0.85 and 0.6 high ahead of it and a 2 m wall
+    behind: (C-space, cost, sampling box, start); escaped beyond x = 3 m."""
     walls = [((-0.3, -1, 0), (-0.1, 1, 2.0)), ((0.45, -1, 0), (0.55, 1, 0.5)), ((1.45, -1, 0), (1.55, 1, 0.85)),
              ((2.45, -1, 0), (2.55, 1, 0.6)), ((-1, -1, -1), (4, 1, 0))]
     lo, hi = np.array([w[0] for w in walls]), np.array([w[1] for w in walls])
-    space = ObjectCSpace(ball(r), "r3")
 
     def cost(s):
         return np.where(box_distance(s, lo, hi) > r, s[:, 2], np.inf)
 
     box = Box(np.array([-0.1, -0.02, 0.0]), np.array([3.2, 0.02, 1.2]))
-    start = [0.2, 0.0, r + 1e-3]
+    return ObjectCSpace(ball(r), "r3"), cost, box, np.array([0.2, 0.0, r + 1e-3])
+
+
+@pytest.mark.parametrize("descent", sorted(DESCENTS))
+def test_point_over_three_walls(descent):
+    """A ball in a corridor must pass over walls 0.5, 0.85 and 0.6 high (a 2 m wall behind it): its
+    minimum escape energy is the highest wall, 0.85 J for a 1 N ball (centre rises by 0.85 m)."""
+    space, cost, box, start = three_walls()
     values = [search(space, cost, lambda s: s[:, 2], lambda s: s[:, 0] > 3.0, box, start, seed, **DESCENTS[descent]).value
               for seed in range(3)]
     # start centre at r + 1 mm, the crossing centre at 0.85 + r: Q = 0.85 - 0.001
@@ -183,3 +187,19 @@ def test_planar_ball_over_three_walls_with_the_split_descent():
         assert res.escaped
         assert res.value == pytest.approx(0.849, rel=0.02)
         assert res.value >= 0.849 - 1e-9
+
+
+def test_bitstar_over_three_walls_is_an_upper_bound_near_the_highest_wall():
+    """The paper's method (OMPL BIT*, minimax objective) on the three walls: within its time budget it
+    finds an escape, whose value is a checked path's (never below the highest wall's 0.849 J) and, in
+    8 s, within 40 % of it (BIT* converges far more slowly than the roadmap: 0.87-1.15 J after 3 s
+    here, where the roadmap search reaches 2 % in well under a second)."""
+    from maniskill_tooluse.robustness.bitstar import bitstar_search
+
+    space, cost, box, start = three_walls()
+    res = bitstar_search(space, CostField(cost, lambda s: s[:, 2]), lambda s: s[:, 0] > 3.0, box, start,
+                         time_budget=8.0, resolution=0.01, seed=0)
+    assert res.escaped
+    assert res.value >= 0.849 - 1e-9
+    assert res.value <= 0.849 * 1.4
+    assert np.isfinite(cost(res.path)).all()

@@ -131,3 +131,29 @@ def test_a_library_builds_resumes_and_its_digest_enters_the_mee_budget(tmp_path)
     with pytest.raises(ValueError, match="--overwrite"):
         LabelJob("ScissorsHanging", "coat_hook", "mee", 1, out=tmp_path, label_config=other, routes_root=tmp_path)
     assert load_label_config("ScissorsHanging", p).routes.searches == 1
+
+
+def test_cli_names_the_missing_library_and_all_builds_it_first(tmp_path, capsys):
+    """``tooluse-label`` with --out: a scissors MEE dataset without its library is refused with the
+    command that builds it; --all (here one pair, a tiny budget) builds the library, then the rows."""
+    from maniskill_tooluse.config import config_dir
+    from maniskill_tooluse.robustness.cli import main as label_main
+    from maniskill_tooluse.robustness.dataset import read_dataset
+    from maniskill_tooluse.robustness.routes import load_routes, routes_path
+
+    args = ["--task", "ScissorsHanging", "--tool", "slatwall_hook", "--metric", "mee", "--n", "2", "--workers", "1",
+            "--out", str(tmp_path), "--no-progress"]
+    assert label_main(args) == 2
+    assert "--routes" in capsys.readouterr().err
+    src = (config_dir() / "labels.yaml").read_text()
+    p = tmp_path / "labels.yaml"
+    p.write_text(src.replace("routes: {starts: 12, searches: 6, max_evals: 750000, max_nodes: 75000}",
+                             "routes: {starts: 1, searches: 1, max_evals: 100000, max_nodes: 20000}"))
+    # --all (the scissors' three MEE sets, one row each) builds every pair's library before its rows.
+    assert label_main(["--all", "--task", "ScissorsHanging", "--metric", "mee", "--n", "1", "--workers", "1",
+                       "--out", str(tmp_path), "--label-config", str(p), "--no-progress"]) == 0
+    for tool in ("coat_hook", "treble_hook", "slatwall_hook"):
+        lib = load_routes(routes_path("ScissorsHanging", tool, tmp_path))
+        table, meta = read_dataset(tmp_path / "ScissorsHanging" / tool / "mee.parquet")
+        assert len(lib.routes) == 1 and table.num_rows == 1
+        assert meta["budget"]["routes"]["digest"] == lib.digest
