@@ -142,7 +142,7 @@ def build_routes(task: str, tool: str, *, seed: int = 0, resume: bool = False, o
             for g in range(rc.searches + 1):
                 # Independent searches first (each may find a pass the others miss), then one given
                 # every route so far, this start's best among them, to bend them lower still.
-                known = lib.routes + ([best.path] if best is not None else []) if g == rc.searches else []
+                known = [] if g < rc.searches else lib.routes + ([best.path] if best is not None else [])
                 r = BottleneckSearch(problem.space, field, problem.escaped, problem.search_box(), start, params,
                                      np.random.default_rng([seed, ROUTE_STREAM, j, g]), routes=known).run()
                 if not r.escaped or r.value <= HELD_ENERGY:

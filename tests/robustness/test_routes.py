@@ -59,14 +59,27 @@ def test_a_route_through_the_only_hole_gives_the_analytic_escape_energy():
     assert not plain.escaped or plain.value > guided.value
 
 
-def test_route_states_in_collision_are_dropped_and_the_answer_stays_a_checked_path():
-    """A route whose middle runs through the solid wall below the hole: its colliding states are
-    dropped, its other edges checked; whatever the search returns is a collision-free path, never
-    below the analytic value, and a search with only that broken route is no better than the hole."""
+def test_route_states_in_collision_are_dropped_and_only_consecutive_valid_states_are_chained():
+    """A route whose middle state lies inside the wall below the hole (x = 0.5, z = 0.15): its other five
+    states join the roadmap with their costs (the centre's height), the colliding one does not, and
+    the route's edges join only states that were consecutive and both valid (0-1, 3-4, 4-5); the
+    search's answer is still a collision-free path, never below the analytic value."""
     broken = _route(0.15)
+    assert np.isfinite(_cost(broken)).tolist() == [True, True, False, True, True, True]
+    box = Box(np.array([-0.1, -0.01, 0.0]), np.array([1.3, 0.01, 1.0]))
+    search = BottleneckSearch(ObjectCSpace(_ball(), "r3"), CostField(_cost, lambda s: s[:, 2]), lambda s: s[:, 0] > 1.0,
+                              box, np.array([0.2, 0.0, R + 1e-3]), SearchParams(resolution=0.005), np.random.default_rng(0),
+                              routes=[broken])
+    n0 = len(search.states)
+    search._add_routes()
+    added = search.states[n0:]
+    np.testing.assert_array_equal(added, broken[[0, 1, 3, 4, 5]])
+    np.testing.assert_allclose(search.costs[n0:], broken[[0, 1, 3, 4, 5], 2])
+    edges = set(zip(search._eu.tolist(), search._ev.tolist()))
+    node = {0: n0, 1: n0 + 1, 3: n0 + 2, 4: n0 + 3, 5: n0 + 4}
+    assert {(node[0], node[1]), (node[3], node[4]), (node[4], node[5])} <= edges
     res = _search([broken], max_evals=60000, initial_uniform=400, round_samples=400)
-    path = res.path
-    assert np.isfinite(_cost(path)).all()
+    assert np.isfinite(_cost(res.path)).all()
     if res.escaped:
         assert res.value >= HOLE - 1e-3 - 1e-9
 
