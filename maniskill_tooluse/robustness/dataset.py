@@ -392,6 +392,27 @@ def read_dataset(path: str | os.PathLike):
     return t, read_metadata(path)
 
 
+def continues(path: Path, resume: bool, overwrite: bool) -> bool:
+    """Whether a job writing ``path`` continues what is there: no file, or ``overwrite`` (the file is
+    removed), starts afresh; an existing file without ``resume`` is an error naming both flags."""
+    if not path.exists():
+        return False
+    if overwrite:
+        path.unlink()
+        return False
+    if not resume:
+        raise FileExistsError(f"{path} exists; pass --resume to continue it or --overwrite to replace it")
+    return True
+
+
+def check_resumable(path: Path, old: dict, new: dict, keys) -> None:
+    """A saved output may be continued only if its provenance agrees on ``keys``; the first that differs
+    is named."""
+    for k in keys:
+        if old.get(k) != new[k]:
+            raise ValueError(f"{path}: cannot resume, its {k} {old.get(k)!r} differs from {new[k]!r}")
+
+
 class LabelJob:
     """``tooluse-label`` for one (task, tool, metric)."""
 
@@ -422,17 +443,10 @@ class LabelJob:
             "budget": self.budget(), "code_version": code_version(),
             "configs": {name: (config_dir() / rel).read_text() for name, rel in self._config_files(spec).items()},
         }
-        if self.path.exists():
-            if overwrite:
-                self.path.unlink()
-            elif not resume:
-                raise FileExistsError(f"{self.path} exists; pass --resume to continue it or --overwrite to replace it")
-            else:
-                table, meta = read_dataset(self.path)
-                for k in ("task", "tool", "metric", "seed", "budget"):
-                    if meta.get(k) != self.meta[k]:
-                        raise ValueError(f"{self.path}: cannot resume, its {k} {meta.get(k)!r} differs from {self.meta[k]!r}")
-                self.rows = {r["index"]: r for r in table.to_pylist()}
+        if continues(self.path, resume, overwrite):
+            table, meta = read_dataset(self.path)
+            check_resumable(self.path, meta, self.meta, ("task", "tool", "metric", "seed", "budget"))
+            self.rows = {r["index"]: r for r in table.to_pylist()}
 
     def budget(self) -> dict:
         """The budget this metric's labels depend on: the route library's (with its digest) only

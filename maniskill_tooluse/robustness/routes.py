@@ -102,7 +102,7 @@ def build_routes(task: str, tool: str, *, seed: int = 0, resume: bool = False, o
     so an interrupted build loses at most the start it was searching."""
     from ..geometry.registry import load_object, load_tool
     from ..tasks.spec import load_task
-    from .dataset import code_version, draw_start, load_label_config
+    from .dataset import check_resumable, code_version, continues, draw_start, load_label_config
     from .problem import EscapeProblem
 
     spec = load_task(task)
@@ -115,17 +115,10 @@ def build_routes(task: str, tool: str, *, seed: int = 0, resume: bool = False, o
     meta = {"task": spec.name, "tool": tool, "seed": seed, "routes": rc.as_dict(), "budget": cfg.raw,
             "code_version": code_version()}
     lib = RouteLibrary([], [], 0, meta)
-    if path.exists():
-        if overwrite:
-            path.unlink()
-        elif not resume:
-            raise FileExistsError(f"{path} exists; pass --resume to continue it or --overwrite to replace it")
-        else:
-            old = load_routes(path)
-            for k in ("task", "tool", "seed", "routes", "budget"):
-                if old.meta.get(k) != meta[k]:
-                    raise ValueError(f"{path}: cannot resume, its {k} {old.meta.get(k)!r} differs from {meta[k]!r}")
-            lib = RouteLibrary(old.routes, old.bottlenecks, old.tried, meta)
+    if continues(path, resume, overwrite):
+        old = load_routes(path)
+        check_resumable(path, old.meta, meta, ("task", "tool", "seed", "routes", "budget"))
+        lib = RouteLibrary(old.routes, old.bottlenecks, old.tried, meta)
     problem = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
     field = problem.mee_field()
     params = dataclasses.replace(cfg.search, restarts=1, max_evals=rc.max_evals, max_nodes=rc.max_nodes)

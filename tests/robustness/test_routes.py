@@ -85,12 +85,12 @@ def test_route_states_in_collision_are_dropped_and_only_consecutive_valid_states
 
 
 def test_routes_config_is_checked_and_only_mee_budgets_carry_it(tmp_path):
-    from maniskill_tooluse.config import ConfigError
+    from maniskill_tooluse.config import ConfigError, config_dir
     from maniskill_tooluse.robustness.dataset import LabelJob, load_label_config
 
     cfg = load_label_config("ScissorsHanging")
     assert cfg.routes is not None and cfg.raw["routes"]["starts"] == cfg.routes.starts
-    src = (__import__("maniskill_tooluse.config", fromlist=["config_dir"]).config_dir() / "labels.yaml").read_text()
+    src = (config_dir() / "labels.yaml").read_text()
     p = tmp_path / "labels.yaml"
     # The tape's tool moves: a route of world-frame states fits one placement only.
     p.write_text(src.replace("  TapePulling: {}", "  TapePulling: {routes: {starts: 2, searches: 1, max_evals: 10, max_nodes: 10}}"))
@@ -115,9 +115,8 @@ def test_a_library_builds_resumes_and_its_digest_enters_the_mee_budget(tmp_path)
     from maniskill_tooluse.robustness.dataset import LabelJob, load_label_config
     from maniskill_tooluse.robustness.problem import EscapeProblem
     from maniskill_tooluse.robustness.routes import build_routes, load_routes
-    from maniskill_tooluse.tasks.spec import load_task
-
     from maniskill_tooluse.config import config_dir
+    from maniskill_tooluse.tasks.spec import load_task
 
     src = (config_dir() / "labels.yaml").read_text()
     small = "routes: {starts: 2, searches: 1, max_evals: 120000, max_nodes: 20000}"
