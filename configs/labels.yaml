@@ -61,10 +61,16 @@ tasks:
     # tilted back 3-16 deg and the fish's head at most 4 cm ahead of nominal; the flat tools: none), too
     # few for the network to learn the region from. Half of the starts are drawn in that box (every tool,
     # so the three datasets stay alike); the column `focused` tells them apart.
+    # A second box (2026-12-18) where the escape problem's fixtures matter: the blade on the table within
+    # reach of the block (the planner's keyframes lie here: the fish scooped against the block), the
+    # fish's head toward the block. Uniform draws almost never put the tool there (z up to 30 cm).
     focus:
-      fraction: 0.5
-      tool: {pitch: [-16 deg, -4 deg]}
-      object: {x: [-7 cm, 4 cm]}
+      - fraction: 0.4
+        tool: {pitch: [-16 deg, -4 deg]}
+        object: {x: [-7 cm, 4 cm]}
+      - fraction: 0.3
+        tool: {x: [0.30, 0.45], z: [0.002, 0.03], pitch: [-10 deg, 5 deg]}
+        object: {x: [-2 cm, 8 cm]}
     # The planner asks about fish that have come to rest on the blade (its rollouts), but a uniform
     # 15-D start almost never lies where a fish would rest. Half of the starts are dropped 1 cm onto the
     # tool in the simulator and labelled where they settle (column `settled`). In the shipped shovel set

@@ -42,7 +42,11 @@ energy:
 
 escape:
   below: 4 cm              # the fish's centre of mass under the tool's lowest point: it fell off
-  beyond: 40 cm
+  beyond: 40 cm            # ... or this far (horizontally) from the tool's work frame: it slid away
+  # Fixed bodies that are obstacles of the fish's escape besides the tool (the paper's keyframe holds the
+  # fish "between Shovel and the table fixture"): the table it cannot fall through and the block it is
+  # pushed against. Where the table leaves no room to fall `below`, the fish escapes by sliding `beyond`.
+  fixtures: [table, block]
 
 # --- simulator (maniskill_tooluse/tasks) ---------------------------------------------------------
 scene:

@@ -40,6 +40,9 @@ energy:
 escape:
   below: 12 cm             # scissors' centre of mass this far under the hook's lowest point: fell off
   beyond: 30 cm
+  # The wall the hook is mounted on blocks escapes behind the hook's plate. The table is not listed: it
+  # lies ~25 cm under the depth at which the scissors count as fallen, so it can neither hold nor block them.
+  fixtures: [wall]
 
 # --- simulator (maniskill_tooluse/tasks) ---------------------------------------------------------
 scene:

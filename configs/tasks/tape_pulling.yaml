@@ -38,6 +38,7 @@ energy:
 
 escape:
   beyond: 25 cm            # roll centre this far from the tool's work frame: no longer held
+  fixtures: []             # the table is the plane of the roll's SE(2) C-space; no other fixture
 
 # --- simulator (maniskill_tooluse/tasks) ---------------------------------------------------------
 scene:

@@ -6,6 +6,9 @@ method, and the violation of its constraints.
 * g ≤ 0: the object's clearance to the tool must be at least ``margin`` (metres), and it must not
   penetrate the scene's fixtures (table, block, wall) by more than ``contact_tolerance`` — resting on
   the table is allowed — with the same convex pieces and checker as the labels;
+* the tool itself must not overlap the fixtures its task's escape problem counts (``escape.fixtures``,
+  for tasks whose tool moves: a blade through the table), as the labels' tools never do
+  (``robustness/dataset.py`` draws them again); a fixed penalty per overlapping candidate;
 * c ≤ 0: the robot must reach the pose it has to hold (a ``reach`` callable per tool returning a
   violation ≥ 0, e.g. :class:`maniskill_tooluse.tasks.reach.ReachChecker`);
 * anchor: optionally the object's root must stay within ``tolerance`` of where it lies along some
@@ -24,6 +27,8 @@ import numpy as np
 from ..robustness.collision import CollisionChecker
 
 METHODS = ("mee", "pcc", "norob")
+#: Violation (in the constraint's metres) of a candidate whose tool overlaps a fixture.
+TOOL_OVERLAP_PENALTY = 0.01
 
 
 @dataclass
@@ -39,7 +44,8 @@ class KeyframeObjective:
     def __init__(self, spec, tools: list[str], method: str, space, obj_body, tool_bodies: dict,
                  fixtures=(), models: dict | None = None, reach: dict[str, Callable] | None = None,
                  margin: float = 1e-3, anchor: Anchor | None = None, contact_tolerance: float = 5e-4,
-                 support: bool = False):
+                 support: bool = False, tool_fixtures=()):
+        """``tool_fixtures``: (name, Body, world pose) of the fixtures the tool must not overlap."""
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; allowed: {', '.join(METHODS)}")
         if method != "norob" and (models is None or any(t not in models for t in tools)):
@@ -58,6 +64,13 @@ class KeyframeObjective:
             # One checker for all fixtures: the first as its "tool" (at its pose), the rest as obstacles.
             (_, first, pose0), rest = fixtures[0], fixtures[1:]
             self.fixtures = (CollisionChecker(obj_body, first, [(b, p) for _, b, p in rest]), pose0)
+        self.tool_fixtures = None
+        tool_fixtures = list(tool_fixtures)
+        if tool_fixtures and spec.tool_space.variables:
+            (_, first, pose0), rest = tool_fixtures[0], tool_fixtures[1:]
+            self.tool_bodies = {t: tool_bodies[t] for t in self.tools}
+            self.tool_fixtures = ([CollisionChecker(tool_bodies[t], first, [(b, p) for _, b, p in rest])
+                                   for t in self.tools], pose0)
 
     def __call__(self, idx: np.ndarray, tool_values: np.ndarray, obj_states: np.ndarray,
                  margin: float | None = None):
@@ -78,6 +91,10 @@ class KeyframeObjective:
             pose = self.spec.tool_space.pose(tv if tv.shape[1] else np.zeros((len(sel), 0)))
             d = self.checkers[i].distance(link_poses[sel], pose)
             viol[sel] += np.maximum(0.0, margin - d)
+            if self.tool_fixtures is not None:
+                checkers, pose0 = self.tool_fixtures
+                tool_links = self.tool_bodies[tool].fk(pose)
+                viol[sel] += TOOL_OVERLAP_PENALTY * checkers[i].collides(tool_links, pose0)
             if tool in self.reach:
                 viol[sel] += np.asarray(self.reach[tool](tv, obj_states[sel]), float)
             if self.support:

@@ -280,7 +280,8 @@ class Planner:
         objective = KeyframeObjective(self.spec, self.tools, self.method, self.space, self.obj_body,
                                       self.tool_bodies, env.fixture_bodies(), self.models(), self.reach(),
                                       self.kc.margin, anchor, contact_tolerance=-self.kc.fixture_margin,
-                                      support=fixed is not None)
+                                      support=fixed is not None,
+                                      tool_fixtures=[f for f in env.fixture_bodies() if f[0] in self.spec.escape.fixtures])
         opt = KeyframeOptimizer(space, objective, popsize=self.kc.popsize, sigma0=self.kc.sigma0, seed=self.optimizer_seed)
         result = opt.run(self.kc.iterations, progress=self.progress, polish=self.kc.polish)
         if self.kc.settle is not None:

@@ -69,7 +69,7 @@ class LabelConfig:
     pcc_tol: float
     max_draws: int
     raw: dict
-    focus: Focus | None = None
+    focus: tuple[Focus, ...] | None = None   # boxes tried in order, each with its own share
     settle: Settle | None = None
     physics: PhysicsEscape | None = None
     routes: RoutesConfig | None = None     # MEE searches start with the pair's route library (.routes)
@@ -103,7 +103,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
             elif k == "walk":
                 walks = _keys_of(node.node("walk"), WALK_KEYS, "walk", 0)
             elif k == "focus":
-                focus_of = _focus_of(node.node("focus"), load_task(canon))
+                focus_of = _focuses_of(node, load_task(canon))
             elif k == "settle":
                 settle_of = _settle_of(node.node("settle"), load_task(canon))
             elif k == "physics_escape":
@@ -132,11 +132,15 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     sm.done()
     c.done()
     raw = dict(values, time_cap=time_cap, pcc_tol=tol, max_draws=draws, walk=walk)
+    fixtures = load_task(task).escape.fixtures
+    if fixtures:   # the escape problem's obstacles besides the tool: labels made without them differ
+        raw["fixtures"] = list(fixtures)
     if descent:
         raw["descent"] = descent
     if focus is not None:
-        raw["focus"] = {"fraction": focus.fraction, "tool": {k: list(v) for k, v in focus.tool.items()},
-                        "object": {k: list(v) for k, v in focus.object.items()}}
+        boxes = [{"fraction": f.fraction, "tool": {k: list(v) for k, v in f.tool.items()},
+                  "object": {k: list(v) for k, v in f.object.items()}} for f in focus]
+        raw["focus"] = boxes[0] if len(boxes) == 1 else boxes   # one box: the form datasets have recorded
     if settle is not None:
         raw["settle"] = {"fraction": settle.fraction, "drop": settle.drop, "duration": settle.duration}
     if physics is not None:
@@ -196,6 +200,21 @@ def _settle_of(node, spec) -> Settle:
         if v <= 0:
             raise node.error(key, f"must be above 0, got {v}")
     return Settle(fraction, drop, duration)
+
+
+def _focuses_of(task_node, spec) -> tuple[Focus, ...]:
+    """A task's ``focus``: one box (a mapping) or several (a list of mappings), whose fractions sum to
+    at most 1."""
+    if isinstance(task_node.data.get("focus"), list):
+        boxes = tuple(_focus_of(n, spec) for n in task_node.nodes("focus"))
+        if not boxes:
+            raise task_node.error("focus", "an empty list; give one box or several")
+    else:
+        boxes = (_focus_of(task_node.node("focus"), spec),)
+    total = sum(b.fraction for b in boxes)
+    if total > 1 + 1e-9:
+        raise task_node.error("focus", f"the boxes' fractions sum to {total:g}, above 1")
+    return boxes
 
 
 def _focus_of(node, spec) -> Focus:
@@ -261,34 +280,61 @@ def column_names(spec, space) -> tuple[list[str], list[str]]:
     return tool_cols, obj_cols
 
 
-def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: int, focus: Focus | None = None):
-    """(tool values, collision-free object state, focused) drawn in the task's bounds; with a ``focus``,
-    in its sub-box with probability ``focus.fraction`` (one more draw from ``rng``, first)."""
-    focused = focus is not None and bool(rng.random() < focus.fraction)
-    tool = problem.sample_tool_values(1, rng, focus.tool if focused else None)[0]
-    problem.set_tool(tool)
+def pick_focus(focus, rng: np.random.Generator) -> int:
+    """The focus box a start is drawn in (-1: none, the task's bounds), by one draw from ``rng``: box k
+    with probability ``focus[k].fraction``."""
+    if focus is None:
+        return -1
+    boxes = (focus,) if isinstance(focus, Focus) else tuple(focus)
+    u, acc = rng.random(), 0.0
+    for k, b in enumerate(boxes):
+        acc += b.fraction
+        if u < acc:
+            return k
+    return -1
+
+
+def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: int, focus=None, with_box: bool = False):
+    """(tool values, collision-free object state, focused) drawn in the task's bounds; with a ``focus``
+    (one :class:`Focus` or several), in box k's sub-ranges with probability ``focus[k].fraction`` (one
+    more draw from ``rng``, first). A moving tool is drawn again while it overlaps a fixture of the escape
+    problem (a tool through the table is no configuration to learn). ``with_box``: the fourth value is
+    the box's index (-1: none)."""
+    k = pick_focus(focus, rng)
+    box = None if k < 0 else ((focus,) if isinstance(focus, Focus) else tuple(focus))[k]
     drawn = 0
     while drawn < max_draws:
-        cand = problem.sample_object_states(64, rng, focus.object if focused else None)
+        tool = problem.sample_tool_values(1, rng, box.tool if box else None)[0]
+        problem.set_tool(tool)
+        drawn += 1
+        # a fixed tool (no variables: a hook on its wall) is where the scene has it, touching or not
+        if not problem.spec.tool_space.variables or not problem.tool_penetrates_fixtures():
+            break
+    else:
+        raise RuntimeError(f"no tool configuration clear of the fixtures in {max_draws} draws")
+    while drawn < max_draws:
+        cand = problem.sample_object_states(64, rng, box.object if box else None)
         drawn += len(cand)
         free = np.flatnonzero(~problem.collides(cand))
         if len(free):
-            return tool, cand[free[0]], focused
+            out = (tool, cand[free[0]], k >= 0)
+            return (*out, k) if with_box else out
     raise RuntimeError(f"no collision-free start found in {max_draws} draws around the tool at {tool}")
 
 
-def draw_start(problem: EscapeProblem, cfg: LabelConfig, rng: np.random.Generator, settler: Settler | None = None):
+def draw_start(problem: EscapeProblem, cfg: LabelConfig, rng: np.random.Generator, settler: Settler | None = None,
+               with_box: bool = False):
     """(tool values, start, focused, settled) as a dataset row draws them from its generator: the
     start of :func:`sample_start`, then, with the task's ``settle`` set, dropped onto the tool in the
     simulator for a share of the rows (by ``settler``; one is made for this row if not given, so
     callers labelling many rows pass :func:`.settling.settler_for`'s; one more draw from ``rng``,
     after the start's)."""
-    tool, start, focused = sample_start(problem, rng, cfg.max_draws, cfg.focus)
+    tool, start, focused, box = sample_start(problem, rng, cfg.max_draws, cfg.focus, with_box=True)
     settled = False
     if cfg.settle is not None and rng.random() < cfg.settle.fraction:
         settler = settler or Settler(problem, cfg.settle)
         start, settled = settler.drop(tool, start)
-    return tool, start, focused, settled
+    return (tool, start, focused, settled, box) if with_box else (tool, start, focused, settled)
 
 
 def label_start(problem: EscapeProblem, cfg: LabelConfig, metric: str, start: np.ndarray, rng: np.random.Generator,
@@ -332,7 +378,7 @@ def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, 
               settler: Settler | None = None, physics: PhysicsEscapes | None = None,
               routes: RouteLibrary | None = None) -> dict:
     rng = np.random.default_rng([seed, index])
-    tool, start, focused, settled = draw_start(problem, cfg, rng, settler)
+    tool, start, focused, settled, box = draw_start(problem, cfg, rng, settler, with_box=True)
     lab = label_start(problem, cfg, metric, start, rng, physics, routes=routes)
     tool_cols, obj_cols = column_names(problem.spec, problem.space)
     row = {"index": index}
@@ -340,6 +386,8 @@ def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, 
     row.update(dict(zip(obj_cols, map(float, start))))
     if cfg.focus is not None:
         row["focused"] = focused
+        if len(cfg.focus) > 1:
+            row["focus_box"] = box
     if cfg.settle is not None:
         row["settled"] = settled
     row.update(lab.as_row())

@@ -1,38 +1,64 @@
 """The escape problem of one object–tool pair in one task, composed from separate parts.
 
 * C-space: :class:`~.cspace.ObjectCSpace` from the task's ``object_space`` and the object's Body;
-* validity / clearance: a collision checker over the exact convex pieces the simulator uses;
+* validity / clearance: a collision checker over the exact convex pieces the simulator uses, against
+  the tool and the scene's fixtures that the task's ``escape.fixtures`` names (the table, the fish's
+  block, the hooks' wall: :mod:`maniskill_tooluse.tasks.fixtures`), so that a cage closed by a fixture
+  counts. The clearance (PCC) is the distance to the tool and those fixtures alike: partial caging
+  dilates the whole cage;
 * energy: the task's field (:class:`maniskill_tooluse.tasks.energy.EnergyField`);
 * escaped region: the object's centre of mass ``below`` metres under the tool's lowest point, or
   ``beyond`` metres (horizontally) from the tool's work frame (task ``escape`` section);
-* sampling bounds: the tool's world bounding box grown by the object's radius, down to the escape depth.
+* sampling bounds: the tool's world bounding box grown by the object's radius, down to the escape depth;
+  where a fixture under the tool (the table) leaves no room to fall that deep, out to ``beyond``
+  horizontally instead, so that the region the object can escape to lies in the box.
 
 The tool's configuration is fixed per query with :meth:`EscapeProblem.set_tool`; everything is in the
 world frame (metres, radians, joules).
 """
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 
 from ..geometry.pieces import Body
 from ..geometry.transforms import euler_to_quat, make_pose, matrix_to_quat, transform_points
 from ..tasks.energy import EnergyField
+from ..tasks.fixtures import escape_fixtures
 from ..tasks.spec import TaskSpec
 from .bottleneck import CostField
 from .cspace import Box, ObjectCSpace
 
 
 class EscapeProblem:
-    def __init__(self, spec: TaskSpec, obj: Body, tool: Body, checker=None):
+    """``fixtures``: the obstacles besides the tool, as (Body, world pose) pairs; by default the task's
+    (``escape.fixtures``). A given ``checker`` must already hold the fixtures it should see;
+    ``fixtures`` then only shapes the sampling box."""
+
+    def __init__(self, spec: TaskSpec, obj: Body, tool: Body, checker=None,
+                 fixtures: Sequence[tuple[Body, np.ndarray]] | None = None):
         self.spec, self.obj, self.tool = spec, obj, tool
         os_ = spec.object_space
         self.space = ObjectCSpace(obj, os_.base, os_.z, os_.joint_bounds)
         self.energy_field = EnergyField(spec.energy, obj)
+        if fixtures is None:
+            fixtures = [(f.body(), f.pose) for f in escape_fixtures(spec)]
+        self.fixtures = [(b, np.asarray(p, float)) for b, p in fixtures]
         if checker is None:
             from .collision import CollisionChecker
 
-            checker = CollisionChecker(obj, tool)
+            checker = CollisionChecker(obj, tool, self.fixtures)
         self.checker = checker
+        # the fixtures' world boxes (low, high corners), for the sampling box
+        self._fixture_boxes = []
+        for body, pose in self.fixtures:
+            pts = transform_points(pose, np.concatenate([p.mesh[0] for _, p in body.pieces]))
+            self._fixture_boxes.append((pts.min(axis=0), pts.max(axis=0)))
+        self._tool_vs_fixtures = None   # built on first use (tool_penetrates_fixtures)
+        obj_pts = np.concatenate([p.mesh[0] for _, p in obj.pieces])
+        # how high a lying object's centre of mass sits at least: half its thinnest extent
+        self._thin = 0.5 * float((obj_pts.max(axis=0) - obj_pts.min(axis=0)).min())
         verts = np.concatenate([p.mesh[0] for _, p in tool.pieces])
         self._tool_points = verts
         self.work_local = tool.info.get("frames", {}).get("work", np.eye(4))
@@ -46,6 +72,21 @@ class EscapeProblem:
         self.work_pose = self.tool_pose @ self.work_local
         pts = transform_points(self.tool_pose, self._tool_points)
         self.tool_low, self.tool_high = pts.min(axis=0), pts.max(axis=0)
+
+    def tool_penetrates_fixtures(self, tolerance: float = 0.0) -> bool:
+        """Whether the tool, where :meth:`set_tool` put it, overlaps a fixture by more than ``tolerance``
+        (m; 0: any overlap): a blade through the table is no configuration of the task."""
+        if not self.fixtures:
+            return False
+        if self._tool_vs_fixtures is None:
+            from .collision import CollisionChecker
+
+            # the tool as the moving body, the first fixture as the checker's "tool", the rest as obstacles
+            (first, pose0), rest = self.fixtures[0], self.fixtures[1:]
+            self._tool_vs_fixtures = (CollisionChecker(self.tool, first, rest), pose0)
+        checker, pose0 = self._tool_vs_fixtures
+        d = checker.distance(self.tool.fk(self.tool_pose), pose0)[0]
+        return bool(d < -tolerance) if tolerance > 0 else bool(checker.collides(self.tool.fk(self.tool_pose), pose0)[0])
 
     # --- fields -----------------------------------------------------------------------------
     def _energy_from(self, com: np.ndarray, states: np.ndarray) -> np.ndarray:
@@ -106,6 +147,18 @@ class EscapeProblem:
             return np.where(d > 0, -d, np.inf)
         return CostField(cost, None, self.clearance, walkable=settle_tol is not None, start_slack=settle_tol or 0.0)
 
+    def floor_blocks_fall(self) -> bool:
+        """Whether a fixture under the tool (its top above the escape depth, its footprint under the
+        tool's) leaves the object no room to fall ``below`` under the tool: the escape is then sideways,
+        ``beyond`` away."""
+        esc = self.spec.escape
+        if esc.below is None:
+            return False
+        depth = self.tool_low[2] - esc.below
+        mid = 0.5 * (self.tool_low[:2] + self.tool_high[:2])
+        return any(hi[2] + self._thin >= depth and (lo[:2] <= mid).all() and (mid <= hi[:2]).all()
+                   for lo, hi in self._fixture_boxes)
+
     def search_box(self) -> Box:
         """Root-position sampling bounds (world) that contain the tool's neighbourhood and the escape
         boundary."""
@@ -114,7 +167,7 @@ class EscapeProblem:
         esc = self.spec.escape
         if esc.below is not None:
             low[2] = min(low[2], self.tool_low[2] - esc.below - r)
-        if self.space.base == "se2" and esc.beyond is not None:
+        if esc.beyond is not None and (self.space.base == "se2" or self.floor_blocks_fall()):
             c = self.work_pose[:3, 3]
             low[:2] = np.minimum(low[:2], c[:2] - esc.beyond - 0.02)
             high[:2] = np.maximum(high[:2], c[:2] + esc.beyond + 0.02)

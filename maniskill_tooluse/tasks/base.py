@@ -44,11 +44,12 @@ from mani_skill.utils import common
 from mani_skill.utils.structs.types import SimConfig
 
 from ..config import ConfigError, ConfigNode
-from ..geometry.pieces import Body, Link, box
+from ..geometry.pieces import Body
 from ..geometry.sapien_shapes import to_sapien_pose
 from ..geometry.transforms import invert, make_pose, matrix_to_quat, slerp, transform_points
 from . import sim_build
 from .energy import EnergyField
+from .fixtures import read_fixtures
 from .sim_build import BuiltBody, pose_matrix
 from .spec import TaskSpec, load_task
 
@@ -138,14 +139,7 @@ class ToolUseEnv(BaseEnv):
     def _read_sections(self) -> None:
         """Read and validate the stage-owned ``scene`` and ``goal`` sections (unknown keys are errors)."""
         scene = self._section("scene")
-        table = scene.node("table")
-        self.table_x = table.range("x")
-        self.table_y = table.range("y")
-        self.table_thickness = table.opt("thickness", 0.05, float, min=1e-3)
-        table.done()
-        self._fixtures: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        (x0, x1), (y0, y1), h = self.table_x, self.table_y, self.table_thickness
-        self._add_fixture("table", [(x1 - x0) / 2, (y1 - y0) / 2, h / 2], make_pose(((x0 + x1) / 2, (y0 + y1) / 2, -h / 2)))
+        self._fixtures = read_fixtures(scene)
         self.robot_base = np.array(scene.req("robot_base", "vec", length=3))
         self.floor_z = scene.req("floor_z", float, max=-0.05)
         self.object_angular_damping = scene.opt("object_angular_damping", sim_build.ANGULAR_DAMPING, float, min=0)
@@ -158,17 +152,11 @@ class ToolUseEnv(BaseEnv):
     def _read_scene(self, node: ConfigNode) -> None:
         """Read the task's own keys of the ``scene`` section."""
 
-    def _add_fixture(self, name: str, half_size, pose: np.ndarray) -> None:
-        """A static box of the scene (table, block, wall): half extents (m) and world pose."""
-        self._fixtures[name] = (np.asarray(half_size, dtype=float), np.asarray(pose, dtype=float))
-
     def fixture_bodies(self) -> list[tuple[str, "Body", np.ndarray]]:
         """The scene's static boxes as (name, Body, world pose), from the same numbers the simulator's
-        actors are built from, for collision checks outside the simulator (e.g. the planner's)."""
-        out = []
-        for name, (half, pose) in self._fixtures.items():
-            out.append((name, Body(name, [Link(name, [box(half)], mass=1.0)]), pose))
-        return out
+        actors are built from (:mod:`.fixtures`), for collision checks outside the simulator (e.g. the
+        planner's)."""
+        return [(name, f.body(), f.pose) for name, f in self._fixtures.items()]
 
     def _read_goal(self, node: ConfigNode) -> None:
         """Read the task's own keys of the ``goal`` section."""
@@ -204,8 +192,8 @@ class ToolUseEnv(BaseEnv):
     def _load_scene(self, options: dict):
         scene = self.scene
         table_mat = sim_build.material(*sim_build.TABLE_FRICTION)
-        self.fixtures = {name: sim_build.build_box(scene, name, half, pose, "static", table_mat)
-                         for name, (half, pose) in self._fixtures.items()}
+        self.fixtures = {name: sim_build.build_box(scene, name, f.half_size, f.pose, "static", table_mat)
+                         for name, f in self._fixtures.items()}
         self.table = self.fixtures["table"]
         fb = scene.create_actor_builder()
         # PhysX planes face +x: turn the normal up.

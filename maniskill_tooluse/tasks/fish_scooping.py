@@ -5,7 +5,6 @@ import numpy as np
 
 from mani_skill.utils.registration import register_env
 
-from ..geometry.transforms import make_pose
 from . import sim_build
 from .base import ToolUseEnv
 from .spec import load_task
@@ -36,13 +35,8 @@ class FishScoopingEnv(ToolUseEnv):
 
     def _read_scene(self, node):
         self.object_start = self._read_object_start(node.node("object_start"))
-        block = node.node("block")
-        self.block_center = np.array(block.req("center", "vec", length=3))
-        self.block_half_size = np.array(block.req("half_size", "vec", length=3))
-        if (self.block_half_size <= 0).any():
-            raise block.error("half_size", "must be three positive lengths")
-        block.done()
-        self._add_fixture("block", self.block_half_size, make_pose(self.block_center))
+        if "block" not in self._fixtures:
+            raise node.error("block", "is missing (the fixed block the fish is pushed against)")
 
     def _read_goal(self, node):
         self.lift_height = node.req("lift_height", float, min=0)

@@ -60,16 +60,8 @@ class ScissorsHangingEnv(ToolUseEnv):
 
     # --- config --------------------------------------------------------------------------------
     def _read_scene(self, node):
-        wall = node.node("wall")
-        self.wall_x = wall.req("x", float)
-        self.wall_thickness = wall.req("thickness", float, min=1e-3)
-        self.wall_y = wall.range("y")
-        self.wall_z = wall.range("z")
-        wall.done()
-        t = self.wall_thickness
-        (y0, y1), (z0, z1) = self.wall_y, self.wall_z
-        self._add_fixture("wall", [t / 2, (y1 - y0) / 2, (z1 - z0) / 2],
-                          make_pose((self.wall_x + t / 2, (y0 + y1) / 2, (z0 + z1) / 2)))
+        if "wall" not in self._fixtures:
+            raise node.error("wall", "is missing (the wall the hook is mounted on)")
         self.object_start = self._read_object_start(node.node("object_start"))
         cup = node.node("cup")
         self.cup_start = pose_from_node(cup.node("start"))

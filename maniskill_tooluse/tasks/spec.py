@@ -17,6 +17,7 @@ import numpy as np
 
 from ..config import ConfigNode, available, config_dir, load_yaml
 from ..geometry.transforms import euler_to_quat, make_pose
+from .fixtures import FIXTURE_KINDS
 
 POSE_VARIABLES = ("x", "y", "z", "roll", "pitch", "yaw")
 OBJECT_BASES = ("se2", "se3")
@@ -124,10 +125,13 @@ class EnergySpec:
 @dataclass(frozen=True)
 class EscapeSpec:
     """"Escaped" region: the object's centre of mass more than ``below`` metres under the tool's lowest
-    point, or more than ``beyond`` metres (horizontally) from the tool's work-frame origin."""
+    point, or more than ``beyond`` metres (horizontally) from the tool's work-frame origin.
+    ``fixtures``: the scene's fixed bodies (:mod:`.fixtures`) that are obstacles of the escape besides
+    the tool: the table, a block, a wall that can hold or block the object."""
 
     below: float | None
     beyond: float | None
+    fixtures: tuple[str, ...] = ()
 
 
 @dataclass
@@ -236,6 +240,14 @@ def load_task(name: str) -> TaskSpec:
     beyond = es.opt("beyond", None, float, min=0)
     if below is None and beyond is None:
         raise es.error("", "needs 'below' or 'beyond'")
+    fixtures = tuple(es.opt("fixtures", [], "strs", choices=FIXTURE_KINDS))
+    scene_keys = c.data.get("scene") if isinstance(c.data.get("scene"), dict) else {}
+    for f in fixtures:
+        if f not in scene_keys:
+            raise es.error("fixtures", f"names {f!r}, which the scene section does not define; "
+                                       f"its fixtures: {', '.join(k for k in FIXTURE_KINDS if k in scene_keys) or 'none'}")
+    if len(set(fixtures)) != len(fixtures):
+        raise es.error("fixtures", f"lists a fixture twice: {list(fixtures)}")
     es.done()
 
     sections = {}
@@ -256,7 +268,7 @@ def load_task(name: str) -> TaskSpec:
         object_space=ObjectSpace(base, z, obj_nominal, bounds, joint_bounds, joint_sample),
         tool_space=ToolSpace(nominal, tvars),
         energy=EnergySpec(gravity, pf, pdir, elastic),
-        escape=EscapeSpec(below, beyond),
+        escape=EscapeSpec(below, beyond, fixtures),
         file=str(path),
         sections=sections,
     )

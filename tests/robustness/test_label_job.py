@@ -197,7 +197,7 @@ def test_focus_draws_its_share_of_starts_in_its_box_and_bad_boxes_are_named(tmp_
                                            "yaw: [0 deg, 10 deg]}, object: {y: [-1 cm, 1 cm]}}}}"))
     cfg, plain = load_label_config("TapePulling", p), load_label_config("TapePulling")
     assert plain.focus is None and "focus" not in plain.raw
-    assert cfg.raw["focus"]["tool"]["x"] == [0.40, 0.50] and cfg.focus.fraction == 0.3
+    assert cfg.raw["focus"]["tool"]["x"] == [0.40, 0.50] and cfg.focus[0].fraction == 0.3
     spec = load_task("TapePulling")
     pr = EscapeProblem(spec, load_object(spec.object), load_tool("umbrella"))
     n, inside, flags = 400, [], []

@@ -142,12 +142,13 @@ def test_a_pcc_label_that_a_walk_settles_is_no_partial_cage():
     """The slatwall hook's starts 29, 42 and 56 (dataset seed 0): walks get out keeping the start's
     clearance less the tolerance, to within the search's numeric slack — by definition no partial cage.
     Labelled with a test that ignored that slack, they had come out partially caged by a fraction of a
-    micrometre (ε_col − ε_min − tol of 0.4, 0.01 and 0.2 µm)."""
+    micrometre (ε_col − ε_min − tol of 0.4, 0.01 and 0.2 µm). Those starts were drawn without the
+    wall as a fixture of the escape problem, so the problem here leaves it out too."""
     from maniskill_tooluse.robustness.dataset import label_row
 
     spec = load_task("ScissorsHanging")
     cfg = load_label_config(spec.name)
-    pr = EscapeProblem(spec, load_object(spec.object), load_tool("slatwall_hook"))
+    pr = EscapeProblem(spec, load_object(spec.object), load_tool("slatwall_hook"), fixtures=[])
     for index in (29, 42, 56):
         row = label_row(pr, cfg, "pcc", 0, index)
         assert row["rounds"] == 0                      # the walks answered
