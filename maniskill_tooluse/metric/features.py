@@ -8,6 +8,11 @@ rotation matrix (the 6-D representation) for SE(3); joint angles as they are (ra
 ``link_positions`` (an articulated object's option, ``configs/metric.yaml``) the positions of the
 other links in the same frame follow: a function of the configuration that spares a small network
 from learning the chain's forward kinematics (the fish: where each of its ten links lies on the blade).
+With ``world_positions`` (for tasks whose escape problem has fixtures, ``escape.fixtures``) the
+positions of every link in the world frame, which is the fixtures' frame, follow: the tool's variables
+are world values already, so the configuration fixes where the table and the block lie relative to
+tool and object, but a small network learns "the fish's head against the block" more easily from the
+head's world position than by composing the tool's pose with the fish's (the fish: 30 more inputs).
 """
 from __future__ import annotations
 
@@ -23,8 +28,10 @@ from ..tasks.spec import TaskSpec
 class FeatureMap:
     """Feature map of one task–tool pair; ``fm(tool_values (B, k), obj_states (B, d)) -> (B, F)``."""
 
-    def __init__(self, spec: TaskSpec, tool: Body, space: ObjectCSpace, link_positions: bool = False):
+    def __init__(self, spec: TaskSpec, tool: Body, space: ObjectCSpace, link_positions: bool = False,
+                 world_positions: bool = False):
         self.spec, self.space, self.link_positions = spec, space, bool(link_positions)
+        self.world_positions = bool(world_positions)
         self.work_local = tool.info.get("frames", {}).get("work", np.eye(4))
         self.tool_cols, self.obj_cols = column_names(spec, space)
         names = list(self.tool_cols)
@@ -38,6 +45,11 @@ class FeatureMap:
                 raise ValueError(f"{spec.name}: link_positions needs an articulated object; "
                                  f"{spec.object} has one link")
             names += [f"link{k}_{a}" for k in range(1, len(space.body.links)) for a in "xyz"]
+        if self.world_positions:
+            if not spec.escape.fixtures:
+                raise ValueError(f"{spec.name}: world_positions places the object relative to the fixtures, "
+                                 "and the task's escape problem has none (escape.fixtures)")
+            names += [f"world{k}_{a}" for k in range(len(space.body.links)) for a in "xyz"]
         self.names = names
 
     @property
@@ -87,10 +99,15 @@ class FeatureMap:
         if self.space.dof:
             out[:, k:k + self.space.dof] = o[:, self.space.n_root:]
             k += self.space.dof
+        if self.link_positions or self.world_positions:
+            world = self.space.link_poses(o)[:, :, :3, 3]
         if self.link_positions:
             # p' = R p + t per link (an einsum over the full 4x4 poses cost ~20 ms per 10^4
             # configurations, half the planner's query time for the fish; this, ~2 ms)
-            p = self.space.link_poses(o)[:, 1:, :3, 3]
+            p = world[:, 1:]
             links = np.einsum("nij,nlj->nli", to_tool[:, :3, :3], p, optimize=True) + to_tool[:, None, :3, 3]
-            out[:, k:] = links.reshape(n, -1)
+            out[:, k:k + links.shape[1] * 3] = links.reshape(n, -1)
+            k += links.shape[1] * 3
+        if self.world_positions:
+            out[:, k:] = world.reshape(n, -1)
         return out

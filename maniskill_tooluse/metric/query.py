@@ -19,7 +19,7 @@ from ..robustness.cspace import ObjectCSpace
 from ..tasks.spec import load_task
 from .features import FeatureMap
 from .model import FoldedMLP, clamp_value
-from .train import model_path, network_of
+from .train import feature_options, model_path, network_of
 
 
 @dataclass(frozen=True)
@@ -63,8 +63,7 @@ class RobustnessModel:
         spec = load_task(self.task)
         space = ObjectCSpace(load_object(spec.object), spec.object_space.base, spec.object_space.z,
                              spec.object_space.joint_bounds)
-        self.features = FeatureMap(spec, load_tool(self.tool), space,
-                                   info.get("train_config", {}).get("link_positions", False))
+        self.features = FeatureMap(spec, load_tool(self.tool), space, **feature_options(info.get("train_config", {})))
         if self.features.names != info["features"]:
             raise ValueError(f"{path}: the checkpoint's features {info['features']} differ from the task's "
                              f"{self.features.names}; retrain with `tooluse-train`")

@@ -42,12 +42,12 @@ def _provenance(info: dict, meta: dict | None) -> str:
 def _test_split(task: str, tool: str, metric: str, info: dict, meta: dict | None):
     """(features, caged, value, train rows, test rows) of a network's own split of the shipped
     dataset, or None when the network was not trained on it."""
-    from .train import load_arrays, split_indices
+    from .train import feature_options, load_arrays, split_indices
 
     if not _trained_on(info, meta):
         return None
     cfg = info.get("train_config", {})
-    _, x, caged, value, _ = load_arrays(task, tool, metric, link_positions=cfg.get("link_positions", False))
+    _, x, caged, value, _ = load_arrays(task, tool, metric, features=feature_options(cfg))
     train, _, test = split_indices(len(x), cfg.get("split", (0.8, 0.1, 0.1)), cfg.get("seed", 0))
     return x, caged, value, train, test
 

@@ -36,10 +36,26 @@ class TrainConfig:
     seed: int = 0
     bound_loss: bool = False       # labels at the range's bound (MEE 0) are missed only by answers past it
     link_positions: bool = False   # features: the object's other links' positions (FeatureMap)
+    world_positions: bool = False  # features: every link's world position, relative to the fixtures
+
+    @property
+    def features(self) -> dict:
+        """The FeatureMap options this config trains with."""
+        return feature_options(self.__dict__)
+
+
+#: FeatureMap options a training config (and a checkpoint's ``train_config``) may set.
+FEATURE_OPTIONS = ("link_positions", "world_positions")
+
+
+def feature_options(train_config: dict) -> dict:
+    """The FeatureMap options of a training config given as a dict (absent ones off)."""
+    return {k: bool(train_config.get(k, False)) for k in FEATURE_OPTIONS}
 
 
 # Keys a task may override under `tasks.<Task>` in configs/metric.yaml, and their types.
-TASK_OVERRIDES = {"lr": float, "weight_decay": float, "epochs": int, "bound_loss": bool, "link_positions": bool}
+TASK_OVERRIDES = {"lr": float, "weight_decay": float, "epochs": int, "bound_loss": bool, "link_positions": bool,
+                  "world_positions": bool}
 
 
 def load_train_config(path=None, task: str | None = None) -> TrainConfig:
@@ -53,7 +69,8 @@ def load_train_config(path=None, task: str | None = None) -> TrainConfig:
                       batch_size=t.req("batch_size", int, min=1), epochs=t.req("epochs", int, min=1),
                       patience=t.req("early_stopping_patience", int, min=0), split=tuple(split),
                       seed=t.req("seed", int), bound_loss=t.opt("bound_loss", False, bool),
-                      link_positions=t.opt("link_positions", False, bool))
+                      link_positions=t.opt("link_positions", False, bool),
+                      world_positions=t.opt("world_positions", False, bool))
     t.done()
     overrides = {}
     tasks = c.node("tasks", optional=True)
@@ -93,9 +110,9 @@ def model_path(task: str, tool: str, metric: str, root=None) -> Path:
     return root / task / tool / f"{metric}.pt"
 
 
-def load_arrays(task: str, tool: str, metric: str, data_root=None, link_positions: bool | None = None):
-    """(feature map, X, caged, value, provenance) of a pair's dataset; the features' ``link_positions``
-    option as given, or (None) as the task's training config sets it."""
+def load_arrays(task: str, tool: str, metric: str, data_root=None, features: dict | None = None):
+    """(feature map, X, caged, value, provenance) of a pair's dataset; the FeatureMap options
+    (:data:`FEATURE_OPTIONS`) as given, or (None) as the task's training config sets them."""
     spec = load_task(task)
     path = dataset_path(spec.name, spec.check_tool(tool), metric, data_root)
     if not path.exists():
@@ -104,9 +121,9 @@ def load_arrays(task: str, tool: str, metric: str, data_root=None, link_position
     table, meta = read_dataset(path)
     obj = load_object(spec.object)
     space = ObjectCSpace(obj, spec.object_space.base, spec.object_space.z, spec.object_space.joint_bounds)
-    if link_positions is None:
-        link_positions = load_train_config(task=spec.name).link_positions
-    fm = FeatureMap(spec, load_tool(tool), space, link_positions)
+    if features is None:
+        features = load_train_config(task=spec.name).features
+    fm = FeatureMap(spec, load_tool(tool), space, **features)
     cols = table.to_pydict()
     tv = np.stack([cols[c] for c in fm.tool_cols], 1) if fm.tool_cols else np.zeros((table.num_rows, 0))
     ov = np.stack([cols[c] for c in fm.obj_cols], 1)
@@ -254,7 +271,7 @@ def train_pair(task: str, tool: str, metric: str, cfg: TrainConfig | None = None
                model_root=None, progress: bool = True) -> Path:
     spec = load_task(task)
     cfg = cfg or load_train_config(task=spec.name)
-    fm, x, caged, value, meta = load_arrays(spec.name, tool, metric, data_root, cfg.link_positions)
+    fm, x, caged, value, meta = load_arrays(spec.name, tool, metric, data_root, cfg.features)
     t0 = time.perf_counter()
     net, norm, sc, history = train_arrays(x, caged, value, metric, cfg, progress, f"{spec.name}/{tool}/{metric}")
     path = model_path(spec.name, tool, metric, model_root)

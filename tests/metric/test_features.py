@@ -60,6 +60,36 @@ def test_link_positions_need_an_articulated_object():
         FeatureMap(spec, load_tool("umbrella"), space, link_positions=True)
 
 
+def test_world_positions_are_the_links_positions_in_the_fixtures_frame():
+    """With ``world_positions`` the last 30 inputs are the ten links' world positions: the head's is the
+    state's root position, consecutive link frames of a straight fish are one link apart (the head's
+    half a link from the first joint), and moving the tool alone changes none of them."""
+    spec = load_task("FishScooping")
+    sp = spec.object_space
+    space = ObjectCSpace(load_object(spec.object), sp.base, sp.z, sp.joint_bounds)
+    fm = FeatureMap(spec, load_tool("shovel"), space, link_positions=True, world_positions=True)
+    assert fm.names[-30:] == [f"world{k}_{a}" for k in range(10) for a in "xyz"]
+    at = (0.35, 0.02, 0.15)
+    f = fm(np.array([[0.3, 0.1, 0.0]]), _fish(0.0, at))[0]
+    w = f[-30:].reshape(10, 3)
+    assert w[0] == pytest.approx(at, abs=1e-6)
+    gaps = np.linalg.norm(np.diff(w, axis=0), axis=1)
+    assert gaps == pytest.approx([LINK / 2] + [LINK] * 8, abs=1e-5)
+    moved = fm(np.array([[0.2, 0.05, 0.1]]), _fish(0.0, at))[0]
+    assert moved[-30:] == pytest.approx(f[-30:], abs=1e-6)
+    # the link-position block before it is unchanged by the extra inputs
+    plain = _fish_features()(np.array([[0.3, 0.1, 0.0]]), _fish(0.0, at))[0]
+    assert f[:len(plain)] == pytest.approx(plain, abs=1e-6)
+
+
+def test_world_positions_need_fixtures():
+    spec = load_task("TapePulling")
+    sp = spec.object_space
+    space = ObjectCSpace(load_object(spec.object), sp.base, sp.z)
+    with pytest.raises(ValueError, match="fixtures"):
+        FeatureMap(spec, load_tool("umbrella"), space, world_positions=True)
+
+
 def _config(tmp_path, tasks: str):
     path = tmp_path / "metric.yaml"
     path.write_text(
