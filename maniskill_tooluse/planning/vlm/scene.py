@@ -83,9 +83,15 @@ class Scene:
     @cached_property
     def arm(self) -> tuple[np.ndarray, np.ndarray, float]:
         """(joint origins (n+2, 3) world at the rest keyframe, reach-sphere centre (3,) world, radius m)."""
-        from ...tasks.reach import arm_kinematics
+        import warnings
 
-        kin = arm_kinematics(self.spec.robot)
+        with warnings.catch_warnings():
+            # SAPIEN's import notes its own Vulkan fallback; nothing is rendered here, and the command's
+            # stderr is kept for its one error line
+            warnings.filterwarnings("ignore", message="Failed to find system libvulkan")
+            from ...tasks.reach import arm_kinematics
+
+            kin = arm_kinematics(self.spec.robot)
         t = kin.chain_first.copy()
         pts = [np.zeros(3), t[:3, 3].copy()]
         for k, q in enumerate(kin.rest):

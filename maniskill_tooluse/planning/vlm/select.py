@@ -1,6 +1,6 @@
-"""The VLM method's tool selection: one run (:func:`select_tool`) and a study of several runs in the
-shape of :func:`maniskill_tooluse.evaluation.study.tool_selection` (:func:`vlm_selection`), with the
-paper's Table I beside it (:func:`table_rows`).
+"""The VLM method's tool selection: one run (:func:`select_tool`) and a study of several runs
+(:func:`vlm_selection`) in the shape of the planner studies' tool selection (``tool_selection`` in
+evaluation/study.py), with the paper's Table I beside it (:func:`table_rows`).
 
 The VLM only chooses the tool. The plan that follows is NoRob's with the candidates restricted to that
 tool (the planner's keyframe search and trajectory optimization with β = 0): the paper says no more
