@@ -9,7 +9,7 @@ API key is read from the variable that ``endpoint.api_key_env`` names, never fro
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ...config import ConfigError, ConfigNode, config_dir, load_yaml
@@ -72,7 +72,6 @@ class VLMConfig:
     paper: dict[str, dict[str, tuple[float, float]]]
     paper_model: str
     file: str = ""
-    extra: dict = field(default_factory=dict)
 
     def with_endpoint(self, **changes) -> "VLMConfig":
         """A copy with endpoint fields replaced (``base_url=…``, ``model=…``, ``timeout=…``)."""
