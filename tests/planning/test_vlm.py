@@ -374,3 +374,30 @@ def test_cli_prints_table_one_and_replays_offline(server, tmp_path):
     r = run_cli(["--model", "test-vlm", "--runs", "2", "--offline"], tmp_path)
     assert r.returncode == 0, r.stderr
     assert "chosen per run  0: umbrella (cached), 1: umbrella (cached)" in r.stdout
+
+
+@pytest.mark.parametrize("case,expected", [
+    ("429", "is rate limiting (HTTP 429: Rate limit reached), after 2 attempts"),
+    ("timeout", "gave no answer within 0.3 s (endpoint.timeout), after 1 attempt"),
+    ("unknown tool", "tool is 'spoon', not one of cloth_hanger, umbrella, mug_tree"),
+    ("sum", "the confidences sum to 0.5, not 1"),
+])
+def test_cli_failures_are_one_line_in_process(case, expected, server, tmp_path, monkeypatch, capsys):
+    """The same command in this process (no interpreter start-up): exit 2 and one stderr line."""
+    from maniskill_tooluse.planning.vlm.cli import main
+
+    for var in ("TOOLUSE_VLM_BASE_URL", "TOOLUSE_VLM_MODEL"):
+        monkeypatch.delenv(var, raising=False)
+    if case == "429":
+        server.reply(429, error_body("Rate limit reached", "rate_limit_error"), {"retry-after-ms": "10"})
+    elif case == "timeout":
+        server.answer(answer(), delay=1.0)
+    else:
+        server.answer(answer(tool="spoon") if case == "unknown tool" else answer(conf=(0.1, 0.2, 0.2)))
+    image = tmp_path / "tiny.png"
+    image.write_bytes(tiny_png())
+    code = main(["--task", "TapePulling", "--image", str(image), "--base-url", server.url, "--model", "test-vlm",
+                 "--retries", "1" if case == "429" else "0", "--timeout", "0.3", "--out", str(tmp_path / "r"),
+                 "--logs-dir", str(tmp_path / "logs"), "--cache-dir", str(tmp_path / "cache")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("tooluse-vlm: error: ") and expected in err[0], err
