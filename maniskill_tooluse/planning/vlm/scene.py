@@ -150,12 +150,8 @@ def _piece_polygons(body: Body, link_poses: np.ndarray, axes: tuple[int, int], d
     return out
 
 
-def _box_body(f: Fixture) -> tuple[Body, np.ndarray]:
-    return f.body(), f.pose[None]
-
-
 def _nice_length(span: float) -> float:
-    """A round scale-bar length (m) of about a fifth of ``span``."""
+    """The shortest round scale-bar length (m) of at least a sixth of ``span`` (the panel's width)."""
     for cm in (1, 2, 5, 10, 20, 25, 50, 100):
         if cm / 100 >= span / 6:
             return cm / 100
@@ -200,7 +196,7 @@ def _draw_panel(ax, scene: Scene, tool: str, view: _View, limits, labels: bool) 
 
     items = []   # (depth, polygon, colour, z-order class)
     for name, f in scene.fixtures.items():
-        body, poses = _box_body(f)
+        body, poses = f.body(), f.pose[None]
         colour = COLORS["table"] if name == "table" else COLORS["fixture"]
         items += [(d, poly, colour, 0 if name == "table" else 1) for d, poly in
                   _piece_polygons(body, poses, view.axes, view.depth, view.sign)]
