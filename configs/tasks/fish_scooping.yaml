@@ -107,7 +107,11 @@ planner:
 disturbance:
   kind: planar_com
   magnitude: weight
-  # how long each step's force acts: the whole plan step (plan_step, our reading of the paper) or one
-  # physics substep at its start (physics_step); `tooluse-eval --pulses plan_step,physics_step` reports both
-  pulse: plan_step
+  # how long each step's push acts (docs/protocol.md): one control period of the executor (the
+  # primary reading); plan_step (the whole plan step), physics_step (one substep) or a time ('10 ms')
+  duration: control_period
   compensation: [0.50, 0.75]
+  # tooluse-eval --sweep: the same plans and force sequences on magnitudes (x weight) x durations
+  sweep:
+    magnitudes: [0.25, 0.5, 1.0, 1.5, 2.0]
+    durations: [physics_step, control_period, plan_step]

@@ -9,15 +9,23 @@ follows the plan's poses; the robot arm is parked and does not take part), by
 task's control rate (100 Hz, physics 500 Hz) and so resamples the plan's S = 100 steps (their durations
 are the plan's duration / 100, e.g. 20.7 ms) to 10 ms control periods.
 
-Disturbances follow :class:`~.disturbance.DisturbanceProtocol` (the task's ``disturbance`` section), one
-force per **plan step**: ``protocol.episode(seed, episode, S)``. The force of plan step k acts during
-every control period that starts inside that step, ``t_j ∈ [t_k, t_{k+1})`` (so each plan step's force
-lasts its step's duration, rounded to whole 10 ms periods; every period carries exactly one force) —
-``pulse: plan_step``, the shipped reading. With ``pulse: physics_step`` (``tooluse-eval --pulses``) the
-force of plan step k acts for one physics substep only, at the start of the step's first control period
-(the paper gives one force per execution step and no duration; the reports show both readings). The
-force is re-expressed in the world at the start of each period from the object's state then
-(``EpisodeForces.world``: a rim point and its outward radial direction turn with the roll). Where it acts:
+Disturbances follow :class:`~.disturbance.DisturbanceProtocol` (the task's ``disturbance`` section;
+``docs/protocol.md``), one push per **plan step**: ``protocol.episode(seed, episode, S)``. Control period
+j belongs to the plan step k it starts in, ``t_j ∈ [t_k, t_{k+1})`` (:func:`plan_step_schedule`). How
+long the push of step k lasts is the reading's duration (:func:`push_schedule`):
+
+* ``control_period`` (the primary reading) and a time τ: the push starts with the step's first control
+  period and lasts n whole physics substeps (``disturbance.push_substeps``: one control period is
+  5 substeps at 500 / 100 Hz; a time is rounded half up to whole substeps); a push longer than a
+  control period goes on in the next periods and ends at the latest where the next step's push begins;
+* ``plan_step``: every control period that starts inside the step (the step's duration rounded to
+  whole 10 ms periods; every period carries exactly one push);
+* ``physics_step``: one physics substep at the start of the step's first control period.
+
+PhysX clears forces after each substep: the env re-applies a push before every substep it lasts. The
+push is re-expressed in the world at the start of each control period from the object's state then
+(``EpisodeForces.world``: a rim point and its outward radial direction turn with the roll). Where it
+acts:
 
 * a point force (TapePulling's rim points) acts on the object's root link at that point;
 * a force "at the centre of mass" (FishScooping's planar force and its gravity compensation, a constant
@@ -50,7 +58,7 @@ import numpy as np
 
 from ..geometry.registry import load_object, load_tool
 from ..tasks.spec import load_task
-from .disturbance import DisturbanceProtocol, EpisodeForces
+from .disturbance import DisturbanceProtocol, EpisodeForces, Reading, push_substeps
 
 
 @dataclass
@@ -96,6 +104,34 @@ def plan_step_schedule(plan_times: np.ndarray, control_times: np.ndarray) -> np.
     starts = np.asarray(control_times, float)[:-1]
     k = np.searchsorted(plan_times, starts + 1e-9, side="right") - 1
     return np.clip(k, 0, len(plan_times) - 2)
+
+
+def push_schedule(schedule: np.ndarray, duration, per_period: int) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Which push acts in each control period and for how many of its ``per_period`` substeps.
+
+    ``schedule`` (N−1,): the plan step of each control period (:func:`plan_step_schedule`);
+    ``duration``: ``plan_step`` or the push's length in substeps (int, :func:`~.disturbance.push_substeps`).
+    Returns (step (N−1,) the plan step whose push acts, −1 none; substeps (N−1,) 0 … per_period, from the
+    period's start; counts {pushes: plan steps that got a push, truncated: pushes cut short by the next
+    step's push or the end of the plan})."""
+    schedule = np.asarray(schedule, int)
+    n = len(schedule)
+    if duration == "plan_step":
+        return schedule.copy(), np.full(n, int(per_period)), {"pushes": int(len(np.unique(schedule))), "truncated": 0}
+    total = int(duration)
+    step = np.full(n, -1)
+    sub = np.zeros(n, int)
+    first = np.flatnonzero(np.r_[True, schedule[1:] != schedule[:-1]]) if n else np.zeros(0, int)
+    starts = set(first.tolist())
+    truncated = 0
+    for j0 in first:
+        left, j = total, int(j0)
+        while left > 0 and j < n and (j == j0 or j not in starts):
+            step[j], sub[j] = schedule[j0], min(per_period, left)
+            left -= sub[j]
+            j += 1
+        truncated += int(left > 0)
+    return step, sub, {"pushes": int(len(first)), "truncated": truncated}
 
 
 class DisturbedEpisodes:
@@ -160,9 +196,13 @@ class DisturbedEpisodes:
         self.close()
 
     # ------------------------------------------------------------------------------------------ #
-    def forces(self, episode: int) -> EpisodeForces:
-        """The protocol's force sequence (one per plan step) of ``episode``."""
-        return self.protocol.episode(self.seed, episode, self.steps)
+    def protocol_at(self, reading: Reading | None) -> DisturbanceProtocol:
+        """The task's protocol at ``reading`` (None: as configured)."""
+        return self.protocol if reading is None else self.protocol.at(reading)
+
+    def forces(self, episode: int, reading: Reading | None = None) -> EpisodeForces:
+        """The protocol's push sequence (one per plan step) of ``episode`` at ``reading``."""
+        return self.protocol_at(reading).episode(self.seed, episode, self.steps)
 
     def tracked_positions(self, roots: np.ndarray, joints: np.ndarray) -> np.ndarray:
         """(N, 3) tracked point (root origin or centre of mass, world, m) of object states."""
@@ -180,10 +220,12 @@ class DisturbedEpisodes:
             self._reference = ref
         return self._reference
 
-    def run(self, episode: int | None, *, force_scale: float = 1.0, recorder=None, label: str = "") -> EpisodeResult:
-        """Execute once: undisturbed (``episode=None``) or with episode ``episode``'s forces times
-        ``force_scale``. ``recorder``: a :class:`~maniskill_tooluse.recording.recorder.Recorder` to log
-        the episode into (object and tool poses, disturbance arrows and norms, deviation, events)."""
+    def run(self, episode: int | None, *, reading: Reading | None = None, force_scale: float = 1.0, recorder=None,
+            label: str = "") -> EpisodeResult:
+        """Execute once: undisturbed (``episode=None``) or with episode ``episode``'s pushes at ``reading``
+        (None: the task's configured one), every force (the compensation included) times ``force_scale``.
+        ``recorder``: a :class:`~maniskill_tooluse.recording.recorder.Recorder` to log the episode into
+        (object and tool poses, disturbance arrows and norms, deviation, events)."""
         ex, env, body = self.ex, self.env, self.obj_body
         # the reference first (it is itself the first undisturbed run; later ones are compared with it)
         ref = self.reference() if (episode is not None or self._reference is not None) else None
@@ -191,14 +233,17 @@ class DisturbedEpisodes:
         traj = ex.check_trajectory(self.timed)  # the control-rate samples the executor will follow
         n = len(traj.times)
         schedule = plan_step_schedule(self.timed.times, traj.times)
-        ef = None if episode is None else self.forces(episode)
+        protocol = self.protocol_at(reading)
+        ef = None if episode is None else protocol.episode(self.seed, episode, self.steps)
         scale = float(force_scale)
         forces = np.zeros((n - 1, 3))
         points = np.zeros((n - 1, 3))
         comp = np.zeros(3) if ef is None else scale * ef.compensation
-        # how long each plan step's force acts (see the module docstring): fixed for the episode
-        pulsed = self.protocol.pulse == "physics_step"
-        duration = 1.0 / env.sim_freq if pulsed else ex.dt
+        # which push acts in each control period, for how many substeps (see the module docstring)
+        per = int(env._sim_steps_per_control)
+        sub_len = protocol.duration if protocol.duration == "plan_step" else \
+            push_substeps(protocol.duration, env.sim_freq, env.control_freq)
+        push_step, push_sub, counts = push_schedule(schedule, sub_len, per)
         rec = recorder
 
         def on_step(k, state):
@@ -221,29 +266,32 @@ class DisturbedEpisodes:
                     rec.scalar("evaluation/deviation", float(np.linalg.norm(p - ref.positions[k])), k)
             if ef is None or k >= n - 1:
                 return None
-            s = int(schedule[k])
-            f, at = ef.world(s, root, com)
-            f = scale * np.asarray(f, float)
-            if pulsed and k > 0 and int(schedule[k - 1]) == s:
-                f = np.zeros(3)   # one physics substep at the plan step's first control sample only
+            s, m = int(push_step[k]), int(push_sub[k])
+            if m:
+                f, at = ef.world(s, root, com)
+                f = scale * np.asarray(f, float)
+            else:
+                f, at = np.zeros(3), (com if ef.local_points is None else root[:3, 3])
             forces[k], points[k] = f, at
             if ef.local_points is not None:
                 # a point force on the root link (the roll's rim)
-                if np.any(f):
-                    env.apply_object_force(f, at, duration, link=0)
+                if m and np.any(f):
+                    env.apply_object_force(f, at, m / env.sim_freq, link=0)
                 if np.any(comp):
                     self._apply_at_com(lp, comp)
-            elif not pulsed:
+            elif m == per:
+                # a push for the whole period: one force with the compensation (as the earlier readings did)
                 self._apply_at_com(lp, f + comp)
             else:
-                if np.any(f):
-                    self._apply_at_com(lp, f, duration)
+                if m and np.any(f):
+                    self._apply_at_com(lp, f, m / env.sim_freq)
                 if np.any(comp):
                     self._apply_at_com(lp, comp)
             if rec is not None:
                 rec.force("disturbance", at, f, k)
                 rec.scalar("disturbance/force_norm", float(np.linalg.norm(f)), k)
                 rec.scalar("disturbance/plan_step", float(s), k)
+                rec.scalar("disturbance/substeps", float(m), k)
                 if np.any(comp):
                     rec.force("compensation", com, comp, k)
             return None
@@ -266,7 +314,8 @@ class DisturbedEpisodes:
         out = EpisodeResult(episode, np.asarray(result.times), positions, deviation, schedule, forces, points, comp,
                             object_poses=np.asarray(result.object_poses), escaped=escaped, final_com=body.com(lp)[0],
                             stopped=result.stopped, reason=result.reason, wall_seconds=time.perf_counter() - t0,
-                            info={"evaluation": result.info.get("evaluation", {}), "samples": n})
+                            info={"evaluation": result.info.get("evaluation", {}), "samples": n,
+                                  "reading": protocol.reading.to_json(), **({} if ef is None else counts)})
         if rec is not None:
             if escaped:
                 rec.event("object_escaped", "ended outside the tool's escape region", step=n - 1)
@@ -285,32 +334,41 @@ class DisturbedEpisodes:
         for i, w in enumerate(self._mass_share):
             self.env.apply_object_force(w * force, coms[i], d, link=i)
 
-    def run_many(self, episodes: int, *, progress: bool = False, desc: str = "episodes", recorder_for=None) -> list:
-        """Episodes 0 … ``episodes``−1; ``recorder_for(e)`` may return a Recorder (or None) per episode."""
+    def run_many(self, episodes, *, reading: Reading | None = None, progress: bool = False, desc: str = "episodes",
+                 recorder_for=None) -> list:
+        """Episodes 0 … ``episodes``−1 (or the indices in ``episodes``) at ``reading``; ``recorder_for(e)``
+        may return a Recorder (or None) per episode."""
         from tqdm import tqdm
 
         self.reference()
+        idx = range(int(episodes)) if np.isscalar(episodes) else [int(e) for e in episodes]
         out = []
-        for e in tqdm(range(int(episodes)), desc=desc, disable=not progress, leave=False):
+        for e in tqdm(idx, desc=desc, disable=not progress, leave=False):
             rec = recorder_for(e) if recorder_for is not None else None
             if rec is None:
-                out.append(self.run(e))
+                out.append(self.run(e, reading=reading))
             else:
                 with rec:
                     rec.event("run_started", task=self.spec.name, stage="evaluation", tool=self.tool,
                               seed=self.seed, episode=e, escape_distance=self.spec.escape.beyond)
-                    out.append(self.run(e, recorder=rec, label=f"episode {e}"))
+                    out.append(self.run(e, reading=reading, recorder=rec, label=f"episode {e}"))
         return out
 
 
 def summarize(results: list) -> dict:
     """Mean ± std (population std, m) of end and mean deviations over the episodes whose simulation did
     not diverge (``diverged`` counts the others), with the fraction that lost the object."""
-    end = np.array([r.end_deviation for r in results], float)
-    mean = np.array([r.mean_deviation for r in results], float)
+    return summarize_rows([{"end_m": r.end_deviation, "mean_m": r.mean_deviation, "escaped": r.escaped,
+                            "stopped": r.stopped} for r in results])
+
+
+def summarize_rows(rows: list) -> dict:
+    """:func:`summarize` of episode rows ({end_m, mean_m, escaped, stopped}, as in results.json)."""
+    end = np.array([r["end_m"] for r in rows], float)
+    mean = np.array([r["mean_m"] for r in rows], float)
     ok = np.isfinite(end) & np.isfinite(mean)
     end, mean = end[ok], mean[ok]
-    esc = np.array([r.escaped for r, good in zip(results, ok) if good], bool)
+    esc = np.array([bool(r["escaped"]) for r, good in zip(rows, ok) if good], bool)
 
     def stat(x, f):
         return float(f(x)) if len(x) else float("nan")
@@ -320,6 +378,6 @@ def summarize(results: list) -> dict:
         "mean_deviation_mean_m": stat(mean, np.mean), "mean_deviation_std_m": stat(mean, np.std),
         "end_deviation_median_m": stat(end, np.median),
         "escaped_fraction": stat(esc, np.mean),
-        "stopped": int(sum(r.stopped for r in results)),
+        "stopped": int(sum(bool(r["stopped"]) for r in rows)),
         "diverged": int((~ok).sum()),
     }

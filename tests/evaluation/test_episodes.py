@@ -3,7 +3,10 @@ match the paper's protocol step by step, and methods are compared on identical f
 import numpy as np
 import pytest
 
+from maniskill_tooluse.evaluation.disturbance import Reading
 from maniskill_tooluse.evaluation.episodes import DisturbedEpisodes, plan_step_schedule
+
+HELD = Reading("plan_step", 1.0)   # the earlier primary reading: each push held for its whole plan step
 from maniskill_tooluse.planning.timed_trajectory import TimedTrajectory
 from maniskill_tooluse.tasks.spec import load_task
 
@@ -59,9 +62,11 @@ def test_undisturbed_and_zero_force_runs_do_not_deviate(tape):
     assert len(ref.times) == 51                      # 20 steps x 25 ms at 10 ms periods, rounded up
     again = tape.run(None)
     np.testing.assert_array_equal(again.deviation, 0.0)
-    zero = tape.run(3, force_scale=0.0)             # the forces applied, scaled to 0 N
+    zero = tape.run(3, reading=HELD, force_scale=0.0)   # the forces applied, scaled to 0 N
     np.testing.assert_array_equal(zero.deviation, 0.0)
-    pushed = tape.run(3)
+    np.testing.assert_array_equal(tape.run(3, force_scale=0.0).deviation, 0.0)
+    np.testing.assert_array_equal(tape.run(3, reading=Reading("control_period", 0.0)).deviation, 0.0)
+    pushed = tape.run(3, reading=HELD)
     assert pushed.end_deviation > 5e-3               # the roll's weight on its rim moves it (friction 0.6)
     assert pushed.mean_deviation > 0
 
@@ -69,7 +74,7 @@ def test_undisturbed_and_zero_force_runs_do_not_deviate(tape):
 def test_applied_rim_forces_follow_the_protocol(tape):
     spy = ForceSpy(tape.env)
     try:
-        r = tape.run(5)
+        r = tape.run(5, reading=HELD)
     finally:
         tape.env._apply_forces = spy._orig
     per = tape.env._sim_steps_per_control
@@ -101,8 +106,8 @@ def test_paired_seeding_gives_identical_force_sequences(tape):
     # Another "method": another tool, another timing (20 ms steps) — the same seed and episode.
     other = DisturbedEpisodes("TapePulling", "cloth_hanger", pull("TapePulling", 20, 0.02, dx=-0.08), scene_seed=1, seed=11)
     try:
-        a, b = tape.run(2), other.run(2)
-        c = other.run(3)
+        a, b = tape.run(2, reading=HELD), other.run(2, reading=HELD)
+        c = other.run(3, reading=HELD)
     finally:
         other.close()
 
@@ -125,7 +130,7 @@ def test_fish_force_acts_through_the_centre_of_mass_with_compensation():
     de = DisturbedEpisodes("FishScooping", "shovel", pull("FishScooping", 8, 0.02, dx=0.0), scene_seed=0, seed=4)
     try:
         spy = ForceSpy(de.env)
-        r = de.run(1)
+        r = de.run(1, reading=HELD)
         body = de.obj_body
         weight = body.mass * G
         ef = de.forces(1)
