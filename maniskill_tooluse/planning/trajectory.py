@@ -57,11 +57,14 @@ class TrajectoryPlan:
     times: np.ndarray           # (S+1,) seconds
     duration: float
     cost: float
-    terms: dict                 # the cost's terms for the best candidate
+    terms: dict                 # the cost's terms for the best candidate (unweighted)
     history: list = field(default_factory=list)        # best cost per iteration
     mean_history: list = field(default_factory=list)   # population mean cost per iteration
     robustness: np.ndarray | None = None               # Q̊ along the best rollout (S+1,)
     obj_roots: np.ndarray | None = None                # (S+1, 4, 4) along the best rollout
+    # the terms as they enter the cost (weights and signs applied; they sum to ``cost``): goal, key_tool,
+    # key_obj, robustness (−β' Σ Q̊), bounds, reach — see :meth:`TrajectoryOptimizer.cost_terms`
+    cost_terms: dict = field(default_factory=dict)
 
 
 DIVERGED_COST = 1e6
@@ -127,6 +130,21 @@ class TrajectoryOptimizer:
         cost = np.where(finite & np.isfinite(cost), cost, DIVERGED_COST)
         return cost, terms, r, q_path
 
+    def cost_terms(self, terms: dict) -> dict:
+        """The summands of Eq. (4)'s cost of one candidate from its (unweighted) ``terms``, as
+        :meth:`evaluate` adds them up: their sum is the candidate's cost (a finite rollout)."""
+        s = self.s
+        out = {"goal": s.w_goal * terms["goal"]}
+        if "key_tool" in terms:
+            out["key_tool"] = s.w_key_tool * terms["key_tool"]
+        if "key_obj" in terms:
+            out["key_obj"] = s.w_key_obj * terms["key_obj"]
+        out["robustness"] = -s.beta * terms["robustness"]
+        out["bounds"] = s.w_bounds * terms["bounds"]
+        if "reach" in terms:
+            out["reach"] = s.w_reach * terms["reach"]
+        return {k: float(v) for k, v in out.items()}
+
     def run(self, progress: bool = False, callback=None) -> TrajectoryPlan:
         from tqdm import tqdm
 
@@ -136,10 +154,11 @@ class TrajectoryOptimizer:
             cost, terms, r, q_path = self.evaluate(traj)
             self.vp.tell(cost, traj)
             i = int(np.argmin(cost))
+            top_terms = {k: float(np.asarray(v)[i]) for k, v in terms.items()}
             top = TrajectoryPlan(
                 values=traj.q[i].copy(), times=traj.times[i].copy(), duration=float(traj.T[i]),
-                cost=float(cost[i]), terms={k: float(np.asarray(v)[i]) for k, v in terms.items()},
-                robustness=q_path[i].copy(), obj_roots=r.obj_roots[i].copy())
+                cost=float(cost[i]), terms=top_terms, robustness=q_path[i].copy(), obj_roots=r.obj_roots[i].copy(),
+                cost_terms=self.cost_terms(top_terms))
             self.candidates.append(top)
             if self.best is None or top.cost < self.best.cost:
                 self.best = top
