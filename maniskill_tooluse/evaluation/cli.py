@@ -1,19 +1,30 @@
 """``tooluse-eval``: the paper's evaluation (§VII) for one task, written to ``reports/<task>/``.
 
     tooluse-eval --task FishScooping --methods mee,pcc,norob --runs 20 --episodes 100 --seed 0
+    tooluse-eval --task TapePulling --plan-seeds 0-7 --sweep --beta-ablation   # 8 plans per method, the grid
     tooluse-eval --task TapePulling --per-tool          # also the per-tool study of Fig. 4 (MEE, reach off)
     tooluse-eval --task ScissorsHanging --threshold     # the force at which hung scissors fall, per hook
 
 TapePulling / FishScooping: for each method, ``--runs`` keyframe optimizations (tool-selection
-frequencies), one full plan with the most frequent tool, and ``--episodes`` open-loop executions of it
-under the paper's random forces (the same force sequences for every method), measured as the object's
-deviation from the undisturbed execution. Writes README.md (the paper's table with ours beside it),
-results.json, trajectories.npz and PNG figures; recordings of the first ``--record`` episodes per method
-go to ``<logs-dir>/eval-<task>-<method>-e<episode>.rrd``.
+frequencies), then full plans, one per plan seed (``--plan-seeds 0-7`` or ``--plans 8``; without
+them one plan with the most frequent tool), and ``--episodes`` open-loop executions of each under the
+paper's random forces (the same force sequences for every method and plan), measured as the object's
+deviation from the undisturbed execution. The disturbance protocol is docs/protocol.md: one push per
+plan step, the task's ``disturbance.duration`` (one control period) at the object's weight; with
+``--sweep`` also the task's grid of magnitudes × durations (``disturbance.sweep``,
+``--sweep-episodes`` each). Over plans: mean ± 95 % t-interval, and the paired differences MEE − NoRob
+and MEE − PCC per plan seed. ``--beta-ablation`` adds MEE plans with β' = 0 (MEE's keyframe) on the
+same plan seeds. Writes README.md (the paper's table with ours beside it), results.json (every plan,
+reading and episode), trajectories.npz and PNG figures (sweep.png with --sweep); recordings of the
+first ``--record`` episodes of each method's first plan go to
+``<logs-dir>/eval-<task>-<method>-e<episode>.rrd``. Every finished plan and (plan, reading) is saved
+under ``<out>/<task>/.partial/``: run the same command again to resume an interrupted study.
 
-ScissorsHanging (``--threshold``, implied): per hook, its best keyframe (MEE, or NoRob without models),
-the scissors hung there and pushed by a force ramp 0 → 50 N in fixed directions until they fall.
-With ``--runs`` also the tool-selection frequencies of ``--methods``.
+ScissorsHanging (``--threshold``, implied): per hook, its best keyframe (MEE, or NoRob without models)
+and the scissors hung there; two protocols: a force ramp 0 → 50 N in fixed directions until they
+fall, and (``--impulse``, default on) 100 short random pushes per episode at each level of a force grid,
+the threshold being the level at which half the episodes fall. With ``--runs`` also the
+tool-selection frequencies of ``--methods``.
 """
 from __future__ import annotations
 
@@ -24,6 +35,7 @@ import time
 from pathlib import Path
 
 from ..config import USER_ERRORS, user_error
+from .parts import Parts as _Partial  # noqa: F401  (the earlier name, kept for callers)
 
 
 def _comma_list(text: str, flag: str, allowed, what: str) -> list[str]:
@@ -46,12 +58,40 @@ def _methods(text: str) -> list[str]:
     return _comma_list(text, "--methods", METHODS, "method")
 
 
-def _pulses(text: str | None, spec) -> list[str]:
-    """``--pulses``: comma-separated force timings, the first being the primary reading (default: the
-    task's configured one)."""
-    from .disturbance import PULSES, configured_pulse
+def _durations(text: str | None, spec, flag: str = "--durations") -> list:
+    """``--durations``: comma-separated push durations (named or '10ms'), the first being the primary
+    reading (default: the task's configured one)."""
+    from .disturbance import ALLOWED_TEXT, configured_pulse, parse_duration
 
-    return [configured_pulse(spec)] if text is None else _comma_list(text, "--pulses", PULSES, "timing")
+    if text is None:
+        return [configured_pulse(spec)]
+    out = []
+    for item in [t.strip() for t in text.split(",") if t.strip()] or [""]:
+        try:
+            d = parse_duration(item)
+        except ValueError:
+            raise ValueError(f"unknown timing {item!r} in {flag}; allowed: {ALLOWED_TEXT}") from None
+        if d in out:
+            raise ValueError(f"{flag} lists a timing twice: {text}")
+        out.append(d)
+    return out
+
+
+def _seeds(text: str) -> list[int]:
+    """``--plan-seeds``: '0-7', '0,2,5' or a mix ('0-3,8'); seeds are 0 or more."""
+    import re
+
+    out = []
+    for part in [p.strip() for p in text.split(",") if p.strip()]:
+        m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        if m is None or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
+            raise ValueError(f"--plan-seeds: {part!r} is not a seed or a range such as 0-7")
+        out += list(range(int(m.group(1)), int(m.group(2) or m.group(1)) + 1))
+    if not out:
+        raise ValueError("--plan-seeds needs at least one seed, e.g. 0-7")
+    if len(set(out)) != len(out):
+        raise ValueError(f"--plan-seeds lists a seed twice: {text}")
+    return out
 
 
 def _check_models(task: str, methods: list[str], tools: list[str]) -> None:
@@ -75,49 +115,6 @@ def _models_exist(task: str, method: str, tools: list[str]) -> bool:
     return all(model_path(task, t, method).exists() for t in tools)
 
 
-class _Partial:
-    """Finished parts of a study (one method's selection, plan and episodes; the per-tool study), kept
-    under ``<out>/<task>/.partial/`` so that an interrupted ``tooluse-eval`` run with the same options
-    resumes after its last finished part instead of re-planning. The shipped networks' modification
-    times and the contents of the package's code and configs are part of the key: retrained models, a
-    changed planner config or changed code invalidate the parts."""
-
-    def __init__(self, out_dir: Path, options: dict):
-        import hashlib
-        import json
-
-        from ..metric.train import models_dir
-
-        stamp = sorted((str(p.relative_to(models_dir())), p.stat().st_mtime_ns)
-                       for p in (models_dir() / options["task"]).rglob("*.pt"))
-        package = Path(__file__).resolve().parents[1]
-        sources = hashlib.sha1()
-        for f in sorted([*package.rglob("*.py"), *(package.parent / "configs").rglob("*.yaml")]):
-            sources.update(str(f.relative_to(package.parent)).encode() + f.read_bytes())
-        key = json.dumps([options, stamp, sources.hexdigest()], sort_keys=True, default=str)
-        self.dir = out_dir / ".partial" / hashlib.sha1(key.encode()).hexdigest()[:12]
-
-    def get(self, name: str, compute):
-        import pickle
-
-        path = self.dir / f"{name}.pkl"
-        if path.exists():
-            try:
-                with open(path, "rb") as f:
-                    value = pickle.load(f)
-                print(f"resumed     {name} from {path}", flush=True)
-                return value
-            except Exception:   # noqa: BLE001 — a truncated part is recomputed
-                pass
-        value = compute()
-        self.dir.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        with open(tmp, "wb") as f:
-            pickle.dump(value, f)
-        tmp.replace(path)
-        return value
-
-
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = argparse.ArgumentParser(prog="tooluse-eval", description=__doc__.split("\n")[0],
@@ -126,22 +123,37 @@ def main(argv=None) -> int:
     ap.add_argument("--methods", default="mee,pcc,norob", help="comma-separated: mee, pcc, norob (default all)")
     ap.add_argument("--runs", type=int, help="keyframe optimizations per method for tool selection (default 20; "
                                              "with --threshold default 0)")
-    ap.add_argument("--episodes", type=int, default=100, help="disturbed episodes per plan (default 100)")
+    ap.add_argument("--episodes", type=int, default=100, help="disturbed episodes per plan and reading (default 100)")
     ap.add_argument("--seed", type=int, default=0, help="disturbance seed and first keyframe seed (default 0)")
-    ap.add_argument("--plan-seed", type=int, help="plan with this seed instead of the most frequent tool's first run")
+    ap.add_argument("--plan-seed", type=int, help="one plan with this seed instead of the most frequent tool's first run")
+    ap.add_argument("--plan-seeds", help="plan each method once per seed, e.g. 0-7 or 0,3,5 (the scene's and the "
+                                         "optimizers' seed); every plan is evaluated on the same force sequences")
+    ap.add_argument("--plans", type=int, help="N plans per method: plan seeds --seed … --seed+N-1 (as --plan-seeds)")
     ap.add_argument("--budget-scale", type=float, default=1.0, help="scale the planner's iterations/populations")
-    ap.add_argument("--pulses", help="how long each plan step's force acts: comma-separated plan_step, physics_step; "
-                                     "the first is the primary reading, the others are run on the same plans and "
-                                     "forces and reported beside it (default: the task's disturbance.pulse)")
+    ap.add_argument("--durations", help="push durations to read: comma-separated physics_step, control_period, "
+                                        "plan_step or a time (10ms); the first is the primary reading, the others are "
+                                        "run on the same plans and forces at the weight's magnitude and reported "
+                                        "beside it (default: the task's disturbance.duration)")
+    ap.add_argument("--pulses", help="the earlier name of --durations")
+    ap.add_argument("--sweep", action="store_true", help="also the task's grid (disturbance.sweep: magnitudes x "
+                                                         "durations) on the same plans and forces; writes sweep.png")
+    ap.add_argument("--sweep-episodes", type=int, default=30, help="episodes per grid point of --sweep (default 30)")
+    ap.add_argument("--beta-ablation", action="store_true",
+                    help="also MEE plans with beta' = 0 on the trajectory (keyframe still MEE-guided), same plan seeds, "
+                         "evaluated under the primary reading")
     ap.add_argument("--workers", type=int, default=2, help="rollout processes of the trajectory optimizer (default 2)")
     ap.add_argument("--per-tool", action="store_true", help="also the per-tool MEE study (paper Fig. 4, reach off)")
-    ap.add_argument("--threshold", action="store_true", help="ScissorsHanging: the hook force-threshold test")
+    ap.add_argument("--threshold", action="store_true", help="ScissorsHanging: the hook force-threshold tests")
     ap.add_argument("--threshold-method", default="auto", choices=("auto", "mee", "pcc", "norob"),
                     help="keyframes of the threshold test (auto: mee if its models exist, else norob)")
+    ap.add_argument("--no-ramp", action="store_true", help="ScissorsHanging: skip the quasi-static ramp protocol")
+    ap.add_argument("--no-impulse", action="store_true", help="ScissorsHanging: skip the impulse protocol")
+    ap.add_argument("--impulse-episodes", type=int, help="ScissorsHanging: episodes per force level of the impulse "
+                                                         "protocol (default: the task's disturbance.impulse.episodes)")
     ap.add_argument("--out", default="reports", help="reports directory (default reports/; writes <out>/<task>/)")
     ap.add_argument("--logs-dir", default="logs")
     ap.add_argument("--record", type=int, default=2, help="record this many episodes per method (default 2); "
-                                                              "with --threshold: > 0 records every push")
+                                                              "with --threshold: > 0 records every ramp push")
     ap.add_argument("--notes", help="a markdown file appended to 'Where we differ from the paper'")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
@@ -165,6 +177,23 @@ def main(argv=None) -> int:
             raise ValueError(f"--workers must be at least 1, got {args.workers}")
         if args.record < 0:
             raise ValueError(f"--record must be 0 or more, got {args.record}")
+        if args.sweep_episodes < 1:
+            raise ValueError(f"--sweep-episodes must be at least 1, got {args.sweep_episodes}")
+        if args.impulse_episodes is not None and args.impulse_episodes < 1:
+            raise ValueError(f"--impulse-episodes must be at least 1, got {args.impulse_episodes}")
+        if args.pulses and args.durations:
+            raise ValueError("--pulses is the earlier name of --durations: give one of them")
+        flag = "--pulses" if args.pulses else "--durations"
+        args.durations = args.durations or args.pulses
+        if sum(x is not None for x in (args.plan_seed, args.plan_seeds, args.plans)) > 1:
+            raise ValueError("give one of --plan-seed, --plan-seeds, --plans")
+        plan_seeds = None
+        if args.plan_seeds is not None:
+            plan_seeds = _seeds(args.plan_seeds)
+        elif args.plans is not None:
+            if args.plans < 1:
+                raise ValueError(f"--plans must be at least 1, got {args.plans}")
+            plan_seeds = list(range(args.seed, args.seed + args.plans))
         notes = None
         if args.notes:
             p = Path(args.notes)
@@ -173,68 +202,103 @@ def main(argv=None) -> int:
             notes = p.read_text()
         progress = not args.no_progress
         if not threshold:
-            args.pulses = _pulses(args.pulses, spec)
-        elif args.pulses:
-            raise ValueError("--pulses belongs to the disturbed episodes; the ScissorsHanging threshold test ramps a force")
+            args.durations = _durations(args.durations, spec, flag)
+            if args.beta_ablation and "mee" not in methods:
+                raise ValueError("--beta-ablation compares MEE plans with beta' = 0 against MEE's: include mee in --methods")
+        else:
+            for name, given in (("--pulses", args.pulses), ("--durations", args.durations), ("--sweep", args.sweep),
+                                ("--beta-ablation", args.beta_ablation), ("--plan-seeds", plan_seeds)):
+                if given:
+                    raise ValueError(f"{name} belongs to the disturbed episodes; the ScissorsHanging threshold test "
+                                     "hangs the scissors and pushes them")
+            if args.no_ramp and args.no_impulse:
+                raise ValueError("--no-ramp and --no-impulse leave no threshold protocol to run")
         out_dir = Path(args.out) / spec.name
         from .report import machine_info
 
         machine = machine_info()
         t0 = time.perf_counter()
         opts = {"command": command, "task": spec.name, "methods": methods, "runs": runs, "episodes": args.episodes,
-                "seed": args.seed, "plan_seed": args.plan_seed, "budget_scale": args.budget_scale,
-                "workers": args.workers, "per_tool": args.per_tool, "pulses": args.pulses}
+                "seed": args.seed, "plan_seed": args.plan_seed, "plan_seeds": plan_seeds, "budget_scale": args.budget_scale,
+                "workers": args.workers, "per_tool": args.per_tool, "durations": None if threshold else args.durations,
+                "sweep": args.sweep, "sweep_episodes": args.sweep_episodes if args.sweep else None,
+                "beta_ablation": args.beta_ablation}
         if threshold:
             return _threshold(spec, methods if runs else [], runs, args, opts, machine, t0, out_dir, notes, progress)
         _check_models(spec.name, methods + (["mee"] if args.per_tool else []), list(spec.tools))
-        return _study(spec, methods, runs, args, opts, machine, t0, out_dir, notes, progress)
+        return _study(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress)
     except KeyboardInterrupt:
-        print("\ninterrupted", file=sys.stderr)
+        print("\ninterrupted (finished parts are kept: run the same command again to resume)", file=sys.stderr)
         return 130
     except USER_ERRORS as e:
         return user_error("tooluse-eval", e)
 
 
-def _study(spec, methods, runs, args, opts, machine, t0, out_dir, notes, progress) -> int:
+def _print_method(name: str, r) -> None:
+    from .study import over_plans
+
+    if r.first_error and not r.evaluated:
+        print(f"{name:12s} failed: {r.first_error}", file=sys.stderr)
+        return
+    if len(r.evaluated) >= 2:
+        o = over_plans(r)
+        print(f"{name:12s} {o['end']['n']} plans: end deviation {o['end']['mean']:.4f} ± {o['end']['ci']:.4f} m "
+              f"(95 % CI over plans), lost {o['lost_share']['mean']:.0%} ± {o['lost_share']['ci']:.0%}", flush=True)
+    else:
+        s = r.summary
+        print(f"{name:12s} {r.plan['tool']:13s} end deviation {s['end_deviation_mean_m']:.3f} ± "
+              f"{s['end_deviation_std_m']:.3f} m, mean-over-steps {s['mean_deviation_mean_m']:.3f} ± "
+              f"{s['mean_deviation_std_m']:.3f} m ({s['episodes']} episodes)", flush=True)
+    for label, alt in r.readings.items():
+        a = alt["summary"]
+        print(f"{'':12s} {label:13s} end deviation {a['end_deviation_mean_m']:.3f} ± "
+              f"{a['end_deviation_std_m']:.3f} m, lost {a['escaped_fraction']:.0%} (shown plan)", flush=True)
+    for p in r.plans:
+        if p.error:
+            print(f"{'':12s} plan seed {p.seed} failed: {p.error}", file=sys.stderr)
+
+
+def _study(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress) -> int:
     from ..recording.recorder import Recorder
-    from .report import LABEL, write_study_report
-    from .study import run_method, run_per_tool
+    from .disturbance import configured_protocol
+    from .parts import Parts
+    from .report import write_study_report
+    from .study import LABEL, run_method, run_per_tool
 
     def recorder_for(method, e):
         if e >= args.record:
             return None
         return Recorder(run_id=f"eval-{spec.name}-{method}-e{e:03d}", logs_dir=args.logs_dir)
 
-    partial = _Partial(out_dir, {k: opts[k] for k in ("task", "runs", "episodes", "seed", "plan_seed", "budget_scale",
-                                                      "pulses")})
+    protocol = configured_protocol(spec)
+    sweep = []
+    if args.sweep:
+        if protocol.sweep is None:
+            raise ValueError(f"{spec.file}: key 'disturbance.sweep' is missing; --sweep needs its magnitudes and durations")
+        sweep = protocol.sweep.readings()
+    parts = Parts(out_dir, {"task": spec.name, "budget_scale": args.budget_scale})
     results = {}
-    for m in methods:
-        results[m] = partial.get(f"method-{m}", lambda: run_method(
-            spec.name, m, runs=runs, episodes=args.episodes, seed=args.seed, budget_scale=args.budget_scale,
-            workers=args.workers, plan_seed=args.plan_seed, pulses=args.pulses, progress=progress,
-            recorder_for=recorder_for))
-        r = results[m]
-        if r.error:
-            print(f"{LABEL[m]:6s} failed: {r.error}", file=sys.stderr)
-        else:
-            s = r.summary
-            print(f"{LABEL[m]:6s} {r.plan['tool']:13s} end deviation {s['end_deviation_mean_m']:.3f} ± "
-                  f"{s['end_deviation_std_m']:.3f} m, mean-over-steps {s['mean_deviation_mean_m']:.3f} ± "
-                  f"{s['mean_deviation_std_m']:.3f} m ({s['episodes']} episodes)", flush=True)
-            for pulse, alt in r.readings.items():
-                a = alt["summary"]
-                print(f"{'':6s} {pulse:13s} end deviation {a['end_deviation_mean_m']:.3f} ± "
-                      f"{a['end_deviation_std_m']:.3f} m, lost {a['escaped_fraction']:.0%}", flush=True)
+    variants = list(methods) + (["mee_beta0"] if args.beta_ablation else [])
+    for m in variants:
+        ablation = m == "mee_beta0"
+        results[m] = run_method(
+            spec.name, m, runs=0 if ablation else runs, episodes=args.episodes, seed=args.seed,
+            budget_scale=args.budget_scale, workers=args.workers,
+            plan_seed=args.plan_seed if args.plan_seed is not None else
+            (results["mee"].shown.seed if ablation and not plan_seeds and results["mee"].shown else None),
+            plan_seeds=plan_seeds, durations=args.durations[:1] if ablation else args.durations,
+            sweep=[] if ablation else sweep, sweep_episodes=args.sweep_episodes, parts=parts, progress=progress,
+            recorder_for=None if ablation else recorder_for)
+        _print_method(LABEL.get(m, m), results[m])
     per_tool = None
     if args.per_tool:
-        per_tool = partial.get("per-tool", lambda: run_per_tool(
-            spec.name, episodes=args.episodes, seed=args.seed, budget_scale=args.budget_scale, workers=args.workers,
-            pulses=args.pulses, progress=progress))
+        per_tool = run_per_tool(spec.name, episodes=args.episodes, seed=args.seed, budget_scale=args.budget_scale,
+                                workers=args.workers, durations=args.durations, parts=parts, progress=progress)
     wall = {"total": time.perf_counter() - t0}
     readme = write_study_report(spec.name, results, out_dir, args=opts, per_tool=per_tool, machine=machine, wall=wall,
-                                notes=notes)
+                                notes=notes, sweep=protocol.sweep if args.sweep else None)
     print(f"report      {readme}  (wall time {wall['total']:.0f} s)")
-    return 0 if any(r.summary for r in results.values()) else 1
+    return 0 if any(r.evaluated for r in results.values()) else 1
 
 
 def _threshold(spec, methods, runs, args, opts, machine, t0, out_dir, notes, progress) -> int:
@@ -261,19 +325,37 @@ def _threshold(spec, methods, runs, args, opts, machine, t0, out_dir, notes, pro
             return None
         return Recorder(run_id=f"threshold-{hook}-{direction}", logs_dir=args.logs_dir)
 
-    result = run_threshold(method=method, seed=args.seed, budget_scale=args.budget_scale, progress=progress,
-                           recorder_for=recorder_for)
+    from dataclasses import replace
+
+    from .parts import Parts
+    from .threshold import load_threshold_config
+
+    config, impulse = load_threshold_config(spec)
+    if args.impulse_episodes is not None:
+        impulse = replace(impulse, episodes=args.impulse_episodes)
+    parts = Parts(out_dir, {"task": spec.name, "budget_scale": args.budget_scale})
+    result = run_threshold(method=method, seed=args.seed, budget_scale=args.budget_scale, config=config,
+                           impulse=impulse, ramp=not args.no_ramp, impulse_test=not args.no_impulse, parts=parts,
+                           progress=progress, recorder_for=recorder_for)
     wall = {"total": time.perf_counter() - t0}
-    opts = dict(opts, threshold_method=method, runs=runs)
+    opts = dict(opts, threshold_method=method, runs=runs, impulse_episodes=impulse.episodes)
     readme = write_threshold_report(result, out_dir, args=opts, machine=machine, selection=selection, wall=wall,
                                     notes=notes)
     for h, e in result["hooks"].items():
-        if not e["directions"]:
+        if e["keyframe"]["obj_state"] is None:
             print(f"{h:14s} no hanging keyframe")
-        elif e["held_all"]:
-            print(f"{h:14s} held to {result['config']['max_force']:g} N in every direction")
-        else:
-            print(f"{h:14s} falls at {e['threshold_N']:.1f} N ({e['weakest']})")
+            continue
+        if "ramp" in result["protocols"]:
+            if e["held_all"]:
+                print(f"{h:14s} ramp: held to {result['config']['max_force']:g} N in every direction")
+            else:
+                print(f"{h:14s} ramp: falls at {e['threshold_N']:.1f} N ({e['weakest']})")
+        imp = e.get("impulse")
+        if imp and "fall_fraction" in imp:
+            thr = imp["threshold_N"]
+            what = {"held": "fewer than half fall at any level", "at_or_below_first": f"≤ {thr:g} N (half fall at the "
+                    "first level)", "interpolated": f"half fall at {thr:.1f} N"}[imp["threshold_kind"]]
+            print(f"{h:14s} impulse: {what}; fall fractions " + " ".join(f"{x:.2f}" for x in imp["fall_fraction"]))
     print(f"report      {readme}  (wall time {wall['total']:.0f} s)")
     return 0
 

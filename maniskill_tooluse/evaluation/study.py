@@ -1,16 +1,29 @@
-"""The paper's planning study for one task (§VII-A/B): tool selection over repeated keyframe
-optimizations, one full plan per method, and its disturbed open-loop episodes.
+"""The paper's planning study for one task (§VII-B/C): tool selection over repeated keyframe
+optimizations, full plans per method (one per plan seed), and their disturbed open-loop episodes.
 
-For each method (``mee``, ``pcc``, ``norob``):
+For each method (``mee``, ``pcc``, ``norob``; ``mee_beta0`` is the β' ablation: MEE's keyframe, the
+trajectory planned with β' = 0):
 
 1. **Tool selection.** ``runs`` keyframe optimizations (``Planner(task, method, seed=s).keyframe(env)``,
    s = seed … seed+runs−1; each seed is also the scene's reset seed, so the object's start jitter varies
    between runs): how often each tool wins, and each tool's best keyframe value per run (mean, std, max
    over the runs where that tool had a feasible keyframe).
-2. **Plan.** A full plan (keyframe, then trajectory) with the seed of the first run that chose the
-   method's most frequent tool (ties: the task's tool order), or with ``plan_seed`` when given.
-3. **Episodes.** :class:`~.episodes.DisturbedEpisodes` of that plan, disturbance seed ``seed`` for every
-   method (paired: episode e has the same force sequence whatever the method).
+2. **Plans.** A full plan (keyframe, then trajectory) per plan seed s of ``plan_seeds`` (s is the
+   scene's reset seed and the optimizers' seed, as in step 1). Without ``plan_seeds``: one plan, with
+   ``plan_seed`` or else the seed of the first run that chose the method's most frequent tool (ties:
+   the task's tool order).
+3. **Episodes.** :class:`~.episodes.DisturbedEpisodes` of every plan, disturbance seed ``seed`` for every
+   method and plan (paired: episode e has the same force sequence whatever the method, plan or reading),
+   at the primary reading (the task's ``disturbance.duration``, magnitude 1), at further durations
+   (``durations``), and optionally on the sweep grid (``sweep``: magnitudes × durations, ``sweep_episodes``
+   each).
+
+Across plans, :func:`over_plans` gives the mean of the per-plan mean end deviations (and of the share of
+episodes lost) with a 95 % t-interval, and :func:`paired` the per-seed differences between two methods
+with theirs (``docs/protocol.md``).
+
+Every finished plan and every (plan, reading) is saved as a part (:class:`~.parts.Parts`) when
+``parts`` is given, so an interrupted study resumes without recomputing them.
 
 Optionally (``per_tool``), the paper's Fig. 4 study: an MEE plan for every tool (reach constraint off:
 the figure asks how robust each tool can be, whether or not the robot reaches it) and its episodes.
@@ -18,6 +31,7 @@ the figure asks how robust each tool can be, whether or not the robot reaches it
 from __future__ import annotations
 
 import time
+import traceback as tb
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -25,35 +39,161 @@ import numpy as np
 
 from ..execution.sim import PlanCheck
 from ..tasks.spec import load_task
-from .episodes import DisturbedEpisodes, summarize
+from .disturbance import Reading, duration_label
+from .episodes import DisturbedEpisodes, summarize, summarize_rows
+
+METHOD_BASE = {"mee": "mee", "pcc": "pcc", "norob": "norob", "mee_beta0": "mee"}
+"""Each study method and the planner method it runs (``mee_beta0``: MEE with β' = 0 on the trajectory)."""
+LABEL = {"mee": "MEE", "pcc": "PCC", "norob": "NoRob", "mee_beta0": "MEE, β' = 0"}
 
 
+# ---------------------------------------------------------------------------------------------- #
+# Statistics over plans
+# ---------------------------------------------------------------------------------------------- #
+def t_interval(values, level: float = 0.95) -> dict:
+    """Mean and the half-width of its two-sided ``level`` t-interval, ``t_{(1+level)/2, n−1} · s / √n``
+    with s the sample standard deviation (ddof 1); NaN values are dropped. n < 2: half-width NaN."""
+    from scipy.stats import t
+
+    x = np.asarray([v for v in values if v is not None], float)
+    x = x[np.isfinite(x)]
+    n = len(x)
+    mean = float(x.mean()) if n else float("nan")
+    if n < 2:
+        return {"n": n, "mean": mean, "ci": float("nan"), "std": float("nan")}
+    s = float(x.std(ddof=1))
+    return {"n": n, "mean": mean, "ci": float(t.ppf(0.5 + level / 2, n - 1) * s / np.sqrt(n)), "std": s}
+
+
+def paired_difference(a: dict, b: dict, level: float = 0.95) -> dict:
+    """``a − b`` per common key (plan seed) of two {seed: value} maps, with the mean and t-interval of
+    the differences (:func:`t_interval`)."""
+    seeds = sorted(s for s in a if s in b and a[s] is not None and b[s] is not None
+                   and np.isfinite(a[s]) and np.isfinite(b[s]))
+    d = [float(a[s] - b[s]) for s in seeds]
+    return {"seeds": seeds, "differences": d, **t_interval(d, level)}
+
+
+# ---------------------------------------------------------------------------------------------- #
+# Results of one plan and of one method
+# ---------------------------------------------------------------------------------------------- #
 @dataclass
-class MethodRun:
-    """Everything measured for one method (or one tool in the per-tool study)."""
+class PlanRun:
+    """One plan of one method (plan seed ``seed``) and everything measured on it."""
     method: str
-    selection: dict | None = None
-    plan: dict | None = None
-    summary: dict | None = None
-    episodes: list = field(default_factory=list)      # per episode: {episode, end_m, mean_m, escaped, ...}
-    # further readings of the force timing (disturbance pulse -> {"summary", "episodes"}) for the same
-    # plan and force sequences; ``summary``/``episodes`` above are the first (primary) reading's
-    readings: dict = field(default_factory=dict)
+    seed: int
+    plan: dict | None = None              # describe_plan(...) plus the reference execution's facts
+    primary: str | None = None            # key of the primary reading in ``readings``
+    readings: dict = field(default_factory=dict)   # reading key -> {reading, summary, episodes (rows), seconds}
+    sweep: dict = field(default_factory=dict)      # the grid: reading key -> the same, sweep_episodes each
     error: str | None = None
-    traceback: str | None = None                       # of an unexpected failure (kept in results.json)
+    traceback: str | None = None
     seconds: dict = field(default_factory=dict)
-    # for the figures (not in results.json): tracked positions (N, 3) of the reference and each episode,
-    # and the tool's poses (4x4) at the start and end of the plan
+    # for the figures (not in results.json), primary reading: tracked positions (N, 3) of the reference and
+    # each episode, the tool's poses (4x4) at the start and end of the plan
     reference: np.ndarray | None = None
     paths: list = field(default_factory=list)
     tool_poses: np.ndarray | None = None
 
+    @property
+    def summary(self) -> dict | None:
+        r = self.readings.get(self.primary) if self.primary else None
+        return None if r is None else r["summary"]
+
+    @property
+    def episodes(self) -> list:
+        r = self.readings.get(self.primary) if self.primary else None
+        return [] if r is None else r["episodes"]
+
+    def value(self, key: str | None = None, *, sweep: bool = False, field_: str = "end_deviation_mean_m"):
+        """A summary figure of reading ``key`` (None: the primary) or of a sweep point."""
+        src = self.sweep if sweep else self.readings
+        r = src.get(self.primary if key is None else key)
+        return None if r is None else r["summary"].get(field_)
+
     def to_json(self) -> dict:
-        return {"method": self.method, "selection": self.selection, "plan": self.plan, "summary": self.summary,
-                "episodes": self.episodes, "readings": self.readings, "error": self.error,
-                "traceback": self.traceback, "seconds": self.seconds}
+        return {"method": self.method, "seed": self.seed, "plan": self.plan, "primary": self.primary,
+                "readings": self.readings, "sweep": self.sweep, "error": self.error, "traceback": self.traceback,
+                "seconds": self.seconds}
 
 
+@dataclass
+class MethodRun:
+    """One method: its tool selection and its plans. ``plan``, ``summary``, ``episodes``, ``readings``,
+    ``reference``, ``paths``, ``tool_poses`` are those of the shown plan (the first that was evaluated),
+    for the one-plan tables and figures."""
+    method: str
+    selection: dict | None = None
+    plans: list = field(default_factory=list)
+    error: str | None = None
+    traceback: str | None = None
+    seconds: dict = field(default_factory=dict)
+
+    @property
+    def shown(self) -> PlanRun | None:
+        return next((p for p in self.plans if p.summary), self.plans[0] if self.plans else None)
+
+    @property
+    def evaluated(self) -> list:
+        return [p for p in self.plans if p.summary]
+
+    def _of_shown(self, name, default=None):
+        p = self.shown
+        return default if p is None else getattr(p, name)
+
+    plan = property(lambda self: self._of_shown("plan"))
+    summary = property(lambda self: self._of_shown("summary"))
+    episodes = property(lambda self: self._of_shown("episodes", []))
+    reference = property(lambda self: self._of_shown("reference"))
+    paths = property(lambda self: self._of_shown("paths", []))
+    tool_poses = property(lambda self: self._of_shown("tool_poses"))
+
+    @property
+    def first_error(self) -> str | None:
+        """The method's error, or its first plan's when no plan was evaluated."""
+        if self.error or self.evaluated:
+            return self.error
+        return next((f"plan seed {p.seed}: {p.error}" for p in self.plans if p.error), None)
+
+    @property
+    def readings(self) -> dict:
+        """The shown plan's other readings at the weight's magnitude, keyed by duration label
+        (``physics_step``): {summary, episodes, seconds}."""
+        p = self.shown
+        if p is None:
+            return {}
+        return {duration_label(r["reading"]["duration"]): r for k, r in p.readings.items()
+                if k != p.primary and r["reading"]["magnitude"] == 1.0}
+
+    def to_json(self) -> dict:
+        return {"method": self.method, "selection": self.selection, "error": self.error, "traceback": self.traceback,
+                "seconds": self.seconds, "shown_plan_seed": None if self.shown is None else self.shown.seed,
+                "plans": [p.to_json() for p in self.plans]}
+
+
+def over_plans(run: MethodRun, key: str | None = None, *, sweep: bool = False) -> dict:
+    """Per-plan mean end deviation, mean-over-steps deviation and share of episodes lost at reading ``key``
+    (None: each plan's primary; ``sweep``: a grid point), and their mean ± 95 % t-interval over plans."""
+    rows = [(p.seed, p.value(key, sweep=sweep), p.value(key, sweep=sweep, field_="mean_deviation_mean_m"),
+             p.value(key, sweep=sweep, field_="escaped_fraction")) for p in run.plans]
+    rows = [r for r in rows if r[1] is not None]
+    return {"seeds": [r[0] for r in rows], "end_m": [r[1] for r in rows], "lost": [r[3] for r in rows],
+            "end": t_interval([r[1] for r in rows]), "mean": t_interval([r[2] for r in rows]),
+            "lost_share": t_interval([r[3] for r in rows])}
+
+
+def paired(a: MethodRun, b: MethodRun, key: str | None = None, *, sweep: bool = False) -> dict:
+    """Per plan seed, ``a − b`` of the mean end deviation and of the share lost (same seed: same scene and
+    the same force sequences), with the mean and 95 % t-interval of the differences."""
+    def by_seed(run, f):
+        return {p.seed: p.value(key, sweep=sweep, field_=f) for p in run.plans if p.value(key, sweep=sweep) is not None}
+    return {"end": paired_difference(by_seed(a, "end_deviation_mean_m"), by_seed(b, "end_deviation_mean_m")),
+            "lost": paired_difference(by_seed(a, "escaped_fraction"), by_seed(b, "escaped_fraction"))}
+
+
+# ---------------------------------------------------------------------------------------------- #
+# Tool selection
+# ---------------------------------------------------------------------------------------------- #
 def tool_selection(task: str, method: str, runs: int, seed: int = 0, *, budget_scale: float = 1.0,
                    progress: bool = False, planner_kwargs: dict | None = None) -> dict:
     """``runs`` keyframe optimizations with seeds seed … seed+runs−1 (see the module docstring)."""
@@ -69,7 +209,7 @@ def tool_selection(task: str, method: str, runs: int, seed: int = 0, *, budget_s
     shared = {}
     try:
         for s in tqdm(range(seed, seed + runs), desc=f"{method} keyframes", disable=not progress, leave=False):
-            p = Planner(spec.name, method, seed=s, budget_scale=budget_scale, **shared, **kw)
+            p = Planner(spec.name, METHOD_BASE.get(method, method), seed=s, budget_scale=budget_scale, **shared, **kw)
             if not shared:
                 # models and reach checkers are the same for every seed: build them once
                 shared = {"models": p.models(), "reach": p.reach()}
@@ -104,121 +244,273 @@ def tool_selection(task: str, method: str, runs: int, seed: int = 0, *, budget_s
             "seconds": float(sum(r["seconds"] for r in records))}
 
 
+# ---------------------------------------------------------------------------------------------- #
+# Plans
+# ---------------------------------------------------------------------------------------------- #
+def make_plan(task: str, method: str, seed: int, *, budget_scale: float = 1.0, workers: int = 1,
+              progress: bool = False, beta: float | None = None, **planner_kwargs):
+    """A full plan of ``method`` (a :data:`METHOD_BASE` key) with plan seed ``seed``; ``beta`` overrides
+    the trajectory's β' (``mee_beta0``: 0). Candidates are checked by executing them as the evaluation
+    does (``execution.sim.PlanCheck``)."""
+    from ..planning.planner import Planner
+
+    if method == "mee_beta0":
+        beta = 0.0
+    with PlanCheck(task, seed, "direct") as check:
+        p = Planner(task, METHOD_BASE.get(method, method), seed=seed, workers=workers, budget_scale=budget_scale,
+                    progress=progress, check=check, **planner_kwargs)
+        if beta is not None:
+            if not hasattr(p.tc, "beta"):
+                raise ValueError(f"{task}'s trajectory has no β' to override")
+            p.tc.beta = float(beta)   # the keyframe stays the method's own (MEE-guided for mee_beta0)
+        return p.plan()
+
+
+def term_shares(cost_terms: dict) -> dict:
+    """|term| / Σ |terms| of Eq. (4)'s summands."""
+    total = sum(abs(v) for v in cost_terms.values())
+    return {k: (abs(v) / total if total > 0 else 0.0) for k, v in cost_terms.items()}
+
+
+def describe_plan(plan) -> dict:
+    """The plan's figures for the report: tool, keyframe, trajectory duration, cost and its terms."""
+    key = plan.keyframe
+    traj = plan.trajectory
+    out = {"tool": plan.tool, "seed": plan.seed, "method": plan.method, "samples": int(len(plan.timed.times)),
+           "steps": int(len(plan.timed.times) - 1), "duration_s": float(plan.timed.duration),
+           "keyframe_value": float(key.value), "tool_values": {t: float(v) for t, v in plan.tool_values.items()},
+           "s_tool": np.asarray(key.tool_values, float).tolist(),
+           "s_obj": None if key.obj_state is None else np.asarray(key.obj_state, float).tolist(),
+           "timings_s": {k: float(v) for k, v in plan.timings.items()},
+           "info": {k: (float(v) if isinstance(v, (int, float, np.floating)) else str(v)) for k, v in plan.info.items()}}
+    if traj is not None:
+        terms = dict(getattr(traj, "cost_terms", {}) or {})
+        out.update(cost=float(traj.cost), terms=dict(traj.terms), cost_terms=terms, term_shares=term_shares(terms),
+                   robustness_sum=float(traj.terms.get("robustness", 0.0)))
+    return out
+
+
 def _episode_rows(results) -> list:
     return [{"episode": r.episode, "end_m": r.end_deviation, "mean_m": r.mean_deviation, "escaped": r.escaped,
              "final_com": [float(x) for x in r.final_com], "stopped": r.stopped, "reason": r.reason,
-             "compensation_N": float(r.compensation[2]), "wall_seconds": r.wall_seconds} for r in results]
+             "compensation_N": float(r.compensation[2]), "pushes": r.info.get("pushes"),
+             "truncated_pushes": r.info.get("truncated"), "wall_seconds": r.wall_seconds} for r in results]
 
 
-def evaluate_plan(run: MethodRun, plan, *, episodes: int, seed: int, pulses: list | None = None,
-                  progress: bool = False, recorder_for=None, desc: str = "episodes") -> MethodRun:
-    """Fill ``run`` with the plan's description and its disturbed episodes. ``pulses``: the force timings
-    to run (``disturbance.PULSES``), the first being the primary reading (default: the task's configured
-    one only); every reading uses the same plan, reference and force sequences."""
-    t0 = time.perf_counter()
-    key = plan.keyframe
-    run.plan = {"tool": plan.tool, "seed": plan.seed, "samples": int(len(plan.timed.times)),
-                "steps": int(len(plan.timed.times) - 1), "duration_s": float(plan.timed.duration),
-                "keyframe_value": float(key.value), "tool_values": {t: float(v) for t, v in plan.tool_values.items()},
-                "s_tool": np.asarray(key.tool_values, float).tolist(),
-                "s_obj": None if key.obj_state is None else np.asarray(key.obj_state, float).tolist(),
-                "timings_s": {k: float(v) for k, v in plan.timings.items()},
-                "info": {k: (float(v) if isinstance(v, (int, float, np.floating)) else str(v))
-                         for k, v in plan.info.items()}}
-    with DisturbedEpisodes.from_plan(plan, seed=seed) as de:
-        pulses = list(pulses or [de.protocol.pulse])
-        de.protocol.pulse = pulses[0]
-        run.plan["pulse"] = pulses[0]
-        ref = de.reference()
-        check = de.run(None)        # an undisturbed repeat: must not deviate (determinism check)
-        results = de.run_many(episodes, progress=progress, desc=desc,
-                              recorder_for=None if recorder_for is None else (lambda e: recorder_for(run.method, e)))
-        run.plan["undisturbed_repeat_max_deviation_m"] = float(check.deviation.max())
-        run.plan["tracked"] = de.tracked
-        run.plan["control_samples"] = int(len(ref.times))
-        run.plan["reference_escaped"] = bool(ref.escaped)
-        run.plan["reference_final_com"] = [float(x) for x in ref.final_com]
-        run.plan["reference_success"] = bool(ref.info["evaluation"].get("success", False))
-        run.summary = summarize(results)
-        run.episodes = _episode_rows(results)
-        run.reference = ref.positions
-        run.paths = [r.positions for r in results]
-        run.tool_poses = np.stack([plan.timed.poses[0], plan.timed.poses[-1]])
-        run.seconds["episodes"] = time.perf_counter() - t0
-        run.seconds["per_episode"] = float(np.mean([r.wall_seconds for r in results])) if results else None
-        for other in pulses[1:]:
-            t1 = time.perf_counter()
-            de.protocol.pulse = other
-            res = de.run_many(episodes, progress=progress, desc=f"{desc} ({other})")
-            run.readings[other] = {"summary": summarize(res), "episodes": _episode_rows(res),
-                                   "seconds": time.perf_counter() - t1}
-    return run
+def reading_list(primary, durations=None) -> list[Reading]:
+    """The primary reading (``primary``: a Reading or a duration at magnitude 1) then the other
+    ``durations`` at magnitude 1, without repeats."""
+    first = primary if isinstance(primary, Reading) else Reading(primary, 1.0)
+    out = [first]
+    for d in durations or []:
+        r = d if isinstance(d, Reading) else Reading(d, 1.0)
+        if r not in out:
+            out.append(r)
+    return out
+
+
+def evaluate_plan_run(pr: PlanRun, plan, *, readings: list, episodes: int, seed: int, sweep=(),
+                      sweep_episodes: int = 0, parts=None, prefix: str | None = None, progress: bool = False,
+                      recorder_for=None, desc: str = "episodes") -> PlanRun:
+    """Fill ``pr`` with the plan's description, its reference execution and its episodes at each of
+    ``readings`` (the first is the primary; ``episodes`` each) and at each ``sweep`` point
+    (``sweep_episodes`` each). A sweep point equal to one of ``readings`` takes that reading's first
+    episodes (the same force sequences). With ``parts``, each finished piece is saved and reused."""
+    prefix = f"{pr.method}-s{pr.seed}"
+    de = None
+
+    def episodes_():
+        nonlocal de
+        if de is None:
+            de = DisturbedEpisodes.from_plan(plan, seed=seed)
+        return de
+
+    def get(name, compute):
+        return compute() if parts is None else parts.get(name, compute)
+
+    def reference():
+        d = episodes_()
+        t0 = time.perf_counter()
+        ref = d.reference()
+        check = d.run(None)     # an undisturbed repeat: must not deviate (determinism check)
+        return {"positions": ref.positions, "seconds": time.perf_counter() - t0, "info": {
+            "undisturbed_repeat_max_deviation_m": float(check.deviation.max()), "tracked": d.tracked,
+            "control_samples": int(len(ref.times)), "reference_escaped": bool(ref.escaped),
+            "reference_final_com": [float(x) for x in ref.final_com],
+            "reference_success": bool(ref.info["evaluation"].get("success", False))}}
+
+    def run(reading, n, rec=None, label=""):
+        def compute():
+            t0 = time.perf_counter()
+            res = episodes_().run_many(n, reading=reading, progress=progress, desc=f"{desc} ({reading.label})",
+                                       recorder_for=rec)
+            return {"reading": reading.to_json(), "summary": summarize(res), "episodes": _episode_rows(res),
+                    "seconds": time.perf_counter() - t0, "paths": [r.positions.astype(np.float32) for r in res]}
+        return compute
+
+    try:
+        pr.plan = describe_plan(plan)
+        ref = get(f"reference-{prefix}", reference)
+        pr.plan.update(ref["info"], reading=readings[0].to_json(), pulse=readings[0].duration)
+        pr.reference = ref["positions"]
+        pr.tool_poses = np.stack([plan.timed.poses[0], plan.timed.poses[-1]])
+        pr.primary = readings[0].key
+        for i, reading in enumerate(readings):
+            rec = None
+            if i == 0 and recorder_for is not None:
+                rec = lambda e: recorder_for(pr.method, e)   # noqa: E731
+            v = get(f"eval-{prefix}-{reading.key}-n{episodes}-d{seed}", run(reading, episodes, rec))
+            if i == 0:
+                pr.paths = v.get("paths", [])
+                pr.seconds["per_episode"] = (float(np.mean([e["wall_seconds"] for e in v["episodes"]]))
+                                             if v["episodes"] else None)
+            pr.readings[reading.key] = {k: v[k] for k in ("reading", "summary", "episodes", "seconds")}
+        pr.seconds["episodes"] = float(sum(r["seconds"] for r in pr.readings.values()))
+        for point in sweep:
+            same = pr.readings.get(point.key)
+            if same is not None and len(same["episodes"]) >= sweep_episodes:
+                rows = same["episodes"][:sweep_episodes]
+                pr.sweep[point.key] = {"reading": point.to_json(), "summary": summarize_rows(rows), "episodes": rows,
+                                       "seconds": 0.0, "from_reading": point.key}
+                continue
+            v = get(f"eval-{prefix}-{point.key}-n{sweep_episodes}-d{seed}", run(point, sweep_episodes))
+            pr.sweep[point.key] = {k: v[k] for k in ("reading", "summary", "episodes", "seconds")}
+        if sweep:
+            pr.seconds["sweep"] = float(sum(r["seconds"] for r in pr.sweep.values()))
+    finally:
+        if de is not None:
+            de.close()
+    return pr
+
+
+def plan_and_evaluate(task: str, method: str, seed: int, *, episodes: int, dseed: int, readings: list,
+                      sweep=(), sweep_episodes: int = 0, budget_scale: float = 1.0, workers: int = 1,
+                      beta: float | None = None, parts=None, progress: bool = False, recorder_for=None) -> PlanRun:
+    """Plan ``method`` with plan seed ``seed`` (saved as a part) and evaluate it; failures are kept in the
+    PlanRun (a planning failure is deterministic and saved too)."""
+    from ..planning.insertion import PlanningError
+
+    pr = PlanRun(method, int(seed))
+    tag = "" if beta is None else f"-beta{beta:g}"
+
+    def compute():
+        t0 = time.perf_counter()
+        try:
+            plan = make_plan(task, method, seed, budget_scale=budget_scale, workers=workers, progress=progress, beta=beta)
+        except PlanningError as e:
+            return {"error": str(e), "traceback": None}
+        except Exception as e:   # noqa: BLE001 — one plan's crash must not lose the other plans' hours
+            return {"error": f"planning crashed: {type(e).__name__}: {e}", "traceback": tb.format_exc()}
+        return {"plan": plan, "seconds": time.perf_counter() - t0}
+
+    got = compute() if parts is None else parts.get(f"plan-{method}{tag}-s{seed}", compute)
+    if "plan" not in got:
+        pr.error, pr.traceback = got["error"], got["traceback"]
+        return pr
+    pr.seconds["plan"] = got["seconds"]
+    try:
+        evaluate_plan_run(pr, got["plan"], readings=readings, episodes=episodes, seed=dseed, sweep=sweep,
+                          sweep_episodes=sweep_episodes, parts=parts, prefix=f"{method}{tag}-s{seed}",
+                          progress=progress, recorder_for=recorder_for, desc=f"{LABEL.get(method, method)} s{seed}")
+    except Exception as e:   # noqa: BLE001 — as above
+        pr.error = f"evaluation crashed: {type(e).__name__}: {e}"
+        pr.traceback = tb.format_exc()
+    return pr
 
 
 def run_method(task: str, method: str, *, runs: int, episodes: int, seed: int = 0, budget_scale: float = 1.0,
-               workers: int = 1, plan_seed: int | None = None, pulses: list | None = None, progress: bool = False,
+               workers: int = 1, plan_seed: int | None = None, plan_seeds: list | None = None,
+               pulses: list | None = None, durations: list | None = None, primary=None, sweep=(),
+               sweep_episodes: int = 0, beta: float | None = None, parts=None, progress: bool = False,
                recorder_for=None) -> MethodRun:
-    """Steps 1–3 of the module docstring for one method; a planning failure is kept as ``error``."""
-    from ..planning.insertion import PlanningError
-    from ..planning.planner import Planner
+    """Steps 1–3 of the module docstring for one method. ``primary``: the primary reading (default the
+    task's configured duration at magnitude 1); ``durations`` (or its earlier name ``pulses``): further
+    durations at magnitude 1, the first of them the primary when ``primary`` is None."""
+    from tqdm import tqdm
+
+    from .disturbance import configured_protocol
 
     run = MethodRun(method)
     if runs > 0:
-        run.selection = tool_selection(task, method, runs, seed, budget_scale=budget_scale, progress=progress)
+        def select():
+            return tool_selection(task, method, runs, seed, budget_scale=budget_scale, progress=progress)
+        run.selection = select() if parts is None else parts.get(f"selection-{method}-r{runs}-d{seed}", select)
         run.seconds["selection"] = run.selection["seconds"]
-    s = plan_seed if plan_seed is not None else (run.selection or {}).get("plan_seed", seed)
-    if s is None:
-        run.error = f"no feasible keyframe in any of the {runs} runs: nothing to plan"
-        return run
-    t0 = time.perf_counter()
-    try:
-        with PlanCheck(task, s, "direct") as check:
-            plan = Planner(task, method, seed=s, workers=workers, budget_scale=budget_scale, progress=progress,
-                           check=check).plan()
-    except PlanningError as e:
-        run.error = str(e)
-        return run
-    except Exception as e:   # noqa: BLE001 — one method's crash must not lose the other methods' hours
-        import traceback
+    durations = list(durations or pulses or [])
+    if primary is None:
+        primary = Reading(durations.pop(0), 1.0) if durations else configured_protocol(load_task(task)).reading
+    readings = reading_list(primary, durations)
+    if plan_seeds:
+        seeds = [int(s) for s in plan_seeds]
+    else:
+        s = plan_seed if plan_seed is not None else (run.selection or {}).get("plan_seed", seed)
+        if s is None:
+            run.error = f"no feasible keyframe in any of the {runs} runs: nothing to plan"
+            return run
+        seeds = [int(s)]
+    for s in tqdm(seeds, desc=f"{LABEL.get(method, method)} plans", disable=not progress or len(seeds) < 2, leave=False):
+        pr = plan_and_evaluate(task, method, s, episodes=episodes, dseed=seed, readings=readings, sweep=sweep,
+                               sweep_episodes=sweep_episodes, budget_scale=budget_scale, workers=workers, beta=beta,
+                               parts=parts, progress=progress, recorder_for=recorder_for if s == seeds[0] else None)
+        run.plans.append(pr)
+    sel = run.selection
+    first = run.shown
+    if sel and sel["chosen"] and first and first.plan and first.plan["tool"] != sel["chosen"] and not plan_seeds \
+            and plan_seed is None:
+        sel["note"] = (f"the plan of seed {first.seed} chose {first.plan['tool']}, its keyframe run chose "
+                       f"{sel['chosen']} (keyframe optimization not reproducible?)")
+    return run
 
-        run.error = f"planning crashed: {type(e).__name__}: {e}"
-        run.traceback = traceback.format_exc()
-        return run
-    run.seconds["plan"] = time.perf_counter() - t0
-    if run.selection and run.selection["chosen"] and plan.tool != run.selection["chosen"] and plan_seed is None:
-        run.selection["note"] = (f"the plan of seed {s} chose {plan.tool}, its keyframe run chose "
-                                 f"{run.selection['chosen']} (keyframe optimization not reproducible?)")
-    try:
-        return evaluate_plan(run, plan, episodes=episodes, seed=seed, pulses=pulses, progress=progress,
-                             recorder_for=recorder_for, desc=f"{method} episodes")
-    except Exception as e:   # noqa: BLE001 — as above
-        import traceback
 
-        run.error = f"evaluation crashed: {type(e).__name__}: {e}"
-        run.traceback = traceback.format_exc()
-        return run
+def evaluate_plan(run: MethodRun, plan, *, episodes: int, seed: int, pulses: list | None = None,
+                  durations: list | None = None, progress: bool = False, recorder_for=None,
+                  desc: str = "episodes") -> MethodRun:
+    """Evaluate one ready plan into ``run`` (a new PlanRun appended): the first of ``durations`` (or
+    ``pulses``) is the primary reading (default: the task's configured one), the others are run on the
+    same plan, reference and force sequences at the weight's magnitude."""
+    from .disturbance import configured_protocol
+
+    ds = list(durations or pulses or [])
+    primary = Reading(ds.pop(0), 1.0) if ds else configured_protocol(load_task(plan.task)).reading
+    pr = evaluate_plan_run(PlanRun(run.method, int(plan.seed)), plan, readings=reading_list(primary, ds),
+                           episodes=episodes, seed=seed, progress=progress, recorder_for=recorder_for, desc=desc)
+    run.plans.append(pr)
+    return run
 
 
 def run_per_tool(task: str, *, episodes: int, seed: int = 0, budget_scale: float = 1.0, workers: int = 1,
-                 method: str = "mee", pulses: list | None = None, progress: bool = False) -> dict:
+                 method: str = "mee", durations: list | None = None, pulses: list | None = None, parts=None,
+                 progress: bool = False) -> dict:
     """The Fig. 4 study: a ``method`` plan per tool (reach constraint off) and its episodes."""
     from ..planning.insertion import PlanningError
-    from ..planning.planner import Planner
+
+    from .disturbance import configured_protocol
 
     spec = load_task(task)
+    ds = list(durations or pulses or [])
+    primary = Reading(ds.pop(0), 1.0) if ds else configured_protocol(spec).reading
+    readings = reading_list(primary, ds)
     out = {}
     for tool in spec.tools:
         run = MethodRun(method)
-        t0 = time.perf_counter()
-        try:
-            with PlanCheck(spec.name, seed, "direct") as check:
-                plan = Planner(spec.name, method, tools=[tool], seed=seed, workers=workers, budget_scale=budget_scale,
-                               progress=progress, use_reach=False, check=check).plan()
-        except PlanningError as e:
-            run.error = str(e)
-            out[tool] = run
-            continue
-        run.seconds["plan"] = time.perf_counter() - t0
-        out[tool] = evaluate_plan(run, plan, episodes=episodes, seed=seed, pulses=pulses, progress=progress,
-                                  desc=f"{tool} episodes")
+        pr = PlanRun(method, seed)
+
+        def compute():
+            t0 = time.perf_counter()
+            try:
+                plan = make_plan(spec.name, method, seed, budget_scale=budget_scale, workers=workers, progress=progress,
+                                 tools=[tool], use_reach=False)
+            except PlanningError as e:
+                return {"error": str(e), "traceback": None}
+            return {"plan": plan, "seconds": time.perf_counter() - t0}
+
+        got = compute() if parts is None else parts.get(f"plan-pertool-{method}-{tool}-s{seed}", compute)
+        if "plan" not in got:
+            pr.error = got["error"]
+        else:
+            pr.seconds["plan"] = got["seconds"]
+            evaluate_plan_run(pr, got["plan"], readings=readings, episodes=episodes, seed=seed, parts=parts,
+                              prefix=f"pertool-{method}-{tool}-s{seed}", progress=progress, desc=f"{tool} episodes")
+        run.plans.append(pr)
+        out[tool] = run
     return out

@@ -17,9 +17,19 @@ from maniskill_tooluse.evaluation.cli import main
     (["--task", "TapePulling", "--threshold"], "--threshold is the ScissorsHanging test"),
     (["--task", "TapePulling", "--notes", "/nonexistent/notes.md"], "--notes: no file at"),
     (["--task", "TapePulling", "--pulses", "plan_step,forever"],
-     "unknown timing 'forever'; allowed: plan_step, physics_step"),
+     "unknown timing 'forever' in --pulses; allowed: physics_step, control_period, plan_step, or a time such as '10 ms'"),
+    (["--task", "TapePulling", "--durations", "5 cm"], "unknown timing '5 cm' in --durations"),
     (["--task", "FishScooping", "--pulses", "plan_step,plan_step"], "--pulses lists a timing twice"),
+    (["--task", "FishScooping", "--durations", "plan_step", "--pulses", "plan_step"], "give one of them"),
     (["--task", "ScissorsHanging", "--pulses", "plan_step"], "--pulses belongs to the disturbed episodes"),
+    (["--task", "ScissorsHanging", "--sweep"], "--sweep belongs to the disturbed episodes"),
+    (["--task", "ScissorsHanging", "--no-ramp", "--no-impulse"], "leave no threshold protocol"),
+    (["--task", "TapePulling", "--plan-seeds", "3-1"], "--plan-seeds: '3-1' is not a seed or a range such as 0-7"),
+    (["--task", "TapePulling", "--plan-seeds", "0-2,2"], "--plan-seeds lists a seed twice"),
+    (["--task", "TapePulling", "--plans", "2", "--plan-seed", "1"], "give one of --plan-seed, --plan-seeds, --plans"),
+    (["--task", "TapePulling", "--plans", "0"], "--plans must be at least 1"),
+    (["--task", "TapePulling", "--sweep-episodes", "0"], "--sweep-episodes must be at least 1"),
+    (["--task", "TapePulling", "--methods", "pcc,norob", "--beta-ablation"], "include mee in --methods"),
 ])
 def test_bad_input_is_a_clear_error(argv, message, capsys, tmp_path):
     assert main(argv + ["--no-progress", "--out", str(tmp_path)]) == 2
@@ -52,19 +62,19 @@ def test_reduced_study_writes_the_report(tmp_path, capsys):
     out, logs = tmp_path / "reports", tmp_path / "logs"
     code = main(["--task", "TapePulling", "--methods", "norob", "--runs", "1", "--episodes", "3", "--budget-scale", "0.2",
                  "--workers", "1", "--out", str(out), "--logs-dir", str(logs), "--record", "1", "--no-progress",
-                 "--pulses", "plan_step,physics_step"])
+                 "--durations", "control_period,plan_step,physics_step"])
     assert code == 0, capsys.readouterr()
     d = out / "TapePulling"
     for f in ("README.md", "results.json", "trajectories.png", "deviations.png", "trajectories.npz"):
         assert (d / f).is_file(), f
     res = json.loads((d / "results.json").read_text())
-    norob = res["methods"]["norob"]
-    assert len(norob["episodes"]) == 3 and norob["plan"]["undisturbed_repeat_max_deviation_m"] == 0.0
-    assert norob["plan"]["pulse"] == "plan_step" and len(norob["readings"]["physics_step"]["episodes"]) == 3
+    plan = res["methods"]["norob"]["plans"][0]
+    assert len(plan["readings"][plan["primary"]]["episodes"]) == 3 and plan["plan"]["undisturbed_repeat_max_deviation_m"] == 0.0
+    assert plan["primary"] == "control_period-x1" and len(plan["readings"]["physics_step-x1"]["episodes"]) == 3
     assert (logs / "eval-TapePulling-norob-e000.rrd").is_file()
     text = (d / "README.md").read_text()
     assert "0.261 ± 0.136" in text and "Where we differ from the paper" in text
-    assert "Ours, force for one physics step: end-point deviation (m)" in text
+    assert "Ours, push for one physics step: end-point deviation (m)" in text
 
 
 def _models_missing(task, methods):
@@ -88,9 +98,9 @@ def test_fish_mee_plan_deviates_less_than_norob_with_the_same_forces():
     from maniskill_tooluse.evaluation.study import run_method
 
     runs = {m: run_method("FishScooping", m, runs=0, episodes=20, seed=0, budget_scale=0.5, workers=2, plan_seed=0,
-                          pulses=["physics_step", "plan_step"]) for m in ("mee", "norob")}
+                          durations=["physics_step", "plan_step"]) for m in ("mee", "norob")}
     for m, r in runs.items():
-        assert r.error is None, f"{m}: {r.error}"
+        assert r.first_error is None, f"{m}: {r.first_error}"
     mee, norob = (runs[m].summary["end_deviation_mean_m"] for m in ("mee", "norob"))
     held = {m: runs[m].readings["plan_step"]["summary"]["end_deviation_mean_m"] for m in runs}
     print(f"physics_step: MEE {mee:.3f} m, NoRob {norob:.3f} m; plan_step: MEE {held['mee']:.3f} m, "

@@ -1,0 +1,75 @@
+"""Finished parts of a study, kept so that an interrupted ``tooluse-eval`` run resumes.
+
+Parts live under ``<out>/<task>/.partial/<key>/<name>.pkl``. The key hashes the options every part
+depends on (task, budget scale), the shipped networks' modification times and the contents of the
+package's code and configs (but :data:`PRESENTATION`, the report writer): retrained models, a changed
+config or changed code start afresh, a reworded report does not. Each
+part's name says what else it depends on (method, plan seed, reading, episode count, disturbance
+seed), so adding a sweep or more plan seeds to a finished study computes only what is new.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import pickle
+from pathlib import Path
+
+
+PRESENTATION = {(Path(__file__).resolve().parent / "report.py").resolve()}
+"""Code that only writes reports from finished results: editing it keeps the parts."""
+
+
+class Parts:
+    def __init__(self, out_dir: Path, options: dict, *, quiet: bool = False):
+        from ..metric.train import models_dir
+
+        stamp = sorted((str(p.relative_to(models_dir())), p.stat().st_mtime_ns)
+                       for p in (models_dir() / options["task"]).rglob("*.pt"))
+        package = Path(__file__).resolve().parents[1]
+        sources = hashlib.sha1()
+        for f in sorted([*package.rglob("*.py"), *(package.parent / "configs").rglob("*.yaml")]):
+            if f.resolve() in PRESENTATION:
+                continue
+            sources.update(str(f.relative_to(package.parent)).encode() + f.read_bytes())
+        key = json.dumps([options, stamp, sources.hexdigest()], sort_keys=True, default=str)
+        self.dir = Path(out_dir) / ".partial" / hashlib.sha1(key.encode()).hexdigest()[:12]
+        self.quiet = quiet
+        self.computed: list[str] = []     # names computed (not resumed) by this object, in order
+
+    def path(self, name: str) -> Path:
+        return self.dir / f"{name}.pkl"
+
+    def has(self, name: str) -> bool:
+        return self.load(name, _missing := object()) is not _missing
+
+    def load(self, name: str, default=None):
+        """The saved part, or ``default`` when it is missing or unreadable (a truncated write)."""
+        path = self.path(name)
+        if not path.exists():
+            return default
+        try:
+            with open(path, "rb") as f:
+                return pickle.load(f)
+        except Exception:   # noqa: BLE001 — a truncated part is recomputed
+            return default
+
+    def save(self, name: str, value) -> None:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        path = self.path(name)
+        tmp = path.with_suffix(".tmp")
+        with open(tmp, "wb") as f:
+            pickle.dump(value, f)
+        tmp.replace(path)
+
+    def get(self, name: str, compute):
+        """The saved part ``name``, else ``compute()`` saved under that name."""
+        missing = object()
+        value = self.load(name, missing)
+        if value is not missing:
+            if not self.quiet:
+                print(f"resumed     {name} from {self.path(name)}", flush=True)
+            return value
+        value = compute()
+        self.save(name, value)
+        self.computed.append(name)
+        return value
