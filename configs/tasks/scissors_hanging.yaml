@@ -106,3 +106,23 @@ planner:
     v_max: [0.3, 0.3, 0.3, 1.5, 1.5, 1.5]   # cup x, y, z (m/s), roll, pitch, yaw (rad/s)
     a_max: [1.0, 1.0, 1.0, 4.0, 4.0, 4.0]
     clearance: 1 cm                # transfer: keep the scissors this far from the hook, wall and table
+
+# Evaluation (paper §VII-B: "scissors typically fall from Coat Hook at around 18 N, from Slatwall Hook at
+# 30 N, and remain on Treble Hook up to 40 N"; the test is not described). Two protocols on the same hung
+# state per hook (docs/protocol.md), both pushing through the scissors' centre of mass.
+disturbance:
+  kind: hanging
+  settle: 2 s              # free hanging after the release, before any push
+  tries: 10                # keyframe seeds tried per hook until one hangs
+  # quasi-static: a force along each of 10 fixed directions grows 0 -> max_force over `duration`, then holds
+  ramp: {max_force: 50 N, duration: 5 s, hold: 1 s}
+  # impulse: per force level, `episodes` episodes of `pulses` pushes of `duration` (the other tasks'
+  # primary reading), one every `interval` control periods, in directions uniform on the sphere; then
+  # `after` free; the threshold is the level at which half the episodes fall
+  impulse:
+    levels: [0.5 N, 1 N, 2 N, 3 N, 5 N, 8 N, 12 N, 18 N, 25 N, 35 N, 50 N]
+    episodes: 20
+    pulses: 100
+    duration: control_period
+    interval: 3
+    after: 1 s

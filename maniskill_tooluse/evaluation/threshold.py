@@ -1,43 +1,51 @@
 """ScissorsHanging: the force at which hung scissors fall off each hook (paper §VII-B: "scissors
 typically fall from Coat Hook at around 18 N, from Slatwall Hook at 30 N, and remain on Treble Hook up
-to 40 N").
-
-Protocol (fixed in advance, the same for every hook):
+to 40 N"). Two protocols, fixed in advance and the same for every hook (``docs/protocol.md``; numbers
+in the task's ``disturbance`` section):
 
 1. **Keyframe.** The hook's best keyframe from the planner's keyframe optimization with that hook only
    (``Planner(task, method, tools=[hook], seed=s).keyframe(env)``; method ``mee``, or ``norob`` when the
    learned models are missing: then the keyframe is merely a feasible hanging pose). Its object state is
    the scissors' release pose on the hook.
 2. **Hang.** In a freshly built direct-control scene (the free suction cup parked away, suction off) the
-   scissors are placed at that pose at rest and released; physics runs ``settle`` seconds (2 s). The
-   pair hangs if then the task's success holds (ring A within ``goal.capture_radius`` of the hook's work
-   point, slow, centre of mass above ``goal.min_height``). If it does not, the next seed's keyframe is
-   tried (at most ``tries``); a hook with no hanging keyframe is reported as such.
-3. **Ramp.** From the settled state (rebuilt and settled again for every direction, so each direction
-   starts from the same state), a force along a fixed world direction grows linearly from 0 to
-   ``max_force`` (50 N) over ``ramp`` seconds (5 s), acting through the scissors' centre of mass (split
-   over the two blades in proportion to their masses, each part at its blade's centre of mass). The
-   force during each 10 ms control period is the ramp's value at the period's start.
-   After the ramp the force stays at ``max_force`` for ``hold`` seconds (1 s).
-4. **Fall.** The scissors have fallen when the task's escape test holds (their centre of mass
-   ``escape.below`` under the hook's lowest point, or ``escape.beyond`` away from its work point): they
-   left the hook and dropped (or flew) away. The reported fall force is the ramp's value at the moment
-   ring A's centre last left the ``goal.capture_radius`` ball around the hook's work point before that
-   (when it came off the hook; the escape comes ~0.2 s later). Leaving the ball alone is not a fall:
-   pushed toward the wall the ring slides along the wire out of it and stays hooked. "Held" means no
-   fall up to ``max_force``.
+   scissors are placed at that pose at rest and released; physics runs ``settle`` seconds. The pair
+   hangs if then the task's success holds (released, touching the hook, ring A slow, centre of mass at
+   least ``goal.min_height`` above the table) and it has not met the escape test. If it does not, the
+   next seed's keyframe is tried (at most ``tries``); a hook with no hanging keyframe is reported as such.
+   Every push below starts from this state (the scene rebuilt for each).
+3. **Still hanging / fallen.** The scissors *still hang* while they touch the hook with their centre of
+   mass at least ``goal.min_height`` above the table (:meth:`HangingTest.still_hangs`). They have
+   *fallen* when the task's escape test holds (centre of mass ``escape.below`` under the hook's lowest
+   point, or ``escape.beyond`` away from its work point). Ring A leaving ``goal.capture_radius`` is not
+   a fall, nor the fall point: pushed toward the wall the ring slides along the wire out of that ball
+   and stays on the hook.
 
-Directions (world frame, from the hook's pose: it protrudes along its tool frame's +x):
-``away`` (off the wall, along the hook), ``toward`` (into the wall), ``left``/``right`` (along the
-wall, seen facing it; ``right`` = the hook frame's +y), ``down`` and ``up``, and the four horizontal ones tilted 45° upward
-(``away_up`` …): a ring threaded on a wire comes off only by rising over the hook's tip or bend, which a
-purely horizontal push at the centre of mass (below the ring) barely does. The hook's threshold is the
-minimum over directions.
+**Ramp** (quasi-static). Along a fixed world direction a force grows linearly from 0 to ``max_force``
+over ``ramp`` seconds, acting through the scissors' centre of mass (split over the two blades in
+proportion to their masses, each part at its blade's centre of mass); the force during each control
+period is the ramp's value at the period's start; then it stays at ``max_force`` for ``hold`` seconds.
+The fall force is the ramp's value in the last control period after which the scissors still hung,
+before they fell. "Held" means no fall up to ``max_force``. Directions (world frame, from the hook's
+pose: it protrudes along its tool frame's +x): ``away`` (off the wall, along the hook), ``toward``
+(into the wall), ``left``/``right`` (along the wall, seen facing it; ``right`` = the hook frame's +y),
+``down`` and ``up``, and the four horizontal ones tilted 45° upward (``away_up`` …): a ring threaded on
+a wire comes off only by rising over the hook's tip or bend, which a purely horizontal push at the
+centre of mass (below the ring) barely does. The hook's ramp threshold is the minimum over directions.
+
+**Impulse.** For each force level F of ``impulse.levels``, ``impulse.episodes`` episodes; an episode
+applies ``impulse.pulses`` pushes of magnitude F through the centre of mass, each lasting
+``impulse.duration`` (the other tasks' primary reading, one control period), one starting every
+``impulse.interval`` control periods, each in a direction uniform on the sphere (episode e's directions
+from ``default_rng([seed, e])``: the same for every hook and every level), then leaves the scissors free
+for ``impulse.after`` seconds. The episode falls when the scissors met the escape test or no longer hang
+at its end. The fall fraction per level gives the threshold: the level at which half the episodes fall,
+linearly interpolated between the two levels around the first crossing of 1/2 (:func:`half_fall_level`).
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -52,11 +60,74 @@ PAPER_THRESHOLDS_N = {"coat_hook": "≈ 18 N (falls)", "slatwall_hook": "≈ 30 
 
 @dataclass
 class ThresholdConfig:
-    settle: float = 2.0         # s of free hanging before the ramp
+    """The ramp protocol (and the hang shared with the impulse protocol)."""
+    settle: float = 2.0         # s of free hanging before any push
     max_force: float = 50.0     # N at the end of the ramp
     ramp: float = 5.0           # s from 0 to max_force
     hold: float = 1.0           # s at max_force after the ramp (a pair coming off at the end may fall)
     tries: int = 10             # keyframe seeds tried per hook until one hangs
+
+
+@dataclass
+class ImpulseConfig:
+    levels: tuple = (0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 18.0, 25.0, 35.0, 50.0)   # N
+    episodes: int = 20
+    pulses: int = 100
+    duration: Any = "control_period"     # a named duration or seconds (disturbance.parse_duration)
+    interval: int = 3                    # control periods from one push's start to the next
+    after: float = 1.0                   # s free after the last push
+
+
+def load_threshold_config(spec=None) -> tuple[ThresholdConfig, ImpulseConfig]:
+    """The task's ``disturbance`` section (``kind: hanging``) as the two protocols' configs."""
+    from .disturbance import parse_duration
+
+    spec = spec or load_task(TASK)
+    node = spec.section("disturbance")
+    node.req("kind", str, choices=("hanging",))
+    ramp = node.node("ramp")
+    cfg = ThresholdConfig(settle=node.req("settle", float, min=0), tries=node.opt("tries", 10, int, min=1),
+                          max_force=ramp.req("max_force", float, min=0), ramp=ramp.req("duration", float, min=1e-3),
+                          hold=ramp.opt("hold", 0.0, float, min=0))
+    ramp.done()
+    imp = node.node("impulse")
+    levels = imp.req("levels", "vec", min=0)
+    if not levels or any(b <= a for a, b in zip(levels, levels[1:])) or levels[0] <= 0:
+        raise imp.error("levels", f"expected increasing positive forces, got {levels}")
+    raw = imp.opt("duration", "control_period", Any)
+    try:
+        duration = parse_duration(raw)
+    except ValueError as e:
+        raise imp.error("duration", str(e)) from None
+    icfg = ImpulseConfig(levels=tuple(levels), episodes=imp.req("episodes", int, min=1),
+                         pulses=imp.req("pulses", int, min=1), duration=duration,
+                         interval=imp.req("interval", int, min=1), after=imp.opt("after", 1.0, float, min=0))
+    imp.done()
+    node.done()
+    return cfg, icfg
+
+
+def half_fall_level(levels, fractions) -> tuple[float | None, str]:
+    """The force at which half the episodes fall: linear interpolation between the two grid levels
+    around the first crossing of 1/2 (fraction ≥ 1/2 at a level, < 1/2 at the one before). Returns
+    (force, kind): kind ``interpolated``, ``at_or_below_first`` (≥ 1/2 already at the first level: the
+    force is that level, an upper bound) or ``held`` (never ≥ 1/2: None)."""
+    levels = np.asarray(levels, float)
+    f = np.asarray(fractions, float)
+    hit = np.flatnonzero(f >= 0.5)
+    if len(hit) == 0:
+        return None, "held"
+    i = int(hit[0])
+    if i == 0:
+        return float(levels[0]), "at_or_below_first"
+    a, b = f[i - 1], f[i]
+    return float(levels[i - 1] + (0.5 - a) / (b - a) * (levels[i] - levels[i - 1])), "interpolated"
+
+
+def sphere_directions(seed: int, episode: int, n: int) -> np.ndarray:
+    """(n, 3) unit vectors uniform on the sphere from ``default_rng([seed, episode])``."""
+    v = np.random.default_rng([int(seed), int(episode)]).normal(size=(n, 3))
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
 def hook_directions(hook_pose: np.ndarray) -> dict[str, np.ndarray]:
@@ -77,20 +148,23 @@ def hook_directions(hook_pose: np.ndarray) -> dict[str, np.ndarray]:
 class HangingTest:
     """Hang the scissors on one hook at an object state and push them off (module docstring)."""
 
-    def __init__(self, hook: str, seed: int = 0, config: ThresholdConfig | None = None):
-        from ..tasks.direct import make_direct_env
+    def __init__(self, hook: str, seed: int = 0, config: ThresholdConfig | None = None,
+                 impulse: ImpulseConfig | None = None):
         from ..robustness.problem import EscapeProblem
+        from ..tasks.direct import make_direct_env
 
         self.spec = load_task(TASK)
         self.hook = self.spec.check_tool(hook)
         self.seed = int(seed)
         self.cfg = config or ThresholdConfig()
+        self.impulse_cfg = impulse or ImpulseConfig()
         self.obj = load_object(self.spec.object)
         self.problem = EscapeProblem(self.spec, self.obj, load_tool(self.hook))
         self.space = self.problem.space
         self.env = make_direct_env(TASK, self.hook, self.seed)
         self.dt = 1.0 / float(self.spec.control_freq)
         self._share = self.obj.link_masses / self.obj.link_masses.sum()
+        self._hung_state: dict | None = None
 
     def close(self) -> None:
         self.env.close()
@@ -105,9 +179,17 @@ class HangingTest:
         st = states_from_poses(self.space, root[None], np.asarray(joints)[None])
         return ring, bool(self.problem.escaped(st)[0])
 
+    def still_hangs(self) -> bool:
+        """The scissors touch the hook (any prong) with their centre of mass at least ``goal.min_height``
+        above the table: the task's hanging test without the ring-speed part (a pushed pair moves)."""
+        env = self.env
+        on_hook, = env.object_touches(env.tool.root)
+        return bool(on_hook and float(env.object_com()[2]) >= env.min_height)
+
     def hang(self, obj_state: np.ndarray) -> dict:
         """Rebuild the scene, release the scissors at ``obj_state`` (C-space state: root pose and
-        opening angle) and let them settle; returns {hung, ring_distance_m, com_height_m, evaluation}."""
+        opening angle) and let them settle; returns {hung, ring_distance_m, com_height_m, evaluation}.
+        The settled state is kept for :meth:`restore`."""
         env = self.env
         env.reset(seed=self.seed)
         s = np.asarray(obj_state, float)[None]
@@ -118,17 +200,36 @@ class HangingTest:
             env.step_physics()
         ev = {k: (v.item() if hasattr(v, "item") else v) for k, v in env.evaluate().items()}
         ring, escaped = self._state()
-        return {"hung": bool(ev["success"]) and not escaped, "ring_distance_m": ring,
-                "com_height_m": float(env.object_com()[2]), "evaluation": ev}
+        hung = bool(ev["success"]) and not escaped
+        self._hung_state = env.get_state_dict() if hung else None
+        return {"hung": hung, "ring_distance_m": ring, "com_height_m": float(env.object_com()[2]), "evaluation": ev}
+
+    def restore(self) -> None:
+        """A freshly rebuilt scene in the settled hanging state of the last :meth:`hang` (bit-identical
+        starts: PhysX keeps contact caches in a reused scene)."""
+        if self._hung_state is None:
+            raise RuntimeError("restore() needs a successful hang() first")
+        self.env.reset(seed=self.seed)
+        self.env.set_state_dict(self._hung_state)
+
+    def _push_com(self, force: np.ndarray, duration: float) -> np.ndarray:
+        """``force`` (3,) N through the centre of mass (shares ∝ blade masses) for ``duration`` s."""
+        lp = self.env.object_link_poses()
+        coms = self.obj.world_coms(lp[None])[0]
+        for i, w in enumerate(self._share):
+            self.env.apply_object_force(w * force, coms[i], duration, link=i)
+        return lp
 
     def push(self, obj_state: np.ndarray, direction: np.ndarray, recorder=None, name: str = "") -> dict:
         """Hang at ``obj_state``, then ramp a force along ``direction`` (unit, world) until the scissors
-        fall. Returns {hung, fell, force_N (the fall force, None if held), escape_force_N, time_s,
-        max_ring_distance_m, left_capture (ring A left the capture radius at some point)}."""
+        fall. Returns {hung, fell, force_N (the fall force: the last ramp value after which they still
+        hung; None if held), escape_force_N (the value when the escape test held), capture_force_N (the
+        value when ring A last left the capture radius before that, the earlier definition), time_s,
+        max_ring_distance_m, left_capture}."""
         env, cfg = self.env, self.cfg
         h = self.hang(obj_state)
-        out = {"hung": h["hung"], "fell": None, "force_N": None, "escape_force_N": None, "time_s": None,
-               "max_ring_distance_m": h["ring_distance_m"], "left_capture": False}
+        out = {"hung": h["hung"], "fell": None, "force_N": None, "escape_force_N": None, "capture_force_N": None,
+               "time_s": None, "max_ring_distance_m": h["ring_distance_m"], "left_capture": False}
         if not h["hung"]:
             return out
         d = np.asarray(direction, float) / np.linalg.norm(direction)
@@ -136,7 +237,7 @@ class HangingTest:
         n_hold = int(round(cfg.hold / self.dt))
         rate = cfg.max_force / cfg.ramp
         capture = self.env.capture_radius
-        ring_max, inside, leave_force = 0.0, True, None
+        ring_max, inside, leave_force, last_hung = 0.0, True, None, 0.0
         rec = recorder
         if rec is not None:
             rec.body("object", self.obj)
@@ -149,10 +250,7 @@ class HangingTest:
             t = j * self.dt
             mag = min(rate * t, cfg.max_force)
             f = mag * d
-            lp = env.object_link_poses()
-            coms = self.obj.world_coms(lp[None])[0]
-            for i, w in enumerate(self._share):
-                env.apply_object_force(w * f, coms[i], self.dt, link=i)
+            lp = self._push_com(f, self.dt)
             if rec is not None:
                 rec.poses("object", self.obj, lp, j, sim_time=t)
                 rec.force("disturbance", self.obj.com(lp[None])[0], f, j)
@@ -162,23 +260,80 @@ class HangingTest:
             ring_max = max(ring_max, ring)
             if rec is not None:
                 rec.scalar("object/ring_distance", ring, j)
-            # The ring may slide along the wire out of the capture radius and stay on the hook (pushed
-            # toward the wall, lifted inside the ring's hole): leaving the radius is when it came off
-            # only if the pair then escapes the hook's region (drops under it or moves away).
             if inside and ring > capture:
                 leave_force, inside = mag, False
                 out["left_capture"] = True
             elif ring <= capture:
                 inside = True
+            if not escaped and self.still_hangs():
+                last_hung = mag
             if escaped:
-                out.update(fell=True, force_N=float(leave_force if leave_force is not None else mag),
-                           escape_force_N=float(mag), time_s=float(t))
+                out.update(fell=True, force_N=float(last_hung), escape_force_N=float(mag), time_s=float(t),
+                           capture_force_N=None if leave_force is None else float(leave_force))
                 if rec is not None:
                     rec.event("object_escaped", f"fell at {out['force_N']:.1f} N ({name})", step=j, **out)
                 break
         env.clear_object_forces()
         out["max_ring_distance_m"] = ring_max
         return out
+
+    def impulse_episode(self, level: float, directions: np.ndarray) -> dict:
+        """One impulse episode from the settled hanging state (:meth:`restore`): the pushes of
+        ``directions`` (P, 3) at ``level`` N (module docstring). Returns {fell, escaped, still_hangs,
+        pushes (applied before the end or the escape), com_height_m, ring_distance_m}."""
+        from .disturbance import push_substeps
+
+        env, ic = self.env, self.impulse_cfg
+        self.restore()
+        n_sub = push_substeps(ic.duration, env.sim_freq, env.control_freq)
+        if n_sub is None:
+            raise ValueError("the impulse protocol needs a fixed push duration, not plan_step")
+        duration = n_sub / env.sim_freq
+        escaped, pushes = False, 0
+        for p in range(len(directions)):
+            for c in range(ic.interval):
+                if c == 0:
+                    self._push_com(level * np.asarray(directions[p], float), duration)
+                    pushes += 1
+                env.step_physics()
+                if self._state()[1]:
+                    escaped = True
+                    break
+            if escaped:
+                break
+        if not escaped:
+            for _ in range(int(round(ic.after / self.dt))):
+                env.step_physics()
+                if self._state()[1]:
+                    escaped = True
+                    break
+        env.clear_object_forces()
+        hangs = (not escaped) and self.still_hangs()
+        ring, _ = self._state()
+        return {"fell": bool(escaped or not hangs), "escaped": bool(escaped), "still_hangs": bool(hangs),
+                "pushes": pushes, "com_height_m": float(env.object_com()[2]), "ring_distance_m": ring}
+
+    def impulse_curve(self, seed: int, progress=None) -> dict:
+        """Every level × episode of the impulse protocol from the last :meth:`hang`: {levels, episodes,
+        fall_fraction (per level), falls (levels × episodes), threshold_N, threshold_kind, seconds}."""
+        ic = self.impulse_cfg
+        t0 = time.perf_counter()
+        dirs = [sphere_directions(seed, e, ic.pulses) for e in range(ic.episodes)]
+        falls, rows = [], []
+        for level in ic.levels:
+            row = []
+            for e in range(ic.episodes):
+                r = self.impulse_episode(float(level), dirs[e])
+                row.append(r["fell"])
+                rows.append({"level_N": float(level), "episode": e, **r})
+                if progress is not None:
+                    progress()
+            falls.append(row)
+        frac = [float(np.mean(r)) for r in falls]
+        thr, kind = half_fall_level(ic.levels, frac)
+        return {"levels": [float(x) for x in ic.levels], "episodes": ic.episodes, "fall_fraction": frac,
+                "falls": falls, "rows": rows, "threshold_N": thr, "threshold_kind": kind,
+                "seconds": time.perf_counter() - t0}
 
 
 def find_hanging_keyframe(hook: str, method: str, seed: int, *, budget_scale: float = 1.0,
@@ -215,44 +370,68 @@ def find_hanging_keyframe(hook: str, method: str, seed: int, *, budget_scale: fl
 
 
 def run_threshold(hooks=None, *, method: str = "mee", seed: int = 0, budget_scale: float = 1.0,
-                  config: ThresholdConfig | None = None, progress: bool = False, recorder_for=None) -> dict:
-    """For every hook: its hanging keyframe, then the fall force per direction and the minimum.
-    ``recorder_for(hook, direction)`` may return a Recorder to log that push into."""
+                  config: ThresholdConfig | None = None, impulse: ImpulseConfig | None = None, ramp: bool = True,
+                  impulse_test: bool = True, parts=None, progress: bool = False, recorder_for=None) -> dict:
+    """For every hook: its hanging keyframe, then the ramp's fall force per direction and their minimum,
+    and the impulse protocol's fall fractions and half-fall level. ``recorder_for(hook, direction)`` may
+    return a Recorder to log a ramp push into. With ``parts`` (:class:`~.parts.Parts`) each hook's
+    keyframe, ramp and impulse curve are saved and resumed."""
     from tqdm import tqdm
 
     spec = load_task(TASK)
     hooks = [spec.check_tool(h) for h in (hooks or spec.tools)]
-    cfg = config or ThresholdConfig()
-    out = {"method": method, "seed": seed, "config": cfg.__dict__.copy(), "hooks": {}}
-    bar = tqdm(total=len(hooks) * (1 + len(DIRECTION_NAMES)), desc="threshold", disable=not progress, leave=False)
+    if config is None or impulse is None:
+        c, i = load_threshold_config(spec)
+        config, impulse = config or c, impulse or i
+    out = {"method": method, "seed": seed, "config": asdict(config), "impulse_config": asdict(impulse),
+           "protocols": [p for p, on in (("ramp", ramp), ("impulse", impulse_test)) if on], "hooks": {}}
+    per_hook = 1 + (len(DIRECTION_NAMES) if ramp else 0) + (len(impulse.levels) * impulse.episodes if impulse_test else 0)
+    bar = tqdm(total=len(hooks) * per_hook, desc="threshold", disable=not progress, leave=False)
+
+    def get(name, compute):
+        return compute() if parts is None else parts.get(name, compute)
+
     for hook in hooks:
         t0 = time.perf_counter()
-        test = HangingTest(hook, seed, cfg)
+        test = HangingTest(hook, seed, config, impulse)
         try:
-            key = find_hanging_keyframe(hook, method, seed, budget_scale=budget_scale, config=cfg, test=test)
+            key = get(f"keyframe-{hook}-{method}-s{seed}", lambda: find_hanging_keyframe(
+                hook, method, seed, budget_scale=budget_scale, config=config, test=test))
             bar.update(1)
-            entry = {"keyframe": key, "directions": {}, "threshold_N": None, "held_all": None}
-            if key["obj_state"] is not None:
-                dirs = hook_directions(test.env.tool_pose())
-                for name in DIRECTION_NAMES:
-                    rec = recorder_for(hook, name) if recorder_for is not None else None
-                    if rec is None:
-                        r = test.push(np.array(key["obj_state"]), dirs[name])
-                    else:
-                        with rec:
-                            rec.event("run_started", task=TASK, stage="evaluation", tool=hook, seed=key["seed"],
-                                      direction=name, escape_distance=spec.escape.beyond)
-                            r = test.push(np.array(key["obj_state"]), dirs[name], recorder=rec, name=name)
-                    r["direction"] = dirs[name].tolist()
-                    entry["directions"][name] = r
-                    bar.update(1)
+            entry = {"keyframe": key, "directions": {}, "threshold_N": None, "held_all": None, "weakest": None,
+                     "impulse": None}
+            if key["obj_state"] is None:
+                bar.update(per_hook - 1)
+            if key["obj_state"] is not None and ramp:
+                def ramp_all():
+                    res = {}
+                    dirs = hook_directions(test.env.tool_pose())
+                    for name in DIRECTION_NAMES:
+                        rec = recorder_for(hook, name) if recorder_for is not None else None
+                        if rec is None:
+                            r = test.push(np.array(key["obj_state"]), dirs[name])
+                        else:
+                            with rec:
+                                rec.event("run_started", task=TASK, stage="evaluation", tool=hook, seed=key["seed"],
+                                          direction=name, escape_distance=spec.escape.beyond)
+                                r = test.push(np.array(key["obj_state"]), dirs[name], recorder=rec, name=name)
+                        r["direction"] = dirs[name].tolist()
+                        res[name] = r
+                        bar.update(1)
+                    return res
+                entry["directions"] = get(f"ramp-{hook}-{method}-s{seed}", ramp_all)
                 falls = [r["force_N"] for r in entry["directions"].values() if r["fell"]]
                 entry["threshold_N"] = min(falls) if falls else None
                 entry["held_all"] = not falls
                 entry["weakest"] = (min((r["force_N"], n) for n, r in entry["directions"].items() if r["fell"])[1]
                                     if falls else None)
-            else:
-                bar.update(len(DIRECTION_NAMES))
+            if key["obj_state"] is not None and impulse_test:
+                def curve():
+                    h = test.hang(np.array(key["obj_state"]))
+                    if not h["hung"]:
+                        return {"error": "the keyframe did not hang again", **h}
+                    return test.impulse_curve(seed, progress=lambda: bar.update(1))
+                entry["impulse"] = get(f"impulse-{hook}-{method}-s{seed}-n{impulse.episodes}", curve)
             entry["wall_seconds"] = time.perf_counter() - t0
             out["hooks"][hook] = entry
         finally:

@@ -79,3 +79,81 @@ def test_the_ramp_pushes_through_the_centre_of_mass(hung):
         far = np.linalg.norm(com[:2] - env.hook_work_point()[:2]) > 0.30
         low = com[2] < test.problem.tool_low[2] - 0.12
         assert far or low                                   # the task's escape region: it really fell
+
+
+# ---------------------------------------------------------------------------------------------- #
+# The fall criterion and the impulse protocol
+# ---------------------------------------------------------------------------------------------- #
+def test_half_fall_level_interpolates_the_first_crossing():
+    from maniskill_tooluse.evaluation.threshold import half_fall_level
+
+    levels = [1.0, 2.0, 4.0, 8.0]
+    assert half_fall_level(levels, [0.0, 0.25, 0.75, 1.0]) == (pytest.approx(3.0), "interpolated")
+    assert half_fall_level(levels, [0.0, 0.0, 0.5, 1.0]) == (pytest.approx(4.0), "interpolated")   # exactly 1/2
+    assert half_fall_level(levels, [0.1, 0.6, 0.3, 0.9]) == (pytest.approx(1.8), "interpolated")   # first crossing
+    assert half_fall_level(levels, [0.55, 0.8, 1.0, 1.0]) == (1.0, "at_or_below_first")
+    assert half_fall_level(levels, [0.0, 0.1, 0.2, 0.45]) == (None, "held")
+
+
+def test_impulse_directions_are_uniform_seeded_and_shared():
+    from maniskill_tooluse.evaluation.threshold import sphere_directions
+
+    a = sphere_directions(0, 3, 100)
+    np.testing.assert_array_equal(a, sphere_directions(0, 3, 100))      # every hook and level: the same
+    assert not np.allclose(a, sphere_directions(0, 4, 100))
+    np.testing.assert_allclose(np.linalg.norm(a, axis=1), 1.0)
+    many = sphere_directions(1, 0, 20000)
+    np.testing.assert_allclose(many.mean(axis=0), 0.0, atol=0.02)        # no preferred direction
+    np.testing.assert_allclose((many ** 2).mean(axis=0), 1 / 3, atol=0.01)
+
+
+def test_threshold_config_from_the_task():
+    from maniskill_tooluse.evaluation.threshold import load_threshold_config
+
+    cfg, imp = load_threshold_config()
+    assert (cfg.settle, cfg.max_force, cfg.ramp, cfg.hold, cfg.tries) == (2.0, 50.0, 5.0, 1.0, 10)
+    assert imp.levels == (0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 18.0, 25.0, 35.0, 50.0)
+    assert (imp.episodes, imp.pulses, imp.duration, imp.interval, imp.after) == (20, 100, "control_period", 3, 1.0)
+
+
+def test_a_ring_outside_the_capture_radius_is_no_fall_while_the_scissors_hang(hung):
+    """With the capture radius shrunk to 0 the ring is always 'outside' it: the scissors still hang,
+    no impulse episode without force falls, and the ramp's fall force does not move."""
+    from maniskill_tooluse.evaluation.threshold import ImpulseConfig
+
+    test, state, cfg = hung
+    env = test.env
+    d = hook_directions(env.tool_pose())["away_up"]
+    normal = test.push(state, d)
+    radius = env.capture_radius
+    test.impulse_cfg = ImpulseConfig(levels=(0.0,), episodes=1, pulses=10, interval=3, after=0.3)
+    try:
+        env.capture_radius = 0.0
+        shrunk = test.push(state, d)
+        assert test.hang(state)["hung"]
+        assert test.still_hangs()
+        quiet = test.impulse_episode(0.0, np.tile([0.0, 0.0, 1.0], (10, 1)))
+    finally:
+        env.capture_radius = radius
+    assert quiet == {**quiet, "fell": False, "escaped": False, "still_hangs": True, "pushes": 10}
+    assert shrunk["left_capture"] and shrunk["fell"] == normal["fell"]
+    if normal["fell"]:
+        assert shrunk["force_N"] == pytest.approx(normal["force_N"])
+        assert shrunk["capture_force_N"] == pytest.approx(0.0)     # the earlier definition would have read 0 N
+
+
+def test_hard_pushes_knock_the_scissors_off(hung):
+    from maniskill_tooluse.evaluation.threshold import ImpulseConfig, sphere_directions
+
+    test, state, cfg = hung
+    test.impulse_cfg = ImpulseConfig(levels=(50.0,), episodes=1, pulses=10, interval=3, after=0.5)
+    assert test.hang(state)["hung"]
+    r = test.impulse_episode(50.0, sphere_directions(0, 0, 10))   # 50 N for 10 ms: 0.5 N·s on 90 g
+    assert r["fell"] and not r["still_hangs"]
+    # on the table, far below the hook: not hanging
+    test.restore()
+    from maniskill_tooluse.geometry.transforms import make_pose
+
+    test.env.set_object_state(make_pose((0.0, -0.2, 0.01)), np.zeros(test.space.dof) if test.space.dof else None)
+    test.env.step_physics()
+    assert not test.still_hangs()
