@@ -315,8 +315,9 @@ def evaluate_plan_run(pr: PlanRun, plan, *, readings: list, episodes: int, seed:
     """Fill ``pr`` with the plan's description, its reference execution and its episodes at each of
     ``readings`` (the first is the primary; ``episodes`` each) and at each ``sweep`` point
     (``sweep_episodes`` each). A sweep point equal to one of ``readings`` takes that reading's first
-    episodes (the same force sequences). With ``parts``, each finished piece is saved and reused."""
-    prefix = f"{pr.method}-s{pr.seed}"
+    episodes (the same force sequences). With ``parts``, each finished piece is saved and reused, named
+    after ``prefix`` (default ``<method>-s<seed>``): two plans must not share a prefix."""
+    prefix = prefix or f"{pr.method}-s{pr.seed}"
     de = None
 
     def episodes_():

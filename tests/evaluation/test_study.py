@@ -176,3 +176,22 @@ def test_many_plans_with_a_sweep_resume_without_recomputing(tmp_path, monkeypatc
     assert planned == [] and evaluated == []
     assert over_plans(again)["end"]["mean"] == pytest.approx(over_plans(r)["end"]["mean"])
     assert over_plans(again, "physics_step-x2", sweep=True)["end"]["n"] == 2
+
+
+def test_per_tool_plans_have_parts_of_their_own(tmp_path, monkeypatch):
+    """The Fig. 4 study's plans (one per tool, seed 0) do not resume the main study's plan of seed 0."""
+    from maniskill_tooluse.evaluation import episodes
+
+    monkeypatch.setattr(study, "make_plan", lambda task, method, seed, **kw: _fake_plan(task, method, seed))
+    calls = []
+    orig = episodes.DisturbedEpisodes.run_many
+    monkeypatch.setattr(episodes.DisturbedEpisodes, "run_many",
+                        lambda self, n, **kw: calls.append(kw["reading"].key) or orig(self, n, **kw))
+    parts = Parts(tmp_path, {"task": "TapePulling", "budget_scale": 0.01}, quiet=True)
+    study.run_method("TapePulling", "mee", runs=0, episodes=1, seed=0, plan_seeds=[0], parts=parts)
+    out = study.run_per_tool("TapePulling", episodes=1, seed=0, parts=parts)
+    assert len(calls) == 1 + len(out) == 4
+    names = {p.stem for p in parts.dir.glob("*.pkl")}
+    for tool in out:
+        assert {f"plan-pertool-mee-{tool}-s0", f"reference-pertool-mee-{tool}-s0",
+                f"eval-pertool-mee-{tool}-s0-control_period-x1-n1-d0"} <= names
