@@ -468,10 +468,12 @@ def differences(task: str, runs: dict, args: dict, per_tool: dict | None) -> lis
             theirs = _order({k: paper[k][0] for k in means})
             n = _n_plans(base)
             what = f"end-point deviation{', mean over plans' if n >= 2 else ''}"
+            caveat = " Means only: whether a difference exceeds the spread between plans is the paired differences' question." \
+                if n >= 2 else " One plan per method: the spread between plans of one method is not measured."
             if ours == theirs:
-                out.append(f"**Ordering{tag}.** Same as the paper: {ours} ({what}).")
+                out.append(f"**Ordering of the means{tag}.** Same as the paper: {ours} ({what}).{caveat}")
             else:
-                out.append(f"**Ordering differs{tag}.** Ours ({what}): {ours}; paper: {theirs}.")
+                out.append(f"**Ordering of the means differs{tag}.** Ours ({what}): {ours}; paper: {theirs}.{caveat}")
             ratios = [f"{LABEL[k]} {v / paper[k][0]:.2g}×" for k, v in means.items()]
             out.append(f"**Magnitudes{tag}** (our end-point mean / the paper's mean): " + ", ".join(ratios) + ".")
         if "mee" in base and _n_plans(base) >= 2:

@@ -340,13 +340,15 @@ def evaluate_plan_run(pr: PlanRun, plan, *, readings: list, episodes: int, seed:
             "reference_final_com": [float(x) for x in ref.final_com],
             "reference_success": bool(ref.info["evaluation"].get("success", False))}}
 
-    def run(reading, n, rec=None, label=""):
+    def run(reading, n, rec=None, paths=True):
         def compute():
             t0 = time.perf_counter()
             res = episodes_().run_many(n, reading=reading, progress=progress, desc=f"{desc} ({reading.label})",
                                        recorder_for=rec)
+            # the object's paths (for the figures) of the readings, not of the sweep's grid points
             return {"reading": reading.to_json(), "summary": summarize(res), "episodes": _episode_rows(res),
-                    "seconds": time.perf_counter() - t0, "paths": [r.positions.astype(np.float32) for r in res]}
+                    "seconds": time.perf_counter() - t0,
+                    "paths": [r.positions.astype(np.float32) for r in res] if paths else []}
         return compute
 
     try:
@@ -374,7 +376,7 @@ def evaluate_plan_run(pr: PlanRun, plan, *, readings: list, episodes: int, seed:
                 pr.sweep[point.key] = {"reading": point.to_json(), "summary": summarize_rows(rows), "episodes": rows,
                                        "seconds": 0.0, "from_reading": point.key}
                 continue
-            v = get(f"eval-{prefix}-{point.key}-n{sweep_episodes}-d{seed}", run(point, sweep_episodes))
+            v = get(f"eval-{prefix}-{point.key}-n{sweep_episodes}-d{seed}", run(point, sweep_episodes, paths=False))
             pr.sweep[point.key] = {k: v[k] for k in ("reading", "summary", "episodes", "seconds")}
         if sweep:
             pr.seconds["sweep"] = float(sum(r["seconds"] for r in pr.sweep.values()))
