@@ -2,7 +2,7 @@
 
     tooluse-eval --task FishScooping --methods mee,pcc,norob --runs 20 --episodes 100 --seed 0
     tooluse-eval --task TapePulling --plan-seeds 0-7 --sweep --beta-ablation   # 8 plans per method, the grid
-    tooluse-eval --task TapePulling --per-tool          # also the per-tool study of Fig. 4 (MEE, reach off)
+    tooluse-eval --task TapePulling --per-tool          # also the per-tool study of Fig. 5 (MEE, reach off)
     tooluse-eval --task ScissorsHanging --threshold     # the force at which hung scissors fall, per hook
 
 TapePulling / FishScooping: for each method, ``--runs`` keyframe optimizations (tool-selection
@@ -142,7 +142,7 @@ def main(argv=None) -> int:
                     help="also MEE plans with beta' = 0 on the trajectory (keyframe still MEE-guided), same plan seeds, "
                          "evaluated under the primary reading")
     ap.add_argument("--workers", type=int, default=2, help="rollout processes of the trajectory optimizer (default 2)")
-    ap.add_argument("--per-tool", action="store_true", help="also the per-tool MEE study (paper Fig. 4, reach off)")
+    ap.add_argument("--per-tool", action="store_true", help="also the per-tool MEE study (paper Fig. 5, reach off)")
     ap.add_argument("--threshold", action="store_true", help="ScissorsHanging: the hook force-threshold tests")
     ap.add_argument("--threshold-method", default="auto", choices=("auto", "mee", "pcc", "norob"),
                     help="keyframes of the threshold test (auto: mee if its models exist, else norob)")

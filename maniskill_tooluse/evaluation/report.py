@@ -3,12 +3,14 @@ Agg backend) and ``results.json`` (the raw numbers), beside the paper's figures.
 
 Figures of the planning study: ``trajectories.png`` (per method, its first plan: the object's disturbed
 paths in red over a top view of the tool at the plan's start and end, the undisturbed path in black; the
-paper's Fig. 5), ``deviations.png`` (one plan per method: distributions of the end-point and
+paper's Fig. 6), ``deviations.png`` (one plan per method: distributions of the end-point and
 mean-over-steps deviation; several plans: each plan's mean and the mean ± 95 % CI over plans; the
 paper's Table II beside them), ``sweep.png`` (with the sweep: deviation and share lost against the push
-magnitude, one panel per duration) and, with the per-tool study, ``tools.png`` (the paper's Fig. 4).
+magnitude, one panel per duration) and, with the per-tool study, ``tools.png`` (the paper's Fig. 5).
 Report prose takes its numbers from the configs and quotes or paraphrases the paper only where it says
-so (``reports/notes/*.md`` are appended as they are).
+so (``reports/notes/*.md`` are appended as they are). Figure numbers are those of the paper's source in
+order (Fig. 1 the teaser): Fig. 5 "Robustness of different tools under disturbances", Fig. 6 the planned
+manipulation trajectories of MEE and PCC.
 """
 from __future__ import annotations
 
@@ -45,7 +47,7 @@ PAPER_SELECTION_TEXT = {
 }
 PAPER_PER_TOOL_ORDER = {"TapePulling": ["cloth_hanger", "umbrella", "mug_tree"],
                         "FishScooping": ["fish_slice", "wide_shovel", "shovel"]}
-"""Paper Fig. 4 / §VII-B: tools by increasing robustness (with MEE, best configuration, reach ignored).
+"""Paper Fig. 5 / §VII-B: tools by increasing robustness (with MEE, best configuration, reach ignored).
 For FishScooping the text says only that the shovel is the most robust (:data:`PAPER_PER_TOOL_MOST`)."""
 PAPER_PER_TOOL_MOST = {"FishScooping": "shovel"}
 PAPER_PER_TOOL_TEXT = {
@@ -520,7 +522,7 @@ def differences(task: str, runs: dict, args: dict, per_tool: dict | None) -> lis
                    "paper's are 50 × 100; the keyframe search keeps its configured budget).")
     if args.get("episodes", 100) != 100 or args.get("runs", 20) not in (20, None):
         out.append(f"**Counts:** {args.get('episodes')} episodes per plan and {args.get('runs')} keyframe runs per method "
-                   "(paper: 20 keyframe optimization runs for tool selection, 100 episodes per tool in Fig. 4; it gives "
+                   "(paper: 20 keyframe optimization runs for tool selection, 100 episodes per tool in Fig. 5; it gives "
                    "no count for Table II).")
     if per_tool:
         done_t = {t: r for t, r in per_tool.items() if r.summary}
@@ -536,7 +538,7 @@ def differences(task: str, runs: dict, args: dict, per_tool: dict | None) -> lis
             else:
                 same = order == want
                 out.append(f"**Per-tool robustness (MEE, reach off)** by increasing robustness: {', '.join(order)}; "
-                           f"paper (Fig. 4, §VII-B): {', '.join(want)}" + (" — same." if same else " — differs."))
+                           f"paper (Fig. 5, §VII-B): {', '.join(want)}" + (" — same." if same else " — differs."))
     out.append("**Metric definition.** The paper says \"average positional deviation\" without saying at which "
                "time; we report the end-point deviation as the primary number and the time average as the "
                "secondary one.")
@@ -719,7 +721,7 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
         lines.append("Not run (`--runs 0`).")
     lines.append("")
     if per_tool:
-        lines += ["## Robustness per tool (paper Fig. 4)", "",
+        lines += ["## Robustness per tool (paper Fig. 5)", "",
                   "An MEE plan for each tool from the same scene (reach constraint off), with the same disturbed episodes.", ""]
         alts = _alt_readings(per_tool)
         rows = []
@@ -734,7 +736,7 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
             rows.append(row)
         lines.append(_table(["Tool", "end-point deviation (m)", "mean-over-steps deviation (m)", "keyframe value"]
                             + [f"end-point deviation, {duration_short(rd.duration)} (m)" for _, rd in alts], rows))
-        lines += ["", "Paper (§VII-B, Fig. 4): " + PAPER_PER_TOOL_TEXT.get(task, ""), "", "![tools](tools.png)", ""]
+        lines += ["", "Paper (§VII-B, Fig. 5): " + PAPER_PER_TOOL_TEXT.get(task, ""), "", "![tools](tools.png)", ""]
 
     tm = _timing(task)
     lines += ["## Metric and protocol", "",

@@ -25,7 +25,7 @@ with theirs (``docs/protocol.md``).
 Every finished plan and every (plan, reading) is saved as a part (:class:`~.parts.Parts`) when
 ``parts`` is given, so an interrupted study resumes without recomputing them.
 
-Optionally (``per_tool``), the paper's Fig. 4 study: an MEE plan for every tool (reach constraint off:
+Optionally (``per_tool``), the paper's Fig. 5 study: an MEE plan for every tool (reach constraint off:
 the figure asks how robust each tool can be, whether or not the robot reaches it) and its episodes.
 """
 from __future__ import annotations
@@ -484,7 +484,7 @@ def evaluate_plan(run: MethodRun, plan, *, episodes: int, seed: int, pulses: lis
 def run_per_tool(task: str, *, episodes: int, seed: int = 0, budget_scale: float = 1.0, workers: int = 1,
                  method: str = "mee", durations: list | None = None, pulses: list | None = None, parts=None,
                  progress: bool = False) -> dict:
-    """The Fig. 4 study: a ``method`` plan per tool (reach constraint off) and its episodes."""
+    """The Fig. 5 study: a ``method`` plan per tool (reach constraint off) and its episodes."""
     from ..planning.insertion import PlanningError
 
     from .disturbance import configured_protocol

@@ -38,7 +38,8 @@ applies ``impulse.pulses`` pushes of magnitude F through the centre of mass, eac
 ``impulse.interval`` control periods, each in a direction uniform on the sphere (episode e's directions
 from ``default_rng([seed, e])``: the same for every hook and every level), then leaves the scissors free
 for ``impulse.after`` seconds. The episode falls when the scissors met the escape test or no longer hang
-at its end. The fall fraction per level gives the threshold: the level at which half the episodes fall,
+at its end (still hanging: touching the hook in one of the last :data:`END_PERIODS` control periods, with
+the centre of mass above ``goal.min_height``). The fall fraction per level gives the threshold: the level at which half the episodes fall,
 linearly interpolated between the two levels around the first crossing of 1/2 (:func:`half_fall_level`).
 """
 from __future__ import annotations
@@ -53,6 +54,8 @@ from ..geometry.registry import load_object, load_tool
 from ..tasks.spec import load_task
 
 TASK = "ScissorsHanging"
+END_PERIODS = 10
+"""Control periods at the end of an impulse episode in which touching the hook counts as still hanging."""
 DIRECTION_NAMES = ("away", "toward", "left", "right", "down", "up", "away_up", "toward_up", "left_up", "right_up")
 PAPER_THRESHOLDS_N = {"coat_hook": "≈ 18 N (falls)", "slatwall_hook": "≈ 30 N (falls)",
                       "treble_hook": "holds up to 40 N"}
@@ -301,14 +304,20 @@ class HangingTest:
                     break
             if escaped:
                 break
+        # hanging at the end: touching the hook in one of the last control periods (a ring rolling on the
+        # wire can lose contact for an instant) with the centre of mass above goal.min_height
+        n_after = int(round(ic.after / self.dt))
+        touched = False
         if not escaped:
-            for _ in range(int(round(ic.after / self.dt))):
+            for j in range(n_after):
                 env.step_physics()
                 if self._state()[1]:
                     escaped = True
                     break
+                if j >= n_after - END_PERIODS:
+                    touched |= self.still_hangs()
         env.clear_object_forces()
-        hangs = (not escaped) and self.still_hangs()
+        hangs = (not escaped) and (touched or self.still_hangs()) and float(env.object_com()[2]) >= env.min_height
         ring, _ = self._state()
         return {"fell": bool(escaped or not hangs), "escaped": bool(escaped), "still_hangs": bool(hangs),
                 "pushes": pushes, "com_height_m": float(env.object_com()[2]), "ring_distance_m": ring}

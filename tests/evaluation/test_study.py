@@ -179,7 +179,7 @@ def test_many_plans_with_a_sweep_resume_without_recomputing(tmp_path, monkeypatc
 
 
 def test_per_tool_plans_have_parts_of_their_own(tmp_path, monkeypatch):
-    """The Fig. 4 study's plans (one per tool, seed 0) do not resume the main study's plan of seed 0."""
+    """The Fig. 5 study's plans (one per tool, seed 0) do not resume the main study's plan of seed 0."""
     from maniskill_tooluse.evaluation import episodes
 
     monkeypatch.setattr(study, "make_plan", lambda task, method, seed, **kw: _fake_plan(task, method, seed))
