@@ -75,7 +75,10 @@ planner:
     sigma0: 0.5
     v_max: [0.30, 0.30, 0.8]       # per tool variable (x m/s, y m/s, yaw rad/s)
     a_max: [1.0, 1.0, 3.0]
-    beta: 0.002                    # β' of Eq. 4 (per step and joule of Q̊)
+    # β' of Eq. 4 (per step and joule of Q̊) = 1 cm / (100 steps · 31.3 mJ, the umbrella's median held
+    # label): the object held at its typical energy all the way is worth 1 cm of goal error
+    # (docs/protocol.md, "the β' ablation")
+    beta: 0.0032
     weights: {goal: 1.0, key_tool: 1.0, key_obj: 1.0}
     rollout_sim_freq: 200 Hz       # physics rate of the planner's rollouts (execution runs at sim_freq)
     # Execution check (not in the paper): the lowest-cost candidates (each VP-STO iteration's best) are
