@@ -212,13 +212,22 @@ def load_named(kind: str, name: str) -> ConfigNode:
 
 #: Exceptions that mean "the user asked for something wrong" (unknown names, bad values, missing files):
 #: command-line tools print them in one line and exit with code 2, without a traceback.
-USER_ERRORS = (KeyError, ValueError, ConfigError, FileNotFoundError, FileExistsError)
+#: A folder that is a file, or a file nobody may write, is the user's to fix too. A second writer of a
+#: locked output (:class:`maniskill_tooluse.datasets.OutputLocked`) is a FileExistsError.
+USER_ERRORS = (KeyError, ValueError, ConfigError, FileNotFoundError, FileExistsError, PermissionError,
+               IsADirectoryError, NotADirectoryError)
+
+#: Longest message :func:`user_error` prints (a child process's output can be long).
+MAX_ERROR_CHARS = 1500
 
 
 def user_error(prog: str, exc: BaseException) -> int:
-    """Print ``<prog>: error: <message>`` to stderr and return the exit code 2."""
+    """Print ``<prog>: error: <message>`` to stderr, on one line, and return the exit code 2."""
     import sys
 
     msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+    msg = " | ".join(ln.strip() for ln in str(msg).splitlines() if ln.strip()) or type(exc).__name__
+    if len(msg) > MAX_ERROR_CHARS:
+        msg = msg[:MAX_ERROR_CHARS - 3] + "..."
     print(f"{prog}: error: {msg}", file=sys.stderr)
     return 2

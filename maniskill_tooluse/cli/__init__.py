@@ -1,0 +1,1 @@
+"""The command line: the argument layer shared by every ``tooluse-*`` command (:mod:`.args`)."""
