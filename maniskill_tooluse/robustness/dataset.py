@@ -27,6 +27,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..config import REPO_ROOT, config_dir, load_yaml
+from ..datasets.files import OutputLock, atomic_write
 from ..tasks.spec import load_task
 from .bottleneck import SearchParams
 from .labels import METRICS, label_mee, label_pcc
@@ -420,33 +421,47 @@ def _work(index: int) -> dict:
 
 # --- the job ---------------------------------------------------------------------------------
 def _save(path: Path, rows: dict[int, dict], meta: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
     ordered = [rows[i] for i in sorted(rows)]
     table = pa.Table.from_pylist(ordered) if ordered else pa.table({})
     table = table.replace_schema_metadata({b"tooluse": json.dumps(meta).encode()})
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def read_metadata(path: str | os.PathLike) -> dict:
-    """A saved dataset's provenance dict, without reading its rows."""
-    return json.loads((pq.read_schema(path).metadata or {}).get(b"tooluse", b"{}"))
+    """A saved dataset's provenance dict, without reading its rows. A file that is not a dataset is a
+    ValueError naming it."""
+    try:
+        raw = (pq.read_schema(path).metadata or {}).get(b"tooluse", b"{}")
+        return json.loads(raw)
+    except (pa.ArrowException, OSError, ValueError) as e:
+        if isinstance(e, FileNotFoundError):
+            raise
+        raise ValueError(f"{path}: not a readable label dataset ({' '.join(str(e).split())})") from None
 
 
 def read_dataset(path: str | os.PathLike):
-    """(pyarrow Table, provenance dict) of a saved dataset."""
-    t = pq.read_table(path)
-    return t, read_metadata(path)
+    """(pyarrow Table, provenance dict) of a saved dataset; a damaged file is a ValueError naming it."""
+    meta = read_metadata(path)
+    try:
+        t = pq.read_table(path)
+    except (pa.ArrowException, OSError) as e:
+        if isinstance(e, FileNotFoundError):
+            raise
+        raise ValueError(f"{path}: not a readable label dataset ({' '.join(str(e).split())})") from None
+    return t, meta
 
 
 def continues(path: Path, resume: bool, overwrite: bool) -> bool:
-    """Whether a job writing ``path`` continues what is there: no file, or ``overwrite`` (the file is
-    removed), starts afresh; an existing file without ``resume`` is an error naming both flags."""
+    """Whether a job writing ``path`` continues what is there. No file, or ``overwrite``, starts afresh;
+    with ``overwrite`` the file stays where it is until the job saves its first rows over it (so a job
+    killed before then loses nothing). An existing file without either flag, or both flags at once, is
+    an error naming them."""
+    if resume and overwrite:
+        raise ValueError("--resume and --overwrite contradict each other: --resume continues the existing "
+                         "rows, --overwrite replaces them; give one")
     if not path.exists():
         return False
     if overwrite:
-        path.unlink()
         return False
     if not resume:
         raise FileExistsError(f"{path} exists; pass --resume to continue it or --overwrite to replace it")
@@ -462,7 +477,12 @@ def check_resumable(path: Path, old: dict, new: dict, keys) -> None:
 
 
 class LabelJob:
-    """``tooluse-label`` for one (task, tool, metric)."""
+    """``tooluse-label`` for one (task, tool, metric).
+
+    The job holds its dataset's lock (:class:`~maniskill_tooluse.datasets.files.OutputLock`) from
+    construction, when it reads what is there, to the end of :meth:`run`; a second job on the same
+    dataset is refused with the holder's pid. A job built but not run releases it with :meth:`close`
+    (or on garbage collection)."""
 
     def __init__(self, task: str, tool: str, metric: str, n: int, *, seed: int = 0, workers: int = 2,
                  resume: bool = False, overwrite: bool = False, out: str | os.PathLike | None = None,
@@ -478,6 +498,8 @@ class LabelJob:
             raise ValueError(f"--n must be at least 1, got {n}")
         if workers < 1:
             raise ValueError(f"--workers must be at least 1, got {workers}")
+        if not (np.isfinite(save_every) and save_every > 0):
+            raise ValueError(f"--save-every must be a positive number of seconds, got {save_every}")
         self.metric, self.n, self.seed, self.workers = metric, n, seed, workers
         self.label_config = label_config
         self.cfg = load_label_config(self.task, label_config)
@@ -491,10 +513,29 @@ class LabelJob:
             "budget": self.budget(), "code_version": code_version(),
             "configs": {name: (config_dir() / rel).read_text() for name, rel in self._config_files(spec).items()},
         }
-        if continues(self.path, resume, overwrite):
-            table, meta = read_dataset(self.path)
-            check_resumable(self.path, meta, self.meta, ("task", "tool", "metric", "seed", "budget"))
-            self.rows = {r["index"]: r for r in table.to_pylist()}
+        # One writer per dataset, from reading what is there to the last save (released by run()).
+        self.lock = OutputLock(self.path, "dataset").acquire()
+        try:
+            resuming = continues(self.path, resume, overwrite)
+            # --overwrite of an existing dataset: it stays until the first new rows replace it (see save())
+            self._keep_old = not resuming and self.path.exists()
+            if resuming:
+                table, meta = read_dataset(self.path)
+                check_resumable(self.path, meta, self.meta, ("task", "tool", "metric", "seed", "budget"))
+                self.rows = {r["index"]: r for r in table.to_pylist()}
+        except BaseException:
+            self.lock.release()
+            raise
+
+    def close(self) -> None:
+        """Release the dataset's lock without running."""
+        self.lock.release()
+
+    def __enter__(self) -> "LabelJob":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def budget(self) -> dict:
         """The budget this metric's labels depend on: the route library's (with its digest) only
@@ -509,43 +550,60 @@ class LabelJob:
                 "object": f"objects/{spec.object}.yaml", "labels": "labels.yaml"}
 
     def save(self) -> None:
+        """Write the rows (atomically). With ``--overwrite``, nothing is written before the first new
+        row: the old dataset stays whole until it can be replaced by something."""
+        if self._keep_old and not self.rows:
+            return
         self.meta["rows"] = len(self.rows)
         self.meta["saved"] = time.strftime("%Y-%m-%dT%H:%M:%S")
         _save(self.path, self.rows, self.meta)
 
+    def _todo(self):
+        """Indices still to label, lazily (``--n`` may be large; only labelled rows take memory)."""
+        return (i for i in range(self.n) if i not in self.rows)
+
+    def _remaining(self) -> int:
+        return self.n - sum(1 for i in self.rows if 0 <= i < self.n)
+
     def run(self) -> Path:
         from tqdm import tqdm
 
-        todo = [i for i in range(self.n) if i not in self.rows]
-        bar = tqdm(total=self.n, initial=self.n - len(todo), desc=f"{self.task}/{self.tool}/{self.metric}",
-                   unit="label", disable=not self.progress, smoothing=0.05)
-        restarts = 0
+        if not self.lock.held:
+            raise RuntimeError(f"this job on {self.path} has already run; make a new LabelJob")
         try:
-            while todo:
-                try:
-                    self._run_pool(todo, bar)
-                except BrokenProcessPool:
-                    restarts += 1
-                    self.save()
-                    if restarts > 5:
-                        raise RuntimeError(f"workers keep dying; {len(self.rows)} rows saved in {self.path}; "
-                                           "fix the cause and rerun with --resume") from None
-                    bar.write(f"a worker died; {len(self.rows)} rows saved; restarting the workers", file=sys.stderr)
-                todo = [i for i in range(self.n) if i not in self.rows]
-        except KeyboardInterrupt:
+            remaining = self._remaining()
+            bar = tqdm(total=self.n, initial=self.n - remaining, desc=f"{self.task}/{self.tool}/{self.metric}",
+                       unit="label", disable=not self.progress, smoothing=0.05)
+            restarts = 0
+            try:
+                while remaining:
+                    try:
+                        self._run_pool(self._todo(), remaining, bar)
+                    except BrokenProcessPool:
+                        restarts += 1
+                        self.save()
+                        if restarts > 5:
+                            raise RuntimeError(f"workers keep dying; {len(self.rows)} rows saved in {self.path}; "
+                                               "fix the cause and rerun with --resume") from None
+                        bar.write(f"a worker died; {len(self.rows)} rows saved; restarting the workers", file=sys.stderr)
+                    remaining = self._remaining()
+            except KeyboardInterrupt:
+                self.save()
+                bar.close()
+                raise
             self.save()
             bar.close()
-            raise
-        self.save()
-        bar.close()
-        return self.path
+            return self.path
+        finally:
+            self.lock.release()
 
-    def _run_pool(self, todo: list[int], bar) -> None:
+    def _run_pool(self, todo, remaining: int, bar) -> None:
         import multiprocessing as mp
 
         ctx = mp.get_context("spawn")
         last = time.monotonic()
-        with ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
+        # never more processes than rows left to label
+        with ProcessPoolExecutor(min(self.workers, remaining), mp_context=ctx, initializer=_init_worker,
                                  initargs=(self.task, self.tool, self.metric, self.seed, self.label_config,
                                            self.routes_root)) as ex:
             pending = {}

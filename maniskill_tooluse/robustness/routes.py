@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import REPO_ROOT
+from ..datasets.files import OutputLock, atomic_write
 from .bottleneck import BottleneckSearch
 from .labels import HELD_ENERGY
 
@@ -77,45 +78,63 @@ class RouteLibrary:
         return h.hexdigest()[:16]
 
     def save(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
         states = np.concatenate(self.routes) if self.routes else np.zeros((0, 0))
         lengths = np.array([len(r) for r in self.routes], np.int64)
-        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")
-        np.savez(tmp, states=states, lengths=lengths, bottlenecks=np.array(self.bottlenecks, float),
-                 tried=np.array(self.tried), meta=np.array(json.dumps(self.meta)))
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: np.savez(tmp, states=states, lengths=lengths,
+                                                bottlenecks=np.array(self.bottlenecks, float),
+                                                tried=np.array(self.tried), meta=np.array(json.dumps(self.meta))))
 
 
 def load_routes(path: str | os.PathLike) -> RouteLibrary:
-    with np.load(path) as z:
-        lengths = z["lengths"]
-        states = z["states"]
-        ends = np.cumsum(lengths)
-        routes = [states[e - n:e] for n, e in zip(lengths, ends)]
-        return RouteLibrary(routes, [float(b) for b in z["bottlenecks"]], int(z["tried"]), json.loads(str(z["meta"])))
+    """A saved library; a damaged file is a ValueError naming it."""
+    import zipfile
+
+    try:
+        with np.load(path) as z:
+            lengths = z["lengths"]
+            states = z["states"]
+            ends = np.cumsum(lengths)
+            routes = [states[e - n:e] for n, e in zip(lengths, ends)]
+            return RouteLibrary(routes, [float(b) for b in z["bottlenecks"]], int(z["tried"]), json.loads(str(z["meta"])))
+    except FileNotFoundError:
+        raise
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        raise ValueError(f"{path}: not a readable route library ({type(e).__name__}: {' '.join(str(e).split())}); "
+                         "rebuild it with --routes --overwrite") from None
 
 
 def build_routes(task: str, tool: str, *, seed: int = 0, resume: bool = False, overwrite: bool = False,
                  root: str | os.PathLike | None = None, label_config: str | os.PathLike | None = None,
                  progress: bool = True) -> Path:
     """Build (or, with ``resume``, continue) the route library of (task, tool); saved after every start,
-    so an interrupted build loses at most the start it was searching."""
-    from ..geometry.registry import load_object, load_tool
+    so an interrupted build loses at most the start it was searching. One builder per library (its
+    :class:`~maniskill_tooluse.datasets.files.OutputLock`, held from reading the old file to the last
+    save); with ``overwrite`` the old library stays until the first new route replaces it."""
     from ..tasks.spec import load_task
-    from .dataset import check_resumable, code_version, continues, draw_start, load_label_config
-    from .problem import EscapeProblem
+    from .dataset import load_label_config
 
     spec = load_task(task)
     tool = spec.check_tool(tool)
     cfg = load_label_config(spec.name, label_config)
-    rc = cfg.routes
-    if rc is None:
+    if cfg.routes is None:
         raise ValueError(f"configs/labels.yaml: tasks.{spec.name}.routes is not set: {spec.name}'s labels use no routes")
     path = routes_path(spec.name, tool, root)
+    with OutputLock(path, "route library"):
+        return _build(spec, tool, cfg, path, seed, resume, overwrite, progress)
+
+
+def _build(spec, tool: str, cfg, path: Path, seed: int, resume: bool, overwrite: bool, progress: bool) -> Path:
+    from ..geometry.registry import load_object, load_tool
+    from .dataset import check_resumable, code_version, continues, draw_start
+    from .problem import EscapeProblem
+
+    rc = cfg.routes
     meta = {"task": spec.name, "tool": tool, "seed": seed, "routes": rc.as_dict(), "budget": cfg.raw,
             "code_version": code_version()}
     lib = RouteLibrary([], [], 0, meta)
-    if continues(path, resume, overwrite):
+    resuming = continues(path, resume, overwrite)
+    keep_old = not resuming and path.exists()
+    if resuming:
         old = load_routes(path)
         check_resumable(path, old.meta, meta, ("task", "tool", "seed", "routes", "budget"))
         lib = RouteLibrary(old.routes, old.bottlenecks, old.tried, meta)
@@ -151,7 +170,8 @@ def build_routes(task: str, tool: str, *, seed: int = 0, resume: bool = False, o
                 bar.set_postfix(best=f"{min(lib.bottlenecks):.5f} J", last=f"{best.bottleneck:.5f} J",
                                 s=f"{time.perf_counter() - t0:.0f}")
             lib.meta["saved"] = time.strftime("%Y-%m-%dT%H:%M:%S")
-            lib.save(path)
+            if lib.routes or not keep_old:
+                lib.save(path)
     finally:
         bar.close()
     if len(lib.routes) < rc.starts:

@@ -1,12 +1,12 @@
 """``tooluse-label --summary``: a README table of every shipped label dataset."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from ..config import REPO_ROOT
+from ..datasets.files import OutputLock, atomic_write_text
 from ..tasks.spec import load_task, task_names
 from .dataset import dataset_path, read_dataset
 from .labels import is_held
@@ -90,11 +90,9 @@ def write_summary(root=None) -> Path:
         lines.append("| " + " | ".join(cells) + " |")
     lines += _draw_lines(rows)
     root = Path(root) if root is not None else REPO_ROOT / "data" / "labels"
-    root.mkdir(parents=True, exist_ok=True)
     path = root / "README.md"
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, path)
+    with OutputLock(path, "label summary"):
+        atomic_write_text(path, "\n".join(lines) + "\n")
     return path
 
 

@@ -32,10 +32,18 @@ def task_names() -> list[str]:
     return sorted("".join(w.capitalize() for w in stem.split("_")) for stem in available("tasks"))
 
 
+#: The version of every task's gymnasium id (``TapePulling-v1``).
+ENV_VERSION = "v1"
+
+
 def canonical_task(name: str) -> str:
-    """Accepts ``TapePulling``, ``tape_pulling`` or ``TapePulling-v1``; lists the allowed names otherwise."""
-    stem = _snake(name.split("-v")[0]).replace("__", "_")
+    """Accepts ``TapePulling``, ``tape_pulling`` or ``TapePulling-v1`` (every command takes all three);
+    lists the allowed names otherwise. Another version (``TapePulling-v2``) is no task of ours."""
     names = task_names()
+    base, sep, version = str(name).partition("-")
+    if sep and version != ENV_VERSION:
+        raise KeyError(f"unknown task {name!r}; allowed: {', '.join(names)} (each also as <name>-{ENV_VERSION})")
+    stem = _snake(base).replace("__", "_")
     for n in names:
         if _snake(n) == stem:
             return n
