@@ -9,30 +9,52 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..cli.args import Parser, count, task_name
 from ..config import USER_ERRORS, user_error
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="tooluse-train", description=__doc__.split("\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    ap.add_argument("--task")
+def parser(argv=None) -> Parser:
+    ap = Parser(prog="tooluse-train", description=__doc__.split("\n")[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    ap.add_argument("--task", type=task_name, help="TapePulling, tape_pulling or TapePulling-v1")
     ap.add_argument("--tool")
     ap.add_argument("--metric", choices=("mee", "pcc"))
     ap.add_argument("--all", action="store_true")
-    ap.add_argument("--report", action="store_true")
-    ap.add_argument("--epochs", type=int, help="override the config's epochs")
+    ap.add_argument("--report", action="store_true",
+                    help="models/README.md and the violin plots ($TOOLUSE_MODELS_DIR/README.md when it is set)")
+    ap.add_argument("--epochs", type=count("epochs"), help="override the config's epochs")
     ap.add_argument("--no-progress", action="store_true")
-    args = ap.parse_args(argv)
+
+    @ap.check
+    def _modes(a):
+        training = a.all or (a.task and a.tool and a.metric)
+        if a.all and a.tool:
+            return "--all trains every tool of the task(s); --tool does not apply"
+        if not training and (a.task or a.tool or a.metric or not a.report):
+            return "give --task, --tool and --metric, or --all, or --report"
+        if a.epochs is not None and not training:
+            return "--epochs applies to training (--task, --tool and --metric, or --all)"
+        return None
+
+    return ap
+
+
+def main(argv=None) -> int:
+    try:
+        args = parser(argv).parse_args(argv)
+    except SystemExit as e:   # a bad argument (printed in one line) or --help
+        return int(e.code or 0)
     try:
         from ..tasks.spec import load_task, task_names
-        from .train import load_train_config, train_pair
+
+        if args.task and args.tool:
+            load_task(args.task).check_tool(args.tool)   # an unknown tool fails before torch is imported
+        from .train import load_train_config, read_checkpoint, train_pair
 
         if args.all or (args.task and args.tool and args.metric):
             load_train_config()   # a bad config fails before any training
-            if args.epochs is not None and args.epochs < 1:
-                raise ValueError(f"--epochs must be at least 1, got {args.epochs}")
             if args.all:
-                tasks = [load_task(args.task).name] if args.task else task_names()
+                tasks = [args.task] if args.task else task_names()
                 jobs = [(t, tool, m) for t in tasks for tool in load_task(t).tools for m in ([args.metric] if args.metric else ("mee", "pcc"))]
             else:
                 jobs = [(args.task, args.tool, args.metric)]
@@ -41,13 +63,9 @@ def main(argv=None) -> int:
                 if args.epochs:
                     cfg.epochs = args.epochs
                 path = train_pair(task, tool, metric, cfg, progress=not args.no_progress)
-                import torch
-
-                s = torch.load(path, weights_only=False)["info"]["scores"]["test"]
+                s = read_checkpoint(path)["info"]["scores"]["test"]
                 print(f"{path}: test status acc {s['status_accuracy']:.3f}, value MAE {s['value_mae']:.4g} "
                       f"(label std {s['value_std']:.4g}, n={s['value_n']})")
-        elif not args.report:
-            ap.error("give --task, --tool and --metric, or --all, or --report")
         if args.report:
             from .report import write_report
 

@@ -19,7 +19,7 @@ from ..robustness.cspace import ObjectCSpace
 from ..tasks.spec import load_task
 from .features import FeatureMap
 from .model import FoldedMLP, clamp_value
-from .train import feature_options, model_path, network_of
+from .train import feature_options, model_path, network_of, read_checkpoint
 
 
 @dataclass(frozen=True)
@@ -75,10 +75,7 @@ class RobustnessModel:
 
     @classmethod
     def load(cls, path: str | Path) -> "RobustnessModel":
-        path = Path(path)
-        if not path.exists():
-            raise FileNotFoundError(f"no model file at {path}; train it with `tooluse-train` (see README)")
-        return cls(torch.load(path, map_location="cpu", weights_only=False), str(path))
+        return cls(read_checkpoint(path), str(path))
 
     @classmethod
     def for_pair(cls, task: str, tool: str, metric: str, root=None) -> "RobustnessModel":

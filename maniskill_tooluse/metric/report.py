@@ -2,16 +2,15 @@
 violin plots of |Q̂ − Q| (the paper's Fig. 7) under ``models/<task>/report/``."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
-from ..config import REPO_ROOT
+from ..datasets.files import OutputLock, atomic_write, atomic_write_text
 from ..tasks.spec import load_task, task_names
 from ..robustness.dataset import dataset_path, read_metadata
 from ..robustness.labels import is_held
-from .train import load_checkpoint, model_path, predict, scores_of
+from .train import load_checkpoint, model_path, models_dir, predict, scores_of
 
 UNITS = {"mee": (1e-3, "mJ"), "pcc": (1e-3, "mm")}
 
@@ -117,7 +116,12 @@ def write_report(root=None) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    root = Path(root) if root is not None else REPO_ROOT / "models"
+    root = Path(root) if root is not None else models_dir()
+    with OutputLock(root / "README.md", "model report"):
+        return _write_report(root, plt)
+
+
+def _write_report(root: Path, plt) -> Path:
     lines = [
         "# Learned robustness metric: held-out test scores",
         "",
@@ -143,8 +147,9 @@ def write_report(root=None) -> Path:
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     figures = []
+    all_errs = {}   # every checkpoint is read before anything is written: a damaged one changes nothing
     for task in task_names():
-        errs = {}
+        errs = all_errs[task] = {}
         for tool in load_task(task).tools:
             for metric in ("mee", "pcc"):
                 p = model_path(task, tool, metric, root)
@@ -184,6 +189,7 @@ def write_report(root=None) -> Path:
                     f"{_held_mae(metric, split, s) if metric == 'mee' else '—'} | "
                     f"{f'{auc:.3f}' if np.isfinite(auc) else '—'} | {_provenance(info, meta)} |")
                 errs[(tool, metric)] = np.asarray(s["abs_errors"]) / unit
+    for task, errs in all_errs.items():
         for metric in ("mee", "pcc"):
             data = [(tool, e) for (tool, m), e in errs.items() if m == metric and len(e) > 1]
             if not data:
@@ -204,14 +210,9 @@ def write_report(root=None) -> Path:
             ax.set_title(f"{task}: {metric.upper()} prediction error (test split)")
             fig.tight_layout()
             out = root / task / "report" / f"{metric}_abs_error_violin.png"
-            out.parent.mkdir(parents=True, exist_ok=True)
-            fig.savefig(out, dpi=120)
+            atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
             plt.close(fig)
             figures.append(f"![{task} {metric}]({task}/report/{metric}_abs_error_violin.png)")
     lines += ["", "Prediction errors on the test split (the paper's Fig. 7): white dash median, black bar the",
               "interquartile range, whiskers the extrema within 1.5 IQR.", ""] + [f + "\n" for f in figures]
-    path = root / "README.md"
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, path)
-    return path
+    return atomic_write_text(root / "README.md", "\n".join(lines) + "\n")

@@ -17,6 +17,7 @@ import torch
 from torch import nn
 
 from ..config import REPO_ROOT, config_dir, load_yaml
+from ..datasets.files import OutputLock, atomic_write
 from ..geometry.registry import load_object, load_tool
 from ..robustness.cspace import ObjectCSpace
 from ..robustness.dataset import dataset_path, read_dataset
@@ -271,21 +272,38 @@ def train_pair(task: str, tool: str, metric: str, cfg: TrainConfig | None = None
                model_root=None, progress: bool = True) -> Path:
     spec = load_task(task)
     cfg = cfg or load_train_config(task=spec.name)
-    fm, x, caged, value, meta = load_arrays(spec.name, tool, metric, data_root, cfg.features)
-    t0 = time.perf_counter()
-    net, norm, sc, history = train_arrays(x, caged, value, metric, cfg, progress, f"{spec.name}/{tool}/{metric}")
-    path = model_path(spec.name, tool, metric, model_root)
-    save_checkpoint(path, net, norm, {
-        "task": spec.name, "tool": tool, "metric": metric, "features": fm.names, "tool_cols": fm.tool_cols,
-        "obj_cols": fm.obj_cols, "dataset": meta, "scores": sc, "history": history,
-        "train_config": cfg.__dict__, "train_seconds": time.perf_counter() - t0,
-    })
+    path = model_path(spec.name, spec.check_tool(tool), metric, model_root)
+    with OutputLock(path, "model"):   # one trainer per model file
+        fm, x, caged, value, meta = load_arrays(spec.name, tool, metric, data_root, cfg.features)
+        t0 = time.perf_counter()
+        net, norm, sc, history = train_arrays(x, caged, value, metric, cfg, progress, f"{spec.name}/{tool}/{metric}")
+        save_checkpoint(path, net, norm, {
+            "task": spec.name, "tool": tool, "metric": metric, "features": fm.names, "tool_cols": fm.tool_cols,
+            "obj_cols": fm.obj_cols, "dataset": meta, "scores": sc, "history": history,
+            "train_config": cfg.__dict__, "train_seconds": time.perf_counter() - t0,
+        })
     return path
+
+
+def read_checkpoint(path: str | os.PathLike) -> dict:
+    """The dict ``save_checkpoint`` wrote; a missing file is a FileNotFoundError, a damaged one (cut
+    short, not a checkpoint) a ValueError, both naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no model file at {path}; train it with `tooluse-train` (see README)")
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:   # noqa: BLE001 — torch raises RuntimeError, EOFError, UnpicklingError, ...
+        raise ValueError(f"{path}: not a readable model checkpoint ({type(e).__name__}: "
+                         f"{' '.join(str(e).split())[:300]}); retrain it with `tooluse-train`") from None
+    if not isinstance(ck, dict) or not {"state_dict", "n_in", "norm", "info"} <= set(ck):
+        raise ValueError(f"{path}: not a model checkpoint written by tooluse-train (keys missing)")
+    return ck
 
 
 def load_checkpoint(path: Path) -> tuple[RobustnessMLP, dict, dict]:
     """(network in eval mode, normalization as arrays, info) of a checkpoint ``save_checkpoint`` wrote."""
-    ck = torch.load(path, map_location="cpu", weights_only=False)
+    ck = read_checkpoint(path)
     return network_of(ck) + (ck["info"],)
 
 
@@ -301,9 +319,6 @@ def network_of(ck: dict) -> tuple[RobustnessMLP, dict]:
 
 
 def save_checkpoint(path: Path, net: RobustnessMLP, norm: dict, info: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    torch.save({"state_dict": net.state_dict(), "n_in": net.body[0].in_features,
-                "norm": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in norm.items()},
-                "info": info}, tmp)
-    os.replace(tmp, path)
+    ck = {"state_dict": net.state_dict(), "n_in": net.body[0].in_features,
+          "norm": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in norm.items()}, "info": info}
+    atomic_write(path, lambda tmp: torch.save(ck, tmp))
