@@ -14,10 +14,12 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +27,7 @@ import numpy as np
 from .pieces import Piece
 from .registry import Build, BuildContext, register_builder, single_link
 from ..config import cache_dir
+from ..datasets.files import atomic_write
 
 MESH_SUFFIXES = (".obj", ".stl", ".glb", ".gltf", ".ply", ".off")
 DEFAULT_THRESHOLD = 0.05  # CoACD's concavity threshold: lower = more, smaller parts
@@ -32,17 +35,70 @@ MAX_HULL_VERTICES = 32
 COACD_VERSION_TAG = "coacd-1"
 
 
-def load_mesh(path: str | os.PathLike, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices (n, 3) in metres, triangles (m, 3)) of a mesh file, scenes merged into one mesh."""
+#: A tool's plausible size: its largest extent after scaling, metres. A mesh drawn in millimetres and
+#: given no ``scale`` is 1000x too large, and so outside.
+TOOL_EXTENT_M = (0.01, 2.0)
+#: Thinner than this fraction of its largest extent (or than 0.1 mm) is flat: no volume to decompose.
+FLAT_FRACTION = 1e-4
+
+
+class MeshError(ValueError):
+    """A mesh file that cannot be a tool; the message names the file and the check that failed."""
+
+    def __init__(self, path, check: str, message: str):
+        self.path, self.check = str(path), check
+        super().__init__(f"mesh file {path}: {check}: {message}")
+
+
+def load_mesh(path: str | os.PathLike, scale: float = 1.0, allow_open: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (n, 3) in metres, triangles (m, 3)) of a mesh file, scenes merged into one mesh,
+    validated before anything is decomposed (:class:`MeshError` names the file and the check):
+    readable, not empty, finite coordinates, solid (not flat), watertight unless ``allow_open``, and a
+    tool's size after ``scale`` (:data:`TOOL_EXTENT_M`)."""
     import trimesh
 
     path = Path(path)
     if path.suffix.lower() not in MESH_SUFFIXES:
-        raise ValueError(f"mesh file {path}: unsupported suffix {path.suffix!r}; allowed: {', '.join(MESH_SUFFIXES)}")
-    mesh = trimesh.load(str(path), force="mesh", process=True)
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"mesh file {path}: no triangles found")
-    return np.asarray(mesh.vertices, dtype=float) * scale, np.asarray(mesh.faces, dtype=np.int64)
+        raise MeshError(path, "type", f"unsupported suffix {path.suffix!r}; allowed: {', '.join(MESH_SUFFIXES)}")
+    if not path.is_file():
+        raise MeshError(path, "exists", "no such file")
+    if path.stat().st_size == 0:
+        raise MeshError(path, "not empty", "the file is empty (0 bytes)")
+    if not (np.isfinite(scale) and scale > 0):
+        raise MeshError(path, "scale", f"scale must be a positive finite number, got {scale}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            # process=False: trimesh's cleaning would drop NaN vertices (and their faces) silently
+            raw = trimesh.load(str(path), force="mesh", process=False)
+    except Exception as e:   # noqa: BLE001 — trimesh raises many kinds on a file that is not a mesh
+        raise MeshError(path, "readable", f"not a readable {path.suffix} mesh "
+                                          f"({type(e).__name__}: {' '.join(str(e).split())[:200]})") from None
+    if not isinstance(raw, trimesh.Trimesh) or len(raw.faces) == 0:
+        raise MeshError(path, "readable", f"no triangles found: not a {path.suffix} mesh, or an empty one")
+    v = np.asarray(raw.vertices, dtype=float)
+    bad = ~np.isfinite(v).all(axis=1)
+    if bad.any():
+        raise MeshError(path, "finite", f"{int(bad.sum())} of {len(v)} vertices have NaN or infinite coordinates")
+    mesh = trimesh.Trimesh(v, np.asarray(raw.faces), process=True)
+    if len(mesh.faces) == 0:
+        raise MeshError(path, "solid", "every triangle is degenerate (zero area)")
+    v = np.asarray(mesh.vertices, dtype=float) * scale
+    extent = float(np.ptp(v, axis=0).max())
+    centred = v - v.mean(axis=0)
+    thickness = float(np.ptp(centred @ np.linalg.svd(centred, full_matrices=False)[2][-1])) if len(v) >= 3 else 0.0
+    if thickness <= max(FLAT_FRACTION * extent, 1e-4):
+        raise MeshError(path, "solid", f"flat: {thickness * 1e3:.3g} mm thick across {extent * 1e3:.3g} mm "
+                                       f"({len(mesh.faces)} triangle{'s' if len(mesh.faces) != 1 else ''}); a tool needs a volume")
+    if not allow_open and not mesh.is_watertight:
+        edges = trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)
+        raise MeshError(path, "watertight", f"not watertight ({len(edges)} open edges): close the mesh, or allow it "
+                                            "explicitly (tooluse-add-tool --allow-open; config params.allow_open: true)")
+    lo, hi = TOOL_EXTENT_M
+    if not lo <= extent <= hi:
+        hint = " (a mesh in millimetres needs --scale 0.001)" if extent > hi and extent / 1000 <= hi else ""
+        raise MeshError(path, "scale", f"{extent:.4g} m across after scale {scale:g}: a tool is {lo:g} to {hi:g} m{hint}")
+    return v, np.asarray(mesh.faces, dtype=np.int64)
 
 
 def decomposition_key(path: str | os.PathLike, scale: float, threshold: float, max_vertices: int) -> str:
@@ -58,15 +114,17 @@ def cache_path(key: str) -> Path:
 
 
 def decompose(path: str | os.PathLike, scale: float = 1.0, threshold: float = DEFAULT_THRESHOLD,
-              max_vertices: int = MAX_HULL_VERTICES, timeout: float = 600.0) -> tuple[list[np.ndarray], bool]:
+              max_vertices: int = MAX_HULL_VERTICES, timeout: float = 600.0,
+              allow_open: bool = False) -> tuple[list[np.ndarray], bool]:
     """Convex parts (list of vertex arrays (k, 3), metres) of a mesh file and whether they came from the
-    cache. Runs CoACD in a child process on a cache miss."""
+    cache. The mesh is validated (:func:`load_mesh`) before the cache is consulted, so a bad mesh is
+    refused however it was cached; CoACD runs in a child process on a cache miss."""
     path = Path(path).resolve()
+    v, f = load_mesh(path, scale, allow_open)
     key = decomposition_key(path, scale, threshold, max_vertices)
     out = cache_path(key)
     if out.exists():
         return _read_parts(out), True
-    v, f = load_mesh(path, scale)
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "in.npz"
         dst = Path(tmp) / "out.npz"
@@ -80,9 +138,7 @@ def decompose(path: str | os.PathLike, scale: float = 1.0, threshold: float = DE
             tail = (proc.stderr or proc.stdout)[-2000:]
             raise RuntimeError(f"CoACD failed on {path} (exit {proc.returncode}):\n{tail}")
         # write-then-rename so concurrent users never read a half-written cache file
-        tmp_out = out.with_suffix(f".{os.getpid()}.tmp.npz")
-        os.replace(dst, tmp_out)
-        os.replace(tmp_out, out)
+        atomic_write(out, lambda tmp: shutil.copyfile(dst, tmp))
     return _read_parts(out), False
 
 
@@ -131,14 +187,20 @@ def build_mesh_file(ctx: BuildContext) -> Build:
     scale = p.opt("scale", 1.0, float, min=1e-9)
     threshold = p.opt("threshold", DEFAULT_THRESHOLD, float, min=1e-3, max=1.0)
     max_v = p.opt("max_hull_vertices", MAX_HULL_VERTICES, int, min=8, max=256)
+    allow_open = p.opt("allow_open", False, bool)
     p.done()
+    if not np.isfinite(scale):
+        raise p.error("scale", f"must be finite, got {scale}")
     path = Path(raw) if Path(raw).is_absolute() else ctx.folder / raw
     if not path.is_file():
         raise p.error("path", f"mesh file {path} not found")
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise p.error("path", f"unsupported mesh type {path.suffix!r}; allowed: {', '.join(MESH_SUFFIXES)}")
     t0 = time.perf_counter()
-    parts, cached = decompose(path, scale, threshold, max_v)
+    try:
+        parts, cached = decompose(path, scale, threshold, max_v, allow_open=allow_open)
+    except MeshError as e:
+        raise p.error("path", str(e)) from None
     pieces = _hull_pieces(parts, max_v)
     if not pieces:
         raise p.error("path", f"CoACD gave no solid parts for {path}")
