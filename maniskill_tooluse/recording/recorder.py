@@ -95,6 +95,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
+from ..datasets.files import OutputLock
 from ..geometry.pieces import Body
 
 FORMAT_VERSION = 1
@@ -229,19 +230,32 @@ def _poses(link_poses, n_links: int, what: str) -> np.ndarray:
 class Recorder:
     """Write one run to ``<logs_dir>/<run_id>.rrd`` (see the module docstring for the conventions).
 
-    ``run_id`` defaults to :func:`default_run_id`; an existing file of the same name is overwritten.
-    Use as a context manager, or call :meth:`close`: closing logs ``run_finished`` (with the stage
-    timings of :meth:`stage`) unless the caller already did, then flushes the file. Leaving the
-    ``with`` block through an exception first logs an ``error`` event with the traceback.
-    Not thread-safe: log from one thread.
+    ``run_id`` defaults to :func:`default_run_id`. One writer per recording: the recorder holds the
+    file's :class:`~maniskill_tooluse.datasets.files.OutputLock` until :meth:`close`, and a second
+    recorder of the same run id (in any process) is refused with an
+    :class:`~maniskill_tooluse.datasets.files.OutputLocked` naming the holder's pid (two writers of
+    one file would interleave their messages into a file nobody can read). A finished recording of
+    the same id is replaced when ``replace`` (the default), else refused with a FileExistsError, so a
+    run id names one run. Use as a context manager, or call :meth:`close`: closing logs
+    ``run_finished`` (with the stage timings of :meth:`stage`) unless the caller already did, then
+    flushes the file. Leaving the ``with`` block through an exception first logs an ``error`` event
+    with the traceback. Not thread-safe: log from one thread.
     """
 
-    def __init__(self, run_id: str | None = None, logs_dir: str | Path = "logs", app_id: str = "maniskill_tooluse"):
+    def __init__(self, run_id: str | None = None, logs_dir: str | Path = "logs", app_id: str = "maniskill_tooluse",
+                 replace: bool = True):
         self.run_id = default_run_id() if run_id is None else str(run_id)
         if not _RUN_ID.match(self.run_id):
             raise ValueError(f"run_id {self.run_id!r}: use letters, digits, '_', '-', '.' only")
         self.path = Path(logs_dir) / f"{self.run_id}.rrd"
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = OutputLock(self.path, "recording").acquire()
+        if self.path.exists():
+            if not replace:
+                self._lock.release()
+                raise FileExistsError(f"run id {self.run_id!r} already has a recording at {self.path}; "
+                                      "choose another run id (or move that file away)")
+            self.path.unlink()   # a reader holding the old file keeps reading the old file
         self.stage_seconds: dict[str, float] = {}
         self._closed = False
         self._finished = False
@@ -483,6 +497,7 @@ class Recorder:
         self._closed = True
         self._rec.flush()
         self._rec.disconnect()
+        self._lock.release()
 
     def __enter__(self) -> Recorder:
         return self

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import struct
 import tempfile
 import warnings
@@ -69,6 +70,7 @@ class Recording:
     file_bytes: int = 0
     closed_cleanly: bool | None = None      # None when the framing could not be checked
     truncated_bytes: int = 0                # bytes dropped from a partial last message
+    damage: str | None = None               # what is wrong with the file's end (Framing.problem)
     properties: dict = field(default_factory=dict)
     events: list[Event] = field(default_factory=list)
     scalars: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)   # name -> (steps, values)
@@ -92,26 +94,60 @@ class Recording:
 
 
 # --- file framing -------------------------------------------------------------------------------
-def _scan_frames(path: Path) -> tuple[bool | None, int]:
-    """(closed_cleanly, length of the prefix made of complete messages).
+#: rerun 0.41's footer after the end-of-stream message: (manifest offset u64, manifest length u64,
+#: checksum u32, b"RRF2FOOT", version u32), 32 bytes, little-endian.
+FOOTER_BYTES = 32
+FOOTER_MAGIC = b"RRF2FOOT"
 
-    The RRD layout (0.41): a 12-byte header ``RRF2`` + version + options, then messages each prefixed by
+
+@dataclass
+class Framing:
+    """What the message framing of an ``.rrd`` says, read from headers alone (seeks, cheap).
+
+    ``closed``: True when the file ends with the end-of-stream message and the footer that points
+    back at it, exactly; False when it does not (never closed, or cut short); None when the file is not
+    framed like a recording at all. ``prefix``: length of the prefix made of complete messages.
+    ``problem``: what is wrong with the file's end, in words (None if nothing)."""
+    closed: bool | None
+    prefix: int
+    problem: str | None = None
+    tail_bytes: int = 0          # bytes after the last complete message (a partial one, or a cut footer)
+
+
+def _scan_frames(path: Path) -> Framing:
+    """The RRD layout (0.41): a 12-byte header ``RRF2`` + version + options, then messages each prefixed by
     (kind u64, length u64) little-endian; kind 0 is the end-of-stream message rerun writes on close,
-    followed by the footer. Only headers are read (seeks), so this is cheap for large files."""
+    followed by the 32-byte footer (:data:`FOOTER_BYTES`). A file is whole only if its last message is
+    that end-of-stream message and its length is exactly the footer's end."""
     size = path.stat().st_size
     with open(path, "rb") as fh:
-        if fh.read(4) != b"RRF2" or size < 12:
-            return None, 0
+        if size < 12 or fh.read(4) != b"RRF2":
+            return Framing(None, 0, "not a rerun recording (no RRF2 header)")
         off = 12
         while off + 16 <= size:
             fh.seek(off)
             kind, length = struct.unpack("<QQ", fh.read(16))
-            if kind == 0:
-                return True, off
             if kind > 16 or off + 16 + length > size:   # a partial (or garbled) last message
-                return False, off
+                return Framing(False, off, f"the last message is cut short ({size - off} of {16 + length} bytes)"
+                               if kind <= 16 else "garbled bytes after the last complete message", size - off)
+            if kind == 0:
+                end = off + 16 + length
+                fh.seek(end)
+                footer = fh.read(FOOTER_BYTES)
+                if len(footer) < FOOTER_BYTES:
+                    return Framing(False, off, f"the file ends {len(footer)} bytes into rerun's {FOOTER_BYTES}-byte "
+                                   "footer: its last bytes are missing", size - off)
+                f_off, f_len = struct.unpack("<QQ", footer[:16])
+                if footer[20:28] != FOOTER_MAGIC or (f_off, f_len) != (off + 16, length):
+                    return Framing(False, off, "the footer after the end-of-stream message is damaged", size - off)
+                if size > end + FOOTER_BYTES:
+                    return Framing(False, off, f"{size - end - FOOTER_BYTES} bytes follow the footer (a second writer, "
+                                   "or data appended to a closed recording)", size - off)
+                return Framing(True, off)
             off += 16 + length
-        return False, off
+        if off < size:
+            return Framing(False, off, f"the file ends {size - off} bytes into a message header", size - off)
+        return Framing(False, off, None)
 
 
 def _store_ids(reader) -> tuple[str | None, str | None]:
@@ -122,27 +158,30 @@ def _store_ids(reader) -> tuple[str | None, str | None]:
     return getattr(stores[0], "application_id", None), getattr(stores[0], "recording_id", None)
 
 
-def _open_chunks(path: Path) -> tuple[list, bool | None, int, tuple]:
+def _open_chunks(path: Path) -> tuple[list, Framing, int, tuple]:
     from rerun.chunk import RrdReader
 
-    closed, prefix = _scan_frames(path)
+    fr = _scan_frames(path)
+    if fr.closed is None:
+        raise RecordingError(f"{path}: not a readable rerun recording ({fr.problem})")
+    prefix = fr.prefix
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")   # "no footer/manifest": reported as closed_cleanly instead
         try:
             reader = RrdReader(path)
-            return reader.stream().to_chunks(), closed, 0, _store_ids(reader)
+            return reader.stream().to_chunks(), fr, 0, _store_ids(reader)
         except (RuntimeError, ValueError, OSError) as exc:
             first_error = exc
         size = path.stat().st_size
         if prefix <= 12 or prefix >= size:
-            raise RecordingError(f"{path}: not a readable rerun recording ({first_error})") from None
+            raise RecordingError(f"{path}: not a readable rerun recording ({' '.join(str(first_error).split())})") from None
         # Recover the complete messages before a partial tail.
         fd, tmp = tempfile.mkstemp(suffix=".rrd")
         try:
             with os.fdopen(fd, "wb") as out, open(path, "rb") as src:
                 out.write(src.read(prefix))
             reader = RrdReader(tmp)
-            return reader.stream().to_chunks(), False, size - prefix, _store_ids(reader)
+            return reader.stream().to_chunks(), fr, size - prefix, _store_ids(reader)
         except (RuntimeError, ValueError, OSError) as exc:
             raise RecordingError(f"{path}: not a readable rerun recording ({first_error}; "
                                  f"reading the first {prefix} bytes failed too: {exc})") from None
@@ -233,9 +272,9 @@ def read_recording(path: str | os.PathLike) -> Recording:
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"{path}: no such file")
-    chunks, closed, dropped, (app_id, recording_id) = _open_chunks(path)
+    chunks, framing, dropped, (app_id, recording_id) = _open_chunks(path)
     rec = Recording(path=path, app_id=app_id, run_id=recording_id, file_bytes=path.stat().st_size,
-                    closed_cleanly=closed, truncated_bytes=dropped)
+                    closed_cleanly=framing.closed, truncated_bytes=dropped, damage=framing.problem)
     scalars: dict[str, _Series] = {}
     poses: dict[str, _Series] = {}
     forces: dict[str, _Series] = {}
@@ -411,7 +450,8 @@ def analyse(rec: Recording, escape_distance: float | None = None) -> dict:
         escape_distance = float(start.get("escape_distance", DEFAULT_ESCAPE_DISTANCE_M))
     out: dict = {"run_id": rec.run_id, "path": str(rec.path), "file_bytes": rec.file_bytes,
                  "closed_cleanly": rec.closed_cleanly, "truncated_bytes": rec.truncated_bytes,
-                 "task": start.get("task"), "stage": start.get("stage")}
+                 "task": start.get("task")}
+    out["started_stage"], out["stage"] = _stages(rec)   # the stage reached, not the one it started in
     problems: list[str] = []
 
     # Tool choice: the last tool_selected event wins.
@@ -495,12 +535,20 @@ def analyse(rec: Recording, escape_distance: float | None = None) -> dict:
     out["series"] = {"scalars": sorted(rec.scalars), "poses": len(rec.poses), "meshes": len(rec.meshes),
                      "trajectories": sorted(rec.trajectories), "forces": sorted(rec.forces)}
 
-    # What went wrong, most fundamental first.
+    # Integrity before any verdict: a file whose end is missing or damaged holds less than the run
+    # wrote, whatever its events say.
+    integrity = None
     if rec.truncated_bytes:
-        problems.append(f"file ends in a partial message ({rec.truncated_bytes} bytes dropped): "
-                        "the writer died mid-write")
-    if rec.closed_cleanly is False:
-        problems.append("recording was never closed: the process was killed or crashed natively")
+        integrity = f"the file ends in a partial message ({rec.truncated_bytes} bytes dropped): the writer died mid-write"
+    elif rec.damage:
+        integrity = rec.damage
+    elif rec.closed_cleanly is False:
+        integrity = "the recording was never closed: the process was killed or crashed natively"
+    out["integrity"] = {"ok": integrity is None, "problem": integrity}
+
+    # What went wrong, most fundamental first.
+    if integrity is not None:
+        problems.append(integrity)
     if not fin:
         problems.append("no run_finished event: the run did not finish")
     for e in errs:
@@ -517,10 +565,16 @@ def analyse(rec: Recording, escape_distance: float | None = None) -> dict:
     elif out["success"] is None and out["stage"] in ("execution", "evaluation"):
         problems.append("no success event")
     out["problems"] = problems
+    out["first_failure"] = first_failure(rec, out)
 
-    if errs or not fin or rec.closed_cleanly is False or rec.truncated_bytes:
-        verdict = "crashed" if (not fin or rec.closed_cleanly is False or rec.truncated_bytes) else "error"
-    elif esc is not None or (out["success"] is not None and not out["success"]["value"]):
+    # "truncated": the run finished but its file lost its end; "crashed": it never finished.
+    if not fin or (rec.closed_cleanly is False and not rec.damage and not rec.truncated_bytes):
+        verdict = "crashed"
+    elif integrity is not None:
+        verdict = "truncated"
+    elif errs:
+        verdict = "error"
+    elif esc is not None or (out["success"] is not None and not out["success"]["value"]) or out["first_failure"]:
         verdict = "failed"
     elif out["success"] is not None:
         verdict = "success"
@@ -530,6 +584,213 @@ def analyse(rec: Recording, escape_distance: float | None = None) -> dict:
     return out
 
 
+# --- the first failure --------------------------------------------------------------------------
+#: An object that moved less than this (m) over an execution was never moved by the tool.
+STILL_OBJECT_M = 0.005
+_SAMPLE = re.compile(r"\bsample (\d+)")
+
+
+def _stages(rec: Recording) -> tuple[str | None, str | None]:
+    """(stage the run started as, furthest stage it reached): plan → execution (evaluation runs stay
+    evaluation), from the events it logged."""
+    started = rec.events_of("run_started")
+    first = started[0].data.get("stage") if started else None
+    kinds = {e.kind for e in rec.events}
+    reached = first
+    if kinds & {"tool_selected", "keyframe", "plan_ready"} and first in (None, "plan"):
+        reached = "plan"
+    if "execution_started" in kinds and reached != "evaluation":
+        reached = "execution"
+    return first, reached
+
+
+def _stage_at(rec: Recording, event: Event) -> str | None:
+    """The stage a run was in when ``event`` was logged."""
+    first = None
+    stage = None
+    for e in rec.events:
+        if e.kind == "run_started" and first is None:
+            first = stage = e.data.get("stage")
+        elif e.kind in ("tool_selected", "keyframe", "plan_ready") and stage in (None, "plan"):
+            stage = "plan"
+        elif e.kind == "execution_started" and stage != "evaluation":
+            stage = "execution"
+        if e is event:
+            break
+    return stage
+
+
+def _track(rec: Recording, prefix: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """(steps, (N, 3) mean link position, m, world) of a body logged under ``world/<prefix>/``."""
+    paths = [p for p in rec.poses if p.startswith(f"world/{prefix}/")]
+    if not paths:
+        return None
+    steps = rec.poses[paths[0]][0]
+    same = [p for p in paths if np.array_equal(rec.poses[p][0], steps)]
+    return steps, np.mean([rec.poses[p][1][:, :3, 3] for p in same], axis=0)
+
+
+def _at_or_before(series: tuple[np.ndarray, np.ndarray] | None, step: int | None):
+    if series is None or step is None:
+        return None
+    steps, vals = series
+    k = np.nonzero(steps <= step)[0]
+    return None if not len(k) else float(vals[k[-1]])
+
+
+def _round(x, nd=4):
+    return None if x is None else float(f"{x:.{nd}g}")
+
+
+def _stopped_kind(reason: str) -> str:
+    r = reason.lower()
+    if r.startswith("tracking"):
+        return "a tracking error"
+    if "diverged" in r:
+        return "the simulation diverged"
+    if r.startswith("start"):
+        return "the plan starts away from where the robot is"
+    if "controller" in r or "error code" in r or "fault" in r:
+        return "a controller fault"
+    if "reach" in r or "ik" in r.split() or "joint" in r or "limit" in r:
+        return "the robot cannot follow the plan"
+    if "stop" in r:
+        return "a stop"
+    return "an execution stop"
+
+
+def first_failure(rec: Recording, a: dict) -> dict | None:
+    """The first thing that went wrong in a run, from what its recording holds: {stage, step, what,
+    evidence} (and ``then``: what it led to). In pipeline order: an error; no feasible keyframe
+    (planning); a plan executed although none of the candidates passed the planner's execution check;
+    execution stopped (a tracking error, the robot unable to follow, a controller fault, a diverged
+    simulation); the object leaving the tool (step, force, robustness then); the task failing without
+    an escape (the object never moved by the tool, or moved but short of the goal). None for a
+    successful run."""
+    ff = _outcome_failure(rec, a)
+    if ff is None or ff["stage"] == "plan" or ff["what"].startswith("error"):
+        return ff
+    ready = rec.events_of("plan_ready")
+    if ready and ready[-1].data.get("check_passed") == -1:
+        d = ready[-1].data
+        ev = {k: d[k] for k in ("check_tried", "cost", "goal") if k in d}
+        return {"stage": "plan", "step": None,
+                "what": f"no candidate plan passed the execution check ({d.get('check_tried', '?')} tried); "
+                        "the best was executed", "evidence": ev, "then": ff}
+    return ff
+
+
+def _outcome_failure(rec: Recording, a: dict) -> dict | None:
+    evidence: dict = {}
+    errs = [e for e in rec.events if e.kind == "error" or e.level in ("ERROR", "CRITICAL")]
+    if errs:
+        e = errs[0]
+        evidence = {k: v for k, v in e.data.items() if k != "traceback"}
+        return {"stage": _stage_at(rec, e), "step": e.step, "what": f"error: {e.message or e.kind}",
+                "evidence": evidence}
+
+    sel = rec.events_of("tool_selected")
+    if sel:
+        d = sel[-1].data
+        feasible, values = d.get("feasible") or {}, d.get("values") or {}
+        chosen = d.get("tool")
+        if feasible and not any(feasible.values()):
+            return {"stage": "plan", "step": None, "what": "no candidate tool has a feasible keyframe",
+                    "evidence": {"values": values, "feasible": feasible}}
+        if chosen is not None and feasible.get(chosen) is False:
+            ev = {"value": values.get(chosen), "feasible": feasible}
+            for k in ("settled", "unsettled"):
+                if isinstance(d.get(k), dict) and chosen in d[k]:
+                    ev[k] = d[k][chosen]
+            return {"stage": "plan", "step": None, "what": f"the chosen tool {chosen}'s keyframe is infeasible",
+                    "evidence": ev}
+    kinds = {e.kind for e in rec.events}
+    first, reached = _stages(rec)
+    if reached == "plan" and "plan_ready" not in kinds:
+        return {"stage": "plan", "step": None, "what": "planning ended without a plan", "evidence": {}}
+
+    replans = [{"attempt": e.data.get("attempt"), "reason": e.data.get("reason", e.message)}
+               for e in rec.events_of("replan")]
+    succ = rec.events_of("success")
+    sd = succ[-1].data if succ else {}
+    if sd.get("stopped") and sd.get("reason"):
+        reason = str(sd["reason"])
+        m = _SAMPLE.search(reason)
+        ev = {"reason": reason}
+        if replans:
+            ev["earlier_attempts"] = replans
+        return {"stage": "execution", "step": int(m.group(1)) if m else succ[-1].step,
+                "what": f"execution stopped by {_stopped_kind(reason)}", "evidence": ev}
+
+    obj = _track(rec, "object")
+    dist_series = rec.scalars.get("object/tool_distance")
+    rob_name = (a.get("lowest_robustness") or {}).get("name")
+    esc = a.get("escape")
+    if esc is not None:
+        k = esc["step"]
+        ev = {"source": esc["source"]}
+        if esc.get("message"):
+            ev["message"] = esc["message"]
+        if esc.get("sim_time") is not None:
+            ev["sim_time_s"] = _round(esc["sim_time"])
+        for name, dd in a.get("disturbance", {}).items():
+            if dd.get("at_escape_N") is not None:
+                ev[f"force_N ({name})"] = _round(dd["at_escape_N"])
+        if k is not None and rob_name in rec.scalars:
+            steps, vals = rec.scalars[rob_name]
+            before = np.nonzero(steps <= k)[0]
+            if len(before):
+                i = before[np.nanargmin(vals[before])] if not np.isnan(vals[before]).all() else before[-1]
+                ev["lowest_robustness_before"] = {"value": _round(vals[i]), "step": int(steps[i])}
+        d = _at_or_before(dist_series, k)
+        if d is not None:
+            ev["tool_distance_m"] = _round(d)
+        where = "at an unknown step" if k is None else f"at step {k}"
+        return {"stage": reached or "execution", "step": k, "what": f"the object left the tool {where}",
+                "evidence": ev}
+
+    failed = (a.get("success") is not None and not a["success"]["value"]) or \
+        (a.get("success") is None and reached in ("execution", "evaluation") and "run_finished" in kinds)
+    if not failed:
+        return None
+    ev = {}
+    if replans:
+        ev["earlier_attempts"] = replans
+    if dist_series is not None and len(dist_series[1]):
+        i = int(np.nanargmin(dist_series[1]))
+        ev["closest_tool_distance_m"] = _round(float(dist_series[1][i]))
+        ev["closest_at_step"] = int(dist_series[0][i])
+        ev["final_tool_distance_m"] = _round(float(dist_series[1][-1]))
+    if rob_name in rec.scalars:
+        ev["held_steps"] = int(len(rec.scalars[rob_name][0]))   # run.py logs robustness only while held
+    if obj is not None and len(obj[0]) >= 2:
+        steps, c = obj
+        moved = float(np.linalg.norm(c[-1] - c[0]))
+        rise = c[:, 2] - c[0, 2]
+        top = int(np.argmax(rise))
+        ev.update(object_moved_m=_round(moved), highest_rise_m=_round(float(rise[top])), highest_at_step=int(steps[top]),
+                  final_position_m=[_round(float(x)) for x in c[-1]])
+        if moved < STILL_OBJECT_M and float(np.ptp(c, axis=0).max()) < STILL_OBJECT_M:
+            return {"stage": "execution", "step": None,
+                    "what": f"the tool never moved the object (it moved {moved * 1e3:.1f} mm in {len(steps)} steps)",
+                    "evidence": ev}
+        return {"stage": reached or "execution", "step": int(steps[-1]),
+                "what": (f"the task's goal was not reached: the object moved {moved * 100:.1f} cm and rose at most "
+                         f"{max(0.0, float(rise[top])) * 100:.1f} cm (step {int(steps[top])})"),
+                "evidence": ev}
+    return {"stage": reached or "execution", "step": None, "what": "the task's goal was not reached", "evidence": ev}
+
+
+def _evidence(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k}: {_evidence(x)}" for k, x in v.items()) + "}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_evidence(x) for x in v) + "]"
+    return str(v)
+
+
 def _num(x, unit="", nd=3):
     return "-" if x is None else f"{x:.{nd}g}{unit}"
 
@@ -537,11 +798,28 @@ def _num(x, unit="", nd=3):
 def format_report(a: dict) -> str:
     """A human-readable report of :func:`analyse`'s dict."""
     lines = []
-    state = "closed cleanly" if a["closed_cleanly"] else ("NOT closed" if a["closed_cleanly"] is False else "?")
+    integ = a.get("integrity") or {"ok": bool(a["closed_cleanly"]), "problem": None}
+    state = "closed cleanly" if integ["ok"] else ("DAMAGED" if a["closed_cleanly"] is None else "NOT closed cleanly")
     lines.append(f"run {a['run_id'] or '?'}   {a['path']}  ({a['file_bytes'] / 1e6:.2f} MB, {state})")
+    if integ.get("problem"):
+        lines.append(f"file: {integ['problem']}")
     lines.append(f"verdict: {a['verdict'].upper()}")
+    ff = a.get("first_failure")
+    if ff:
+        where = ", ".join(x for x in (ff.get("stage"), None if ff.get("step") is None else f"step {ff['step']}") if x)
+        lines.append(f"first failure: {ff['what']}" + (f"  [{where}]" if where else ""))
+        if ff.get("evidence"):
+            lines.append("  evidence: " + "; ".join(f"{k} {_evidence(v)}" for k, v in ff["evidence"].items()))
+        then = ff.get("then")
+        if then:
+            where = ", ".join(x for x in (then.get("stage"), None if then.get("step") is None else f"step {then['step']}") if x)
+            lines.append(f"  then: {then['what']}" + (f"  [{where}]" if where else ""))
+            if then.get("evidence"):
+                lines.append("  evidence: " + "; ".join(f"{k} {_evidence(v)}" for k, v in then["evidence"].items()))
     if a["task"] or a["stage"]:
-        lines.append(f"task: {a['task'] or '?'}   stage: {a['stage'] or '?'}")
+        started = a.get("started_stage")
+        lines.append(f"task: {a['task'] or '?'}   stage: {a['stage'] or '?'}"
+                     + (f" (started as {started})" if started and started != a["stage"] else ""))
     tool = a["tool"]
     if tool["chosen"] or tool["values"]:
         vals = []

@@ -8,7 +8,7 @@ task's success and the wall time.
 """
 from __future__ import annotations
 
-import argparse
+import sys
 import time
 
 import gymnasium as gym
@@ -153,16 +153,35 @@ def run_episode(env_id: str, tool: str | None = None, seed: int = 0) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="tooluse-demo", description=__doc__.splitlines()[0])
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--task", choices=sorted(SCRIPTS), action="append", help="task id (default: all)")
-    args = parser.parse_args(argv)
+    from ..cli.args import Parser, seed, task_name
+    from ..config import USER_ERRORS, user_error
+
+    parser = Parser(prog="tooluse-demo", description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=seed, default=0)
+    parser.add_argument("--task", type=task_name, action="append",
+                        help=f"task (TapePulling, tape_pulling or TapePulling-v1; repeatable; default: all)")
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:   # a bad argument (printed in one line) or --help
+        return int(e.code or 0)
+    ids = list(SCRIPTS) if not args.task else list(dict.fromkeys(f"{t}-v1" for t in args.task))
+    unscripted = [i for i in ids if i not in SCRIPTS]
+    if unscripted:
+        print(f"tooluse-demo: error: argument --task: no demo script for {unscripted[0].removesuffix('-v1')}; "
+              f"scripted: {', '.join(i.removesuffix('-v1') for i in SCRIPTS)}", file=sys.stderr)
+        return 2
     import maniskill_tooluse  # noqa: F401  (registers the ids)
 
-    for env_id in args.task or list(SCRIPTS):
-        r = run_episode(env_id, seed=args.seed)
-        print(f"{r['env']:<20} tool={r['tool']:<12} steps={r['steps']:>4}  object moved {r['displacement']:.3f} m  "
-              f"success={r['success']}  wall {r['wall_time']:.2f} s", flush=True)
+    try:
+        for env_id in ids:
+            r = run_episode(env_id, seed=args.seed)
+            print(f"{r['env']:<20} tool={r['tool']:<12} steps={r['steps']:>4}  object moved {r['displacement']:.3f} m  "
+                  f"success={r['success']}  wall {r['wall_time']:.2f} s", flush=True)
+    except KeyboardInterrupt:
+        print("\ninterrupted", file=sys.stderr)
+        return 130
+    except USER_ERRORS as e:
+        return user_error("tooluse-demo", e)
     return 0
 
 
