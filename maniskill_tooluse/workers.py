@@ -6,14 +6,25 @@ closed terminal), nothing tells the worker, and it keeps its last task's CPU. Po
 """
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
 import threading
 import time
 
 
+def _parent_pid() -> int:
+    """The pid of the process that started this one: multiprocessing records it for its children, so a
+    worker whose parent died before this ran (it is then the child of init) still knows it."""
+    parent = mp.parent_process()
+    return parent.pid if parent is not None and parent.pid else os.getppid()
+
+
 def exit_with_parent(period: float = 0.5) -> None:
-    """Start a daemon thread that ends this process once its parent is gone (it gets reparented)."""
-    parent = os.getppid()
+    """Start a daemon thread that ends this process once its parent is gone (it gets reparented). A
+    parent already gone (killed while the worker was starting) ends it at once."""
+    parent = _parent_pid()
+    if os.getppid() != parent:
+        os._exit(1)
 
     def watch():
         while True:
