@@ -24,7 +24,6 @@ import yaml
 from ..cli.args import Parser, existing_file, real, reals, task_name
 from ..config import USER_ERRORS, config_dir, user_error
 from ..datasets.files import OutputLock, atomic_write_text
-from .meshfile import MESH_SUFFIXES, load_mesh
 
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 _TOOLS_LINE = re.compile(r"^(?P<head>tools:\s*\[)(?P<items>[^\]]*)(?P<tail>\].*)$")
@@ -105,7 +104,7 @@ def parser() -> Parser:
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--task", required=True, type=task_name, help="task name, e.g. TapePulling (or tape_pulling, TapePulling-v1)")
     ap.add_argument("--name", required=True, help="tool name (lower_snake_case)")
-    ap.add_argument("--mesh", required=True, type=existing_file, help=f"mesh file ({', '.join(MESH_SUFFIXES)})")
+    ap.add_argument("--mesh", required=True, type=existing_file, help="mesh file (OBJ, STL, GLB/GLTF, PLY, OFF)")
     ap.add_argument("--scale", type=real(0.0, 1e4, low_open=True), default=1.0, help="mesh units to metres (default 1)")
     ap.add_argument("--mass", type=real(0.0, 100.0, low_open=True, unit="kg"), default=0.3,
                     help="tool mass in kg (default 0.3)")
@@ -134,6 +133,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _add(a) -> int:
+    from .meshfile import MESH_SUFFIXES, load_mesh   # trimesh and scipy: after the arguments are checked
+
     mesh = a.mesh.expanduser().resolve()
     if mesh.suffix.lower() not in MESH_SUFFIXES:
         raise ValueError(f"--mesh {mesh.name}: unsupported type; allowed: {', '.join(MESH_SUFFIXES)}")

@@ -55,8 +55,6 @@ def load_mesh(path: str | os.PathLike, scale: float = 1.0, allow_open: bool = Fa
     validated before anything is decomposed (:class:`MeshError` names the file and the check):
     readable, not empty, finite coordinates, solid (not flat), watertight unless ``allow_open``, and a
     tool's size after ``scale`` (:data:`TOOL_EXTENT_M`)."""
-    import trimesh
-
     path = Path(path)
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise MeshError(path, "type", f"unsupported suffix {path.suffix!r}; allowed: {', '.join(MESH_SUFFIXES)}")
@@ -66,6 +64,8 @@ def load_mesh(path: str | os.PathLike, scale: float = 1.0, allow_open: bool = Fa
         raise MeshError(path, "not empty", "the file is empty (0 bytes)")
     if not (np.isfinite(scale) and scale > 0):
         raise MeshError(path, "scale", f"scale must be a positive finite number, got {scale}")
+    import trimesh
+
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -4,10 +4,20 @@ Writing: :class:`Recorder` (conventions for entity paths, scalar names and event
 :mod:`maniskill_tooluse.recording.recorder`). Reading and failure analysis: :func:`read_recording`,
 :func:`analyse`, :func:`format_report` in :mod:`maniskill_tooluse.recording.replay`.
 """
-from .recorder import (EVENT_KINDS, FORCE_SCALE_M_PER_N, LEVELS, SCALAR_NAMES, NullRecorder, Recorder,
-                       default_run_id, link_paths)
-from .replay import Event, Recording, RecordingError, StaticMesh, analyse, format_report, read_recording
+_NAMES = {
+    "EVENT_KINDS": "recorder", "FORCE_SCALE_M_PER_N": "recorder", "LEVELS": "recorder", "SCALAR_NAMES": "recorder",
+    "NullRecorder": "recorder", "Recorder": "recorder", "default_run_id": "recorder", "link_paths": "recorder",
+    "Event": "replay", "Recording": "replay", "RecordingError": "replay", "StaticMesh": "replay", "analyse": "replay",
+    "format_report": "replay", "read_recording": "replay",
+}
+__all__ = list(_NAMES)
 
-__all__ = ["EVENT_KINDS", "FORCE_SCALE_M_PER_N", "LEVELS", "SCALAR_NAMES", "NullRecorder", "Recorder",
-           "default_run_id", "link_paths", "Event", "Recording", "RecordingError", "StaticMesh", "analyse",
-           "format_report", "read_recording"]
+
+def __getattr__(name):
+    # Imported on first use: rerun and pyarrow take ~1.5 s, which `tooluse-replay --escape-distance nan`
+    # (refused by its parser) or a stage that only needs NullRecorder should not pay.
+    if name in _NAMES:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_NAMES[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

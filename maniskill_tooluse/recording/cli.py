@@ -17,11 +17,12 @@ from pathlib import Path
 
 from ..cli.args import Parser, real, requires
 from ..config import user_error
-from .replay import RecordingError, analyse, format_report, read_recording
 
 
 def latest_recording(logs_dir: str | Path) -> Path:
     """The most recently modified ``*.rrd`` in ``logs_dir``."""
+    from .replay import RecordingError
+
     d = Path(logs_dir)
     if not d.is_dir():
         raise RecordingError(f"{d}: no .rrd recordings found (no such folder)")
@@ -50,6 +51,8 @@ def main(argv: list[str] | None = None) -> int:
         a = ap.parse_args(argv)
     except SystemExit as e:   # a bad argument (printed in one line) or --help
         return int(e.code or 0)
+    from .replay import RecordingError, analyse, format_report, read_recording
+
     try:
         path = latest_recording(a.logs_dir or "logs") if a.latest else Path(a.path)
         if path.is_dir():

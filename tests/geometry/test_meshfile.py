@@ -124,5 +124,5 @@ def test_cli_adds_tool_to_task(tmp_configs, capsys):
     # running it again does not list the tool twice
     main(["--task", "tape_pulling", "--name", "my_hook", "--mesh", str(mesh), "--force"])
     assert yaml.safe_load(task.read_text())["tools"].count("my_hook") == 1
-    with pytest.raises(SystemExit):
-        main(["--task", "NoSuchTask", "--name", "x", "--mesh", str(mesh)])
+    assert main(["--task", "NoSuchTask", "--name", "x", "--mesh", str(mesh)]) == 2
+    assert "unknown task 'NoSuchTask'" in capsys.readouterr().err

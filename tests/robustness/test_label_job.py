@@ -300,3 +300,102 @@ def test_label_summary_gives_the_held_share_of_each_kind_of_draw(tmp_path):
     for share, kind in (("50.00%", "uniform, as drawn"), ("0.00%", "uniform, settled"),
                         ("0.00%", "focused, as drawn"), ("100.00%", "focused, settled")):
         assert f"{share} of the 2 {kind}" in line
+
+
+def _children(pid: int) -> list[int]:
+    return [int(c) for c in subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()]
+
+
+def _wait(cond, proc, what, timeout=120):
+    t0 = time.time()
+    while not cond():
+        if proc.poll() is not None:
+            raise AssertionError(f"labeller ended before {what}: {proc.communicate()}")
+        if time.time() - t0 > timeout:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.02)
+
+
+def _holder_pid(path: Path):
+    try:
+        import json
+
+        return json.loads(Path(str(path) + ".lock").read_text()).get("pid")
+    except (OSError, ValueError):
+        return None
+
+
+def test_a_second_labeller_of_one_dataset_is_refused_and_the_first_loses_nothing(reference, tiny_config, tmp_path):
+    """Issue 23, item 3: two jobs with different seeds on one output used to both exit 0, the file ending
+    with one job's rows. Now the second is refused (naming the first's pid) and the first's rows are
+    exactly an uninterrupted run's."""
+    n = 60
+    path = tmp_path / TASK / TOOL / "mee.parquet"
+    first = _cli(["--task", TASK, "--tool", TOOL, "--metric", "mee", "--n", str(n), "--workers", "2", "--seed", "3",
+                  "--out", str(tmp_path), "--label-config", str(tiny_config), "--no-progress", "--save-every", "0.1"])
+    _wait_rows(path, 1, first)
+    os.kill(first.pid, signal.SIGSTOP)      # hold the first job mid-run, its lock held, while the second tries
+    try:
+        before = path.stat()
+        for extra in (["--seed", "4", "--overwrite"], ["--seed", "3", "--resume"]):
+            second = subprocess.run([sys.executable, "-m", "maniskill_tooluse.robustness.cli", "--task", TASK, "--tool",
+                                     TOOL, "--metric", "mee", "--n", str(n), "--out", str(tmp_path), "--label-config",
+                                     str(tiny_config), "--no-progress", *extra],
+                                    capture_output=True, text=True, timeout=120)
+            assert second.returncode == 2, second.stderr
+            assert f"pid {first.pid}" in second.stderr and "Traceback" not in second.stderr
+            assert (path.stat().st_ino, path.stat().st_mtime_ns) == (before.st_ino, before.st_mtime_ns)
+    finally:
+        os.kill(first.pid, signal.SIGCONT)
+    out, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err
+    table, meta = read_dataset(path)
+    assert meta["seed"] == 3
+    assert rows_without_timing(table) == rows_without_timing(reference[0])[:n]
+    assert not Path(str(path) + ".lock").exists()
+
+
+def test_a_kill_during_overwrite_keeps_the_old_rows_until_new_ones_replace_them(reference, tiny_config, tmp_path):
+    """Issue 23, item 2: killed a few seconds into `--overwrite`, the folder used to be empty. Killed
+    before its first save, the old dataset is there, row for row; killed after, the file holds the new
+    job's rows, whole."""
+    import shutil
+
+    path = tmp_path / TASK / TOOL / "mee.parquet"
+    path.parent.mkdir(parents=True)
+    src = tmp_path / "reference.parquet"
+    from maniskill_tooluse.robustness.dataset import _save
+
+    _save(src, {r["index"]: r for r in reference[0].to_pylist()}, reference[1])
+    shutil.copy(src, path)
+    old = rows_without_timing(read_dataset(path)[0])
+
+    def start(save_every):
+        return _cli(["--task", TASK, "--tool", TOOL, "--metric", "mee", "--n", str(N), "--workers", "2", "--seed", "5",
+                     "--out", str(tmp_path), "--label-config", str(tiny_config), "--no-progress", "--overwrite",
+                     "--save-every", save_every])
+
+    # Before any new row is saved: the workers are labelling, the old file must be whole.
+    job = start("60")
+    _wait(lambda: _holder_pid(path) == job.pid and len(_children(job.pid)) >= 2, job, "the workers")
+    time.sleep(1.0)
+    job.kill()
+    job.communicate(timeout=30)
+    table, meta = read_dataset(path)
+    assert meta["seed"] == 3 and rows_without_timing(table) == old
+
+    # After the first new rows are saved: the file is the new job's, readable, never a mix.
+    job = start("0.1")
+
+    def new_rows_saved():
+        try:
+            return pq.read_metadata(path).num_rows > 0 and read_dataset(path)[1]["seed"] == 5
+        except Exception:   # noqa: BLE001 — a rename in progress
+            return False
+
+    _wait(new_rows_saved, job, "the first new rows")
+    job.kill()
+    job.communicate(timeout=30)
+    table, meta = read_dataset(path)
+    assert meta["seed"] == 5 and 1 <= table.num_rows < N
+    assert set(table.column("index").to_pylist()) <= set(range(N))
