@@ -689,6 +689,9 @@ def _outcome_failure(rec: Recording, a: dict) -> dict | None:
         return {"stage": _stage_at(rec, e), "step": e.step, "what": f"error: {e.message or e.kind}",
                 "evidence": evidence}
 
+    succ = rec.events_of("success")
+    if succ and succ[-1].data.get("value") is True and a.get("escape") is None:
+        return None
     sel = rec.events_of("tool_selected")
     if sel:
         d = sel[-1].data
@@ -706,12 +709,11 @@ def _outcome_failure(rec: Recording, a: dict) -> dict | None:
                     "evidence": ev}
     kinds = {e.kind for e in rec.events}
     first, reached = _stages(rec)
-    if reached == "plan" and "plan_ready" not in kinds:
+    if reached == "plan" and "plan_ready" not in kinds and not succ:
         return {"stage": "plan", "step": None, "what": "planning ended without a plan", "evidence": {}}
 
     replans = [{"attempt": e.data.get("attempt"), "reason": e.data.get("reason", e.message)}
                for e in rec.events_of("replan")]
-    succ = rec.events_of("success")
     sd = succ[-1].data if succ else {}
     if sd.get("stopped") and sd.get("reason"):
         reason = str(sd["reason"])
@@ -733,9 +735,10 @@ def _outcome_failure(rec: Recording, a: dict) -> dict | None:
             ev["message"] = esc["message"]
         if esc.get("sim_time") is not None:
             ev["sim_time_s"] = _round(esc["sim_time"])
-        for name, dd in a.get("disturbance", {}).items():
-            if dd.get("at_escape_N") is not None:
-                ev[f"force_N ({name})"] = _round(dd["at_escape_N"])
+        forces = {n: dd["at_escape_N"] for n, dd in a.get("disturbance", {}).items() if dd.get("at_escape_N") is not None}
+        if forces:   # the disturbance's norm when logged, else the first force arrow's
+            name = "disturbance/force_norm" if "disturbance/force_norm" in forces else next(iter(forces))
+            ev["force_at_escape_N"] = _round(forces[name])
         if k is not None and rob_name in rec.scalars:
             steps, vals = rec.scalars[rob_name]
             before = np.nonzero(steps <= k)[0]
