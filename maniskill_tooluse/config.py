@@ -195,6 +195,35 @@ def load_yaml(path: str | os.PathLike) -> ConfigNode:
     return ConfigNode(data if data is not None else {}, path)
 
 
+#: The version of every task's gymnasium id (``TapePulling-v1``).
+TASK_ENV_VERSION = "v1"
+
+
+def task_names() -> list[str]:
+    """Canonical task names (CamelCase) of ``configs/tasks/<snake_case>.yaml``, e.g. ``TapePulling``."""
+    return sorted("".join(w.capitalize() for w in stem.split("_")) for stem in available("tasks"))
+
+
+def canonical_task(name: str) -> str:
+    """A task's canonical name from any of its forms, ``TapePulling``, ``tape_pulling`` or
+    ``TapePulling-v1`` (every command takes all three); a KeyError lists the allowed names otherwise.
+    Another version (``TapePulling-v2``) is no task of ours."""
+    names = task_names()
+    base, sep, version = str(name).partition("-")
+    if sep and version != TASK_ENV_VERSION:
+        raise KeyError(f"unknown task {name!r}; allowed: {', '.join(names)} (each also as <name>-{TASK_ENV_VERSION})")
+    stem = re.sub(r"(?<!^)(?=[A-Z])", "_", base).lower().replace("__", "_")
+    for n in names:
+        if re.sub(r"(?<!^)(?=[A-Z])", "_", n).lower() == stem:
+            return n
+    raise KeyError(f"unknown task {name!r}; allowed: {', '.join(names)}")
+
+
+def task_config_path(name: str) -> Path:
+    """``configs/tasks/<snake_case>.yaml`` of a task in any of its forms."""
+    return config_dir() / "tasks" / (re.sub(r"(?<!^)(?=[A-Z])", "_", canonical_task(name)).lower() + ".yaml")
+
+
 def available(kind: str) -> list[str]:
     """Names of the configs in ``configs/<kind>/`` (e.g. kind='tools')."""
     d = config_dir() / kind
@@ -213,7 +242,7 @@ def load_named(kind: str, name: str) -> ConfigNode:
 #: Exceptions that mean "the user asked for something wrong" (unknown names, bad values, missing files):
 #: command-line tools print them in one line and exit with code 2, without a traceback.
 #: A folder that is a file, or a file nobody may write, is the user's to fix too. A second writer of a
-#: locked output (:class:`maniskill_tooluse.datasets.OutputLocked`) is a FileExistsError.
+#: locked output (datasets/files.py's OutputLocked) is a FileExistsError.
 USER_ERRORS = (KeyError, ValueError, ConfigError, FileNotFoundError, FileExistsError, PermissionError,
                IsADirectoryError, NotADirectoryError)
 

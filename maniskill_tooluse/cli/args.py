@@ -11,8 +11,9 @@ form.
   4 GB before labelling a row). They are :data:`CEILINGS`; ``TOOLUSE_CEILINGS="n=200000,epochs=20000"``
   changes them for one environment (tests lower them).
 
-Nothing here imports a pipeline stage at module level: a command parses and refuses its arguments
-before it imports torch, ManiSkill or the labeller.
+Nothing here imports a pipeline stage (only ``config``, when a task name is parsed): a command parses
+and refuses its arguments before it imports torch, ManiSkill or the labeller, and every stage's command
+may use this layer.
 """
 from __future__ import annotations
 
@@ -168,7 +169,7 @@ def reals(length: int | None = None, what: str = "numbers") -> Callable[[str], l
 
 def task_name(text: str) -> str:
     """A task in any form (``TapePulling``, ``tape_pulling``, ``TapePulling-v1``) → its canonical name."""
-    from ..tasks.spec import canonical_task
+    from ..config import canonical_task
 
     try:
         return canonical_task(str(text).strip())

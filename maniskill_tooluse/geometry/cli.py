@@ -22,7 +22,7 @@ from pathlib import Path
 import yaml
 
 from ..cli.args import Parser, existing_file, real, reals, task_name
-from ..config import USER_ERRORS, config_dir, user_error
+from ..config import USER_ERRORS, config_dir, task_config_path, task_names, user_error
 from ..datasets.files import OutputLock, atomic_write_text
 
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
@@ -35,10 +35,7 @@ def _pose(vals: list[float] | None) -> dict | None:
 
 def task_file(task: str) -> Path:
     """configs/tasks/<snake_case>.yaml of a task given as ``TapePulling``, ``tape_pulling`` or ``TapePulling-v1``."""
-    from ..tasks.spec import canonical_task
-
-    stem = re.sub(r"(?<!^)(?=[A-Z])", "_", canonical_task(task)).lower()
-    return config_dir() / "tasks" / f"{stem}.yaml"
+    return task_config_path(task)
 
 
 def _listed_tools(path: Path) -> list[str]:
@@ -74,8 +71,6 @@ def check_name(name: str, task: str, force: bool) -> Path:
 
 
 def _task_files() -> dict[str, Path]:
-    from ..tasks.spec import task_names
-
     return {t: task_file(t) for t in task_names()}
 
 

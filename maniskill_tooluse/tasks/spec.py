@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from ..config import ConfigNode, available, config_dir, load_yaml
+from ..config import TASK_ENV_VERSION, ConfigNode, available, config_dir, load_yaml
+from ..config import canonical_task as config_canonical_task, task_names as config_task_names
 from ..geometry.transforms import euler_to_quat, make_pose
 from .fixtures import FIXTURE_KINDS
 
@@ -27,27 +28,10 @@ def _snake(name: str) -> str:
     return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
 
 
-def task_names() -> list[str]:
-    """Canonical task names (CamelCase), e.g. ``TapePulling``."""
-    return sorted("".join(w.capitalize() for w in stem.split("_")) for stem in available("tasks"))
-
-
-#: The version of every task's gymnasium id (``TapePulling-v1``).
-ENV_VERSION = "v1"
-
-
-def canonical_task(name: str) -> str:
-    """Accepts ``TapePulling``, ``tape_pulling`` or ``TapePulling-v1`` (every command takes all three);
-    lists the allowed names otherwise. Another version (``TapePulling-v2``) is no task of ours."""
-    names = task_names()
-    base, sep, version = str(name).partition("-")
-    if sep and version != ENV_VERSION:
-        raise KeyError(f"unknown task {name!r}; allowed: {', '.join(names)} (each also as <name>-{ENV_VERSION})")
-    stem = _snake(base).replace("__", "_")
-    for n in names:
-        if _snake(n) == stem:
-            return n
-    raise KeyError(f"unknown task {name!r}; allowed: {', '.join(names)}")
+# What tasks exist is read from the configs' file names; the one rule for their names lives beside them.
+task_names = config_task_names
+canonical_task = config_canonical_task
+ENV_VERSION = TASK_ENV_VERSION
 
 
 def pose_from_node(node: ConfigNode) -> np.ndarray:
