@@ -6,7 +6,7 @@ Writing: :class:`Recorder` (conventions for entity paths, scalar names and event
 """
 _NAMES = {
     "EVENT_KINDS": "recorder", "FORCE_SCALE_M_PER_N": "recorder", "LEVELS": "recorder", "SCALAR_NAMES": "recorder",
-    "NullRecorder": "recorder", "Recorder": "recorder", "default_run_id": "recorder", "link_paths": "recorder",
+    "NullRecorder": "recorder", "Recorder": "recorder", "default_run_id": "recorder", "link_paths": "recorder", "check_run_id": "recorder",
     "Event": "replay", "Recording": "replay", "RecordingError": "replay", "StaticMesh": "replay", "analyse": "replay",
     "format_report": "replay", "read_recording": "replay",
 }

@@ -227,6 +227,23 @@ def _poses(link_poses, n_links: int, what: str) -> np.ndarray:
     return p
 
 
+def check_run_id(run_id: str, logs_dir: str | Path = "logs") -> Path:
+    """Refuse, before any work, a run id that :class:`Recorder` (``replace=False``) would refuse: one not
+    made of letters, digits, ``_ - .``, one another process is recording (OutputLocked, naming its pid)
+    or one that already has a recording (FileExistsError). Returns the recording's path. The Recorder
+    checks again when it opens the file; this lets a command fail before it plans."""
+    from ..datasets.files import OutputLock
+
+    if not _RUN_ID.match(str(run_id)):
+        raise ValueError(f"run_id {run_id!r}: use letters, digits, '_', '-', '.' only")
+    path = Path(logs_dir) / f"{run_id}.rrd"
+    with OutputLock(path, "recording"):
+        if path.exists():
+            raise FileExistsError(f"run id {run_id!r} already has a recording at {path}; "
+                                  "choose another run id (or move that file away)")
+    return path
+
+
 class Recorder:
     """Write one run to ``<logs_dir>/<run_id>.rrd`` (see the module docstring for the conventions).
 

@@ -85,6 +85,22 @@ def test_two_recorders_of_one_run_id_the_second_is_refused(tmp_path):
     assert read_recording(tmp_path / "same.rrd").events_of("run_started")[0].data["task"] == "TapePulling"
 
 
+def test_a_run_id_is_checked_before_any_work(tmp_path):
+    from maniskill_tooluse.recording import check_run_id
+
+    assert check_run_id("fresh", tmp_path) == tmp_path / "fresh.rrd" and not (tmp_path / "fresh.rrd").exists()
+    _successful_run(tmp_path, "taken")
+    with pytest.raises(FileExistsError, match="already has a recording"):
+        check_run_id("taken", tmp_path)
+    with pytest.raises(ValueError, match="letters, digits"):
+        check_run_id("two words", tmp_path)
+    live = Recorder("live", logs_dir=tmp_path)
+    with pytest.raises(OutputLocked, match=f"pid {os.getpid()}"):
+        check_run_id("live", tmp_path)
+    live.close()
+    assert not list(tmp_path.glob("*.lock"))
+
+
 WRITER = """
 import sys
 from maniskill_tooluse.recording import Recorder
