@@ -169,3 +169,36 @@ def test_cli_names_the_missing_library_and_all_builds_it_first(tmp_path, capsys)
         table, meta = read_dataset(tmp_path / "ScissorsHanging" / tool / "mee.parquet")
         assert len(lib.routes) == 1 and table.num_rows == 1
         assert meta["budget"]["routes"]["digest"] == lib.digest
+
+
+def test_overwrite_keeps_the_old_library_until_a_new_route_replaces_it(tmp_path, monkeypatch):
+    """The route builder follows the datasets' rules (issue 23): --overwrite leaves the old library whole
+    until the first new route is saved over it; --resume with --overwrite is refused; a damaged library
+    is an error naming the file; the lock is gone afterwards."""
+    import shutil
+
+    from maniskill_tooluse.config import REPO_ROOT
+    from maniskill_tooluse.robustness import routes as routes_mod
+    from maniskill_tooluse.robustness.routes import build_routes, load_routes
+
+    path = tmp_path / "ScissorsHanging" / "coat_hook" / "routes.npz"
+    path.parent.mkdir(parents=True)
+    shutil.copy(REPO_ROOT / "data" / "labels" / "ScissorsHanging" / "coat_hook" / "routes.npz", path)
+    old = path.read_bytes()
+
+    class Interrupted:   # the user's Ctrl-C during the first new start's search
+        def __init__(self, *a, **k):
+            pass
+
+        def run(self):
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(routes_mod, "BottleneckSearch", Interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        build_routes("ScissorsHanging", "coat_hook", root=tmp_path, overwrite=True, progress=False)
+    assert path.read_bytes() == old and not list(path.parent.glob("*.lock"))
+    with pytest.raises(ValueError, match="--resume and --overwrite"):
+        build_routes("ScissorsHanging", "coat_hook", root=tmp_path, resume=True, overwrite=True, progress=False)
+    path.write_bytes(old[: len(old) // 2])
+    with pytest.raises(ValueError, match=f"{path}: not a readable route library"):
+        load_routes(path)
