@@ -103,6 +103,7 @@ CASES = [
     Case("mesh-folder", "tooluse-add-tool", [*ADD, "--mesh", "{files}"], ("--mesh", "not a file")),
     Case("mesh-type", "tooluse-add-tool", [*ADD, "--mesh", "{files}/broken.yaml"], ("broken.yaml", "unsupported")),
     Case("mass-nan", "tooluse-add-tool", [*ADD, "--mesh", L, "--mass", "nan"], ("--mass", "finite")),
+    Case("mass-inf", "tooluse-add-tool", [*ADD, "--mesh", L, "--mass", "inf"], ("--mass", "finite")),
     Case("mass-zero", "tooluse-add-tool", [*ADD, "--mesh", L, "--mass", "0"], ("--mass", "above 0")),
     Case("scale-nan", "tooluse-add-tool", [*ADD, "--mesh", L, "--scale", "nan"], ("--scale", "finite")),
     Case("scale-negative", "tooluse-add-tool", [*ADD, "--mesh", L, "--scale", "-1"], ("--scale", "above 0")),
