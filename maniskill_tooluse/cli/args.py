@@ -39,6 +39,8 @@ CEILINGS: dict[str, float] = {
     "record": 100,         # recordings per method (each ~1 MB)
     "replans": 20,
     "budget_scale": 10.0,  # planner populations/iterations x this: 10 = 1000 trajectory candidates
+    "plans": 100,          # plans per method of a study (--plans, --plan-seeds; the protocol's: 8)
+    "retries": 10,         # retries of a failed request (tooluse-vlm)
     "workers": 64,         # with --force-workers; without it, the machine's cores
 }
 CEILINGS_ENV = "TOOLUSE_CEILINGS"
@@ -116,6 +118,35 @@ def seed(text: str) -> int:
 
 
 seed = _typed(seed, "seed")
+
+
+def seed_list(name: str = "plans") -> Callable[[str], list[int]]:
+    """Seeds as ``0-7``, ``0,3,5`` or a mix (``0-3,8``): each a :func:`seed`, none twice, at most the
+    ceiling ``name`` of them, counted before any range is expanded (``0-1000000000`` is refused, not
+    listed)."""
+
+    def parse(text: str) -> list[int]:
+        ranges = []
+        for part in [q.strip() for q in str(text).split(",") if q.strip()]:
+            m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+            if m is None or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
+                raise argparse.ArgumentTypeError(f"must be seeds or ranges such as 0-7, got {part!r}")
+            lo, hi = int(m.group(1)), int(m.group(2) or m.group(1))
+            if hi > SEED_MAX:
+                raise argparse.ArgumentTypeError(f"must be seeds in [0, {SEED_MAX}] (numpy's range), got {hi}")
+            ranges.append((lo, hi))
+        if not ranges:
+            raise argparse.ArgumentTypeError("must name at least one seed, e.g. 0-7")
+        total, top = sum(hi - lo + 1 for lo, hi in ranges), int(ceiling(name))
+        if total > top:
+            raise argparse.ArgumentTypeError(f"must be at most {top} seeds (its ceiling; ${CEILINGS_ENV}={name}=<value> "
+                                             f"raises it), got {total}")
+        out = [k for lo, hi in ranges for k in range(lo, hi + 1)]
+        if len(set(out)) != len(out):
+            raise argparse.ArgumentTypeError(f"must list each seed once, got {text!r}")
+        return out
+
+    return _typed(parse, "seeds")
 
 
 def _finite(text: str) -> float:

@@ -68,6 +68,22 @@ def test_ceilings_are_stated_and_lowered_by_the_environment(monkeypatch):
         ceiling("n")
 
 
+def test_a_seed_list_is_counted_before_it_is_expanded():
+    from maniskill_tooluse.cli.args import seed_list
+
+    parse = seed_list("plans")
+    assert parse("0-3,8") == [0, 1, 2, 3, 8]
+    tracemalloc.start()
+    with pytest.raises(argparse.ArgumentTypeError, match="at most 100 seeds"):
+        parse("0-1000000000")
+    assert tracemalloc.get_traced_memory()[1] < 1e6   # refused without listing a billion seeds
+    tracemalloc.stop()
+    for bad, says in (("3-1", "ranges such as 0-7"), ("0,0", "each seed once"), (f"{2**32}", "numpy's range"),
+                      ("", "at least one seed"), ("-1", "ranges such as 0-7")):
+        with pytest.raises(argparse.ArgumentTypeError, match=says):
+            parse(bad)
+
+
 def test_labelling_at_the_ceiling_stays_in_bounded_memory(tmp_path, tiny):
     """A dataset of exactly its (lowered) ceiling labels to the end, its largest process within
     PEAK_BYTES, and one row more is refused by the parser."""
