@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mani_skill.envs.sapien_env import BaseEnv
+
 from ..tasks.direct import make_direct_env
 
 
@@ -31,6 +33,7 @@ def play(env, start: dict, values: np.ndarray, dt: np.ndarray, extra: np.ndarray
     joints = np.empty((p, s + 1, dof))
     driven = np.empty((p, s + 1, values.shape[2]))
     sim_freq = env.sim_freq
+    direct = extra is None and _bare_substeps(env)
     for i in range(p):
         env.set_state_dict(start)
         roots[i, 0], j0 = env.object_state()
@@ -39,14 +42,48 @@ def play(env, start: dict, values: np.ndarray, dt: np.ndarray, extra: np.ndarray
         ends = np.round(np.arange(1, s + 1) * float(dt[i]) * sim_freq).astype(np.int64)
         n = np.maximum(np.diff(np.concatenate([[0], ends])), 1)
         env.set_driven_path(values[i], n)
-        for t in range(s):
-            if extra is not None:
-                env._apply_direct_extra(extra[i, t])
-            env.step_physics(int(n[t]))
-            roots[i, t + 1], jt = env.object_state()
-            joints[i, t + 1] = jt if dof else 0.0
-            driven[i, t + 1] = values[i, t]
+        if direct:
+            _play_direct(env, n, roots[i], joints[i], dof)
+        else:
+            for t in range(s):
+                if extra is not None:
+                    env._apply_direct_extra(extra[i, t])
+                env.step_physics(int(n[t]))
+                roots[i, t + 1], jt = env.object_state()
+                joints[i, t + 1] = jt if dof else 0.0
+        driven[i, 1:] = values[i]
     return RolloutResult(roots, joints, driven)
+
+
+def _bare_substeps(env) -> bool:
+    """Whether a substep of ``env.step_physics`` does nothing but move the driven body along its queued
+    path (no robot controller, no forces, no task hook, ManiSkill's after-step hook unchanged): then
+    :func:`_play_direct` makes the same PhysX calls in the same order with less Python around them."""
+    from ..tasks.base import ToolUseEnv
+
+    cls = type(env)
+    return (env.tool_control == "direct" and not env._forces and env._driven is not None
+            and cls._before_simulation_step is ToolUseEnv._before_simulation_step
+            and cls._task_before_substep is ToolUseEnv._task_before_substep
+            and cls._after_simulation_step is BaseEnv._after_simulation_step
+            and cls.step_physics is ToolUseEnv.step_physics)
+
+
+def _play_direct(env, n: np.ndarray, roots: np.ndarray, joints: np.ndarray, dof: int) -> None:
+    """The queued path (``env.set_driven_path``) played substep by substep: the kinematic target of each
+    substep, then one PhysX step, exactly as :meth:`ToolUseEnv.step_physics` does for a bare substep;
+    the object's state is read after every plan step into ``roots[1:]`` / ``joints[1:]``."""
+    plan = env._plan
+    target = env._driven.root.set_kinematic_target
+    step = env.scene.px.step
+    pop = plan.popleft
+    obj = env.obj
+    for t, k in enumerate(n.tolist()):
+        for _ in range(k):
+            target(pop())
+            step()
+        roots[t + 1] = obj.root_pose()
+        joints[t + 1] = obj.joint_positions() if dof else 0.0
 
 
 _ENV = None

@@ -1,11 +1,12 @@
 """The planner's rollout scene is built without the robot (in direct control the parked robot collides
 with nothing) and queues each candidate's whole path at once. Both shortcuts must leave the physics
 unchanged: checked against the full scene (robot included) stepped one control period at a time with
-``set_driven_target``, the way ``env.step`` drives the tool."""
+``set_driven_target``, the way ``env.step`` drives the tool. ``play`` runs its own substep loop (the same
+PhysX calls as ``step_physics``, less Python): the comparison is bit for bit."""
 import numpy as np
 import pytest
 
-from maniskill_tooluse.planning.rollout import play
+from maniskill_tooluse.planning.rollout import _bare_substeps, play
 from maniskill_tooluse.tasks.direct import make_direct_env
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -35,6 +36,7 @@ def test_robotless_batched_rollout_equals_the_full_scene_stepped_by_hand(task, t
     bare = make_direct_env(task, tool, 0, sim_freq=250, robot=False)
     assert bare.agent is None and "panda" not in bare.get_state_dict().get("articulations", {})
     assert "panda" in start["articulations"]
+    assert _bare_substeps(bare)   # play takes its direct substep loop here, checked against step_physics
     rng = np.random.default_rng(1)
     # a 12 cm push along +x into the object (the roll / the fish lies ahead of the tool at reset), with
     # small random wiggles, 40 steps of 8 substeps: the comparison runs through contact
