@@ -17,6 +17,7 @@ from ..config import config_dir, load_yaml
 from ..geometry.registry import load_object, load_tool
 from ..robustness.cspace import ObjectCSpace
 from ..tasks.spec import load_task
+from .fast import FastFeatures
 from .features import FeatureMap
 from .model import FoldedMLP, clamp_value
 from .train import feature_options, model_path, network_of
@@ -71,6 +72,8 @@ class RobustnessModel:
         self.x_mean, self.x_std = n["x_mean"], n["x_std"]
         self.v_mean, self.v_std = n["v_mean"], n["v_std"]
         self.folded = FoldedMLP(self.net)
+        # the same features in one compiled pass (bit for bit; tests/metric/test_fast.py)
+        self.fast_features = FastFeatures(self.features)
         self.unified_cfg = load_unified(self.task, self.metric)
 
     @classmethod
@@ -100,7 +103,7 @@ class RobustnessModel:
         return np.where(status >= u.q_thres, u.q_max + value, 0.0)
 
     def __call__(self, tool_values: np.ndarray, obj_states: np.ndarray) -> Prediction:
-        p, v = self.predict_features(self.features(tool_values, obj_states))
+        p, v = self.predict_features(self.fast_features(tool_values, obj_states))
         return Prediction(p, v, self.unified(p, v))
 
 
