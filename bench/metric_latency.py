@@ -1,6 +1,6 @@
 """Learned-metric query speed vs the paper (§VI Discussion: 0.057 ± 0.019 ms per single query on a CPU;
 ≈ 29 s for the ≈ 5·10^5 queries of one plan). Prints our figures, labelled with this machine, and the
-ratios; never gates anything.
+ratios, today's query path (numpy features) against the compiled one, in one run; never gates anything.
 
     python bench/metric_latency.py [--task ScissorsHanging --tool treble_hook --metric mee]
 """
@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import time
 
 import numpy as np
@@ -36,47 +37,72 @@ def main():
     rng = np.random.default_rng(0)
     tv = problem.sample_tool_values(10_000, rng)
     obj = problem.sample_object_states(10_000, rng)
-    # single queries (one configuration per call, the paper's measurement)
-    for i in range(20):
-        model(tv[i:i + 1], obj[i:i + 1])
-    lat = []
+
+    def old(t, o):   # the query path before issue 27: numpy features (FeatureMap), then the network
+        p, v = model.predict_features(model.features(t, o))
+        return model.unified(p, v)
+
+    def new(t, o):
+        return model(t, o).unified
+
+    # single queries (one configuration per call, the paper's measurement), old and new interleaved;
+    # CPU time of this thread (the machine is shared: wall time includes waiting for a core)
+    lat = {"old": ([], []), "new": ([], [])}
+    for f in (old, new):
+        for i in range(20):
+            f(tv[i:i + 1], obj[i:i + 1])
     for i in range(args.trials):
-        t0 = time.perf_counter()
-        model(tv[i % 10_000:i % 10_000 + 1], obj[i % 10_000:i % 10_000 + 1])
-        lat.append(time.perf_counter() - t0)
-    lat = np.array(lat) * 1e3
-    feats1 = model.features(tv[:1000], obj[:1000])
+        j = i % 10_000
+        for name, f in (("old", old), ("new", new)):
+            w, c = time.perf_counter(), time.thread_time()
+            f(tv[j:j + 1], obj[j:j + 1])
+            lat[name][0].append(time.thread_time() - c)
+            lat[name][1].append(time.perf_counter() - w)
+    feats1 = model.fast_features(tv[:1000], obj[:1000])
     net_lat = []
     for i in range(args.trials):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         model.predict_features(feats1[i % 1000:i % 1000 + 1])
-        net_lat.append(time.perf_counter() - t0)
+        net_lat.append(time.thread_time() - t0)
     net_lat = np.array(net_lat) * 1e3
     # the planner's batch shape: one VP-STO iteration = 100 candidates × 100 steps in one call
     batch = 100 * 100
     reps = PLAN_QUERIES // batch
     tvb = np.resize(tv, (batch, tv.shape[1])) if tv.shape[1] else np.zeros((batch, 0))
     ob = np.resize(obj, (batch, obj.shape[1]))
-    model(tvb, ob)
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        model(tvb, ob)
-    plan_s = time.perf_counter() - t0
-    feats = model.features(tvb, ob)
-    t0 = time.perf_counter()
+    cpu = {}
+    for name, f in (("old", old), ("new", new), ("old", old), ("new", new)):
+        f(tvb, ob)
+        t0 = _cpu()
+        for _ in range(reps):
+            f(tvb, ob)
+        cpu[name] = min(cpu.get(name, np.inf), _cpu() - t0)
+    feats = model.fast_features(tvb, ob)
+    t0 = _cpu()
     for _ in range(reps):
         model.predict_features(feats)
-    net_s = time.perf_counter() - t0
-    cpu = platform.processor() or platform.machine()
-    print(f"machine: {cpu}, {os.cpu_count()} cores (shared), numpy {np.__version__}")
+    net_s = _cpu() - t0
+    cpu_name = platform.processor() or platform.machine()
+    print(f"machine: {cpu_name}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; numpy {np.__version__}; "
+          "times are CPU time of this process (threads included) unless called wall")
     print(f"pair: {args.task}/{args.tool}/{args.metric} ({model.features.width} inputs)")
-    print(f"single query, configuration -> unified metric: {lat.mean():.4f} ± {lat.std():.4f} ms "
-          f"(median {np.median(lat):.4f}) over {args.trials} (paper 0.057 ± 0.019 ms; ratio paper/ours "
-          f"{PAPER_SINGLE_MS / lat.mean():.2f}×)")
+    for name in ("old", "new"):
+        c, w = (np.array(x) * 1e3 for x in lat[name])
+        print(f"single query {name}, configuration -> unified metric: {c.mean():.4f} ± {c.std():.4f} ms CPU "
+              f"(median {np.median(c):.4f}; wall median {np.median(w):.4f}) over {args.trials} (paper 0.057 ± 0.019 ms; "
+              f"ratio paper/ours {PAPER_SINGLE_MS / c.mean():.2f}×)")
+    print(f"single query old/new: {np.mean(lat['old'][0]) / np.mean(lat['new'][0]):.2f}× (CPU mean), "
+          f"{np.median(lat['old'][1]) / np.median(lat['new'][1]):.2f}× (wall median)")
     print(f"single query, network only (normalized features -> status, value): {net_lat.mean():.4f} ± "
-          f"{net_lat.std():.4f} ms (median {np.median(net_lat):.4f}; ratio paper/ours {PAPER_SINGLE_MS / net_lat.mean():.2f}×)")
-    print(f"{PLAN_QUERIES:.0e} queries in batches of {batch}: {plan_s:.3f} s incl. features, {net_s:.3f} s network only "
-          f"(paper ≈ 29 s; ratio {PAPER_PLAN_S / plan_s:.0f}×; target < 1 s)")
+          f"{net_lat.std():.4f} ms CPU (median {np.median(net_lat):.4f})")
+    print(f"{PLAN_QUERIES:.0e} queries in batches of {batch}: old {cpu['old']:.3f} s, new {cpu['new']:.3f} s "
+          f"(old/new {cpu['old'] / cpu['new']:.2f}×), network only {net_s:.3f} s (paper ≈ 29 s; ratio "
+          f"{PAPER_PLAN_S / cpu['new']:.0f}×; target ≤ 0.5 s on an idle machine)")
+
+
+def _cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
 
 
 if __name__ == "__main__":
