@@ -64,8 +64,11 @@ def main():
     for task in args.tasks.split(","):
         if args.warmup:   # numba compiles on first use (its cache is per source path): not a stage's time
             for tree in trees.values():
-                run_tree(tree, task, argparse.Namespace(**{**vars(args), "budget_scale": 0.02}), floor=False,
-                         keyframe_scale=0.05)
+                try:
+                    run_tree(tree, task, argparse.Namespace(**{**vars(args), "budget_scale": 0.02}), floor=False,
+                             keyframe_scale=0.25)
+                except RuntimeError:   # a small keyframe search may find nothing feasible: compiled all the same
+                    pass
         res = {}
         for label, tree in trees.items():
             res[label] = run_tree(tree, task, args, floor=tree == ROOT)
