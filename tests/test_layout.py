@@ -13,9 +13,9 @@ def test_test_file_basenames_are_unique():
 
 
 def test_stages_import_only_earlier_stages():
-    # Data flows one way: geometry -> tasks -> robustness -> metric -> planning -> execution -> evaluation
+    # Data flows one way: geometry -> robots -> tasks -> robustness -> metric -> planning -> execution -> evaluation
     # (recording is used by all and uses none of them).
-    order = ["config", "geometry", "tasks", "robustness", "metric", "planning", "execution", "evaluation"]
+    order = ["config", "geometry", "robots", "tasks", "robustness", "metric", "planning", "execution", "evaluation"]
     bad = []
     for i, stage in enumerate(order[:-1]):
         later = order[i + 1:]

@@ -26,28 +26,15 @@ import time
 
 import numpy as np
 
+from ..planning.arm_path import MAX_RETIME, ArmPath, fmt_pose as _fmt_pose, pose_error as _err  # noqa: F401
+from ..planning.timed_trajectory import TimedTrajectory
+from ..robots.description import load_robot
+from ..tasks.reach import ReachChecker
 from ..tasks.sim_build import pose_matrix
 from ..tasks.spec import load_task
 from .base import ExecutionResult, Executor, StepCallback
-from ..tasks.reach import DEFAULT_TOLERANCE, ReachChecker, rotation_angle
-from ..planning.timed_trajectory import TimedTrajectory
 
 CONTROLS = ("robot", "direct")
-MAX_RETIME = 8.0
-"""Largest joint-speed excess (× the limits) that a path may have and still be handed to the executor,
-which slows the trajectory down locally until the joints keep their limits (and refuses it otherwise).
-A near-singular stretch of a pull needs 3–6× locally; an IK branch flip needs far more."""
-PATH_IK_PROX = 1e-6
-"""m²/rad²: weight of ‖q − q_previous‖² in the path IK (1 rad of null-space drift costs as much as a
-1 mm pose error), see :meth:`ArmKinematics.ik_batch`."""
-
-
-def _fmt_pose(t: np.ndarray) -> str:
-    return "(" + ", ".join(f"{x:.3f}" for x in t[:3, 3]) + ") m"
-
-
-def _err(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-    return float(np.linalg.norm(a[:3, 3] - b[:3, 3])), float(rotation_angle(a[:3, :3], b[:3, :3]))
 
 
 class SimExecutor(Executor):
@@ -82,7 +69,8 @@ class SimExecutor(Executor):
         self.control = control
         self.seed = seed
         self.frame = "tool" if self.spec.tool_space.names else "tcp"
-        self.has_suction = self.spec.robot == "xarm7_suction"
+        self.robot = load_robot(self.spec.robot)
+        self.has_suction = self.robot.has_suction
         self.dt = 1.0 / float(self.spec.control_freq)
         self.start_tolerance = tuple(float(x) for x in start_tolerance)
         self.tracking_tolerance = None if tracking_tolerance is None else tuple(float(x) for x in tracking_tolerance)
@@ -162,7 +150,7 @@ class SimExecutor(Executor):
         if self.reach is None:
             tol = self._ik_tolerance
             if tol is None:
-                tol = getattr(env, "ik_tolerance", DEFAULT_TOLERANCE)
+                tol = getattr(env, "ik_tolerance", self.robot.reach_tolerance)
             self.reach = ReachChecker(self.spec, self.tool, tolerance=tol)
         robot = env.agent.robot._objs[0]
         self.reach.set_root_pose(pose_matrix(robot.get_root_pose()))
@@ -240,11 +228,16 @@ class SimExecutor(Executor):
         else:
             obj.root.set_sleep_threshold(0.0)
 
+    @property
+    def arm(self) -> ArmPath:
+        """Robot mode: the joint paths of the commanded frame (:class:`~maniskill_tooluse.planning.arm_path.ArmPath`)
+        with the grasp the env holds the tool by, under the URDF's joint-speed limits × ``speed_margin``."""
+        return ArmPath(self.reach, self._grasp, speed_margin=self.speed_margin, frame=self.frame)
+
     def _followable(self, q, reason, times) -> bool:
         """Whether joints ``q`` (or None) with the executor's ``reason`` can be executed: moderate joint-speed
         excesses are retimed by the executor, larger ones (an IK branch jump) are not."""
-        return q is not None and (not reason or reason.startswith("joint speed")
-                                  and self.speed_ratio(q, times).max() < MAX_RETIME)
+        return self.arm.followable(q, reason, times)
 
     def _held_tool_trajectory(self, traj: TimedTrajectory) -> TimedTrajectory:
         q, why = self.plan_joints(traj)
@@ -327,7 +320,7 @@ class SimExecutor(Executor):
     def set_suction(self, on: bool) -> None:
         self._require_connected()
         if not self.has_suction:
-            raise ValueError(f"{self.spec.name}: the {self.spec.robot} has no suction")
+            raise ValueError(f"{self.spec.name}: the {self.robot.uid} has no suction")
         self._suction = bool(on)
         if self.control == "direct":
             self._env.cup_suction.command(self._suction)
@@ -345,126 +338,25 @@ class SimExecutor(Executor):
     def speed_ratio(self, q: np.ndarray, times: np.ndarray) -> np.ndarray:
         """Joint speed over the limit (× ``speed_margin``) between samples of joint paths ``q`` (..., N, n)
         at ``times`` (N,): the largest ratio over the joints, shape (..., N − 1); > 1 exceeds a limit."""
-        dt = np.diff(np.asarray(times, float))[:, None]
-        vmax = self.reach.kin.max_velocity * self.speed_margin
-        return (np.abs(np.diff(q, axis=-2)) / dt / vmax).max(axis=-1)
+        return self.arm.speed_ratio(q, times)
 
     def _nearest_turn(self, q: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
-        """A joint whose range spans more than a turn (the xArm7's joint 7) may come back from IK a full
-        turn away from where it was: the equivalent angle nearest ``q_prev``, where within the limits."""
-        kin = self.reach.kin
-        near = q_prev + (q - q_prev + np.pi) % (2 * np.pi) - np.pi
-        return np.where((near >= kin.lower) & (near <= kin.upper), near, q)
+        return self.arm.nearest_turn(q, q_prev)
 
     def path_joints(self, traj: TimedTrajectory, chains: int = 12, seed: int = 0) -> tuple[np.ndarray | None, str]:
         """Arm joints (N, n) for a trajectory's commanded-frame poses when the arm need not start the path
-        from where it stands (a joint-space lead, :meth:`joint_lead`, brings it to the first sample):
-        "" or why no joint path was found.
-
-        A path that runs into a joint limit when followed from the present joints usually stays clear on
-        another IK branch. Several chains are solved at once, each warm-started sample to sample: forward
-        from diverse IK solutions of the first pose (random seeds within the limits, seeded) and backward
-        from diverse solutions of the last. The chain kept is the one that reaches every pose within the
-        reach tolerance with the lowest peak joint speed (as a fraction of the limits)."""
-        kin, reach, g = self.reach.kin, self.reach, self._grasp
-        tp, tr = reach.tolerance
-        inv_root = np.linalg.inv(reach.root_pose)
-        tip = reach.tips[g]
-        targets = np.einsum("ij,bjk->bik", inv_root, traj.poses)
-        rng = np.random.default_rng(seed)
-        m = max(1, chains // 2)
-        best, best_over, why = None, np.inf, "no IK solution of the path's end poses"
-        for direction in (1, -1):
-            order = np.arange(len(traj))[::direction]
-            seeds = rng.uniform(kin.lower, kin.upper, (m, kin.n))
-            seeds[0] = self._arm_joints()
-            q = seeds
-            worst = np.zeros(m)
-            out = np.zeros((m, len(traj), kin.n))
-            for k in order:
-                qb, dp, dr = kin.ik_batch(np.repeat(targets[k][None], m, 0), q, np.repeat(tip[None], m, 0),
-                                          prox=PATH_IK_PROX if k != order[0] else 0.0)
-                q = self._nearest_turn(qb, q)
-                out[:, k] = q
-                worst = np.maximum(worst, np.maximum(dp / tp, dr / tr))
-            over = self.speed_ratio(out, traj.times).max(axis=1)
-            for c in range(m):
-                if worst[c] <= 1.0 and over[c] < best_over:
-                    best, best_over = out[c], float(over[c])
-            if best is None:
-                c = int(np.argmin(worst))
-                why = f"no chain of IK solutions follows the path (best misses by {worst[c]:.2f}× the tolerance)"
-        if best is None:
-            return None, why
-        if best_over > 1.0:
-            return best, f"joint speed: the best joint path needs {best_over:.2f}× the joint speed limits"
-        return best, ""
+        from where it stands (:meth:`ArmPath.path_joints`, the first chain seeded from the present joints)."""
+        return self.arm.path_joints(traj, self._arm_joints(), chains, seed)
 
     def joint_lead(self, q_goal: np.ndarray, speed_fraction: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
         """A rest-to-rest joint-space move from the present arm joints to ``q_goal`` at a fraction of the
         joint speed limits: (joints (M, n), commanded-frame poses (M, 4, 4)) sampled every ``dt``."""
-        kin, reach = self.reach.kin, self.reach
-        q0 = self._arm_joints()
-        span = float(np.max(np.abs(q_goal - q0) / (kin.max_velocity * speed_fraction)))
-        m = max(2, int(np.ceil(1.5 * span / self.dt)) + 1)
-        u = np.linspace(0.0, 1.0, m)
-        s = u * u * (3 - 2 * u)
-        q = q0[None] + s[:, None] * (q_goal - q0)[None]
-        tip = reach.tips[self._grasp]
-        poses = np.stack([reach.root_pose @ kin.fk(qi) @ tip for qi in q])
-        return q, poses
+        return self.arm.joint_lead(self._arm_joints(), q_goal, self.dt, speed_fraction)
 
     def plan_joints(self, traj: TimedTrajectory) -> tuple[np.ndarray | None, str]:
         """Robot mode: arm joint targets (N, n) for the trajectory's samples, and "" or the reason it
-        cannot be followed (start mismatch, a pose out of reach, a joint-speed limit). IK is warm-started
-        from the previous sample (the first from the present joints), so the path stays on one branch;
-        given ``traj.joints`` are checked by forward kinematics instead."""
-        kin, reach, g = self.reach.kin, self.reach, self._grasp
-        tp, tr = reach.tolerance
-        q_prev = self._arm_joints()
-        out = np.zeros((len(traj), kin.n))
-        inv_root = np.linalg.inv(reach.root_pose)
-        vmax = kin.max_velocity * self.speed_margin
-        for k in range(len(traj)):
-            target = inv_root @ traj.poses[k]  # the commanded frame, in the robot's root frame
-            tip = reach.tips[g]
-            if traj.joints is not None:
-                q = np.asarray(traj.joints[k], dtype=float)
-                if q.shape != (kin.n,):
-                    raise ValueError(f"trajectory joints have {q.shape} entries per sample, the arm has {kin.n}")
-                dp, dr = _err(kin.fk(q) @ tip, target)
-                if dp > tp or dr > tr:
-                    return None, (f"joints: sample {k} (t = {traj.times[k]:.2f} s) puts the {self.frame} "
-                                  f"{dp * 1e3:.1f} mm / {dr:.3f} rad away from its pose")
-            else:
-                # Warm-started, with a small pull toward the previous joints: a redundant arm then
-                # follows the path without drifting through its null space.
-                qb, dpb, drb = kin.ik_batch(target[None], q_prev[None], tip[None], prox=PATH_IK_PROX)
-                q, dp, dr = qb[0], float(dpb[0]), float(drb[0])
-                if dp > tp or dr > tr:
-                    q, dp, dr = kin.ik_one(target, q_prev, tip)
-                if dp > tp or dr > tr:
-                    # the warm start may sit on a poor branch: the checker's seeds as well
-                    q2, _, dp2, dr2, _ = reach.solve(traj.poses[k][None], seeds=q_prev[None], grasp=g)
-                    if dp2[0] + 0.1 * dr2[0] < dp + 0.1 * dr:
-                        q, dp, dr = q2[0], float(dp2[0]), float(dr2[0])
-                if dp > tp or dr > tr:
-                    return None, (f"unreachable: sample {k} (t = {traj.times[k]:.2f} s), {self.frame} at "
-                                  f"{_fmt_pose(traj.poses[k])}: IK misses by {dp * 1e3:.1f} mm / {dr:.3f} rad "
-                                  f"(tolerance {tp * 1e3:.1f} mm / {tr:.3f} rad)")
-            q = self._nearest_turn(q, q_prev)
-            out[k] = q
-            q_prev = q
-        # speeds only once every sample is known reachable: near the reach boundary the joints speed up
-        # before IK fails, and "out of reach" is the more useful reason
-        if len(traj) > 1:
-            speed = np.abs(np.diff(out, axis=0)) / np.diff(traj.times)[:, None]
-            over = speed / vmax
-            k, j = np.unravel_index(int(np.argmax(over)), over.shape)
-            if over[k, j] > 1.0:
-                return out, (f"joint speed: {kin.arm_names[j]} would turn at {speed[k, j]:.2f} rad/s between "
-                             f"samples {k} and {k + 1} (t = {traj.times[k]:.2f} s; limit {vmax[j]:.2f} rad/s)")
-        return out, ""
+        cannot be followed (:meth:`ArmPath.plan_joints`, followed from the present joints)."""
+        return self.arm.plan_joints(traj, self._arm_joints())
 
     def _joint_targets(self, q_plan: np.ndarray, times: np.ndarray) -> np.ndarray:
         """PD position targets for the planned joints (feed-forward). With only a position target the
@@ -493,8 +385,8 @@ class SimExecutor(Executor):
         return np.clip(out, kin.lower, kin.upper)
 
     def _step_action(self, q: np.ndarray) -> np.ndarray:
-        if self.spec.robot == "panda":
-            extra = [1.0]  # gripper open, as at rest (the held tool is attached kinematically)
+        if not self.has_suction:
+            extra = [self.robot.gripper_open]  # gripper open, as at rest (the held tool is attached kinematically)
         else:
             extra = [1.0 if self._suction else -1.0]
         return np.concatenate([q, extra]).astype(np.float32)
@@ -528,15 +420,9 @@ class SimExecutor(Executor):
         q_plan = None
         if not reason and self.control == "robot":
             t_ik = time.perf_counter()
-            q_plan, reason = self.plan_joints(traj)
-            for _ in range(4 if self.retime else 0):
-                # Slow down where a joint would exceed its speed limit (poses unchanged, times stretched).
-                if not reason.startswith("joint speed") or q_plan is None:
-                    break
-                over = self.speed_ratio(q_plan, traj.times)
-                traj = traj.stretched(np.maximum(1.0, over * 1.05)).resample(self.dt)
-                info["retimed_duration"] = traj.duration
-                q_plan, reason = self.plan_joints(traj)
+            # IK of every sample and, with retime, slowed down where a joint would exceed its speed limit
+            traj, q_plan, reason, more = self.arm.retimed(traj, self._arm_joints(), self.dt, 4 if self.retime else 0)
+            info.update(more)
             n = len(traj)
             info["ik_seconds"] = time.perf_counter() - t_ik
             if not reason:

@@ -88,7 +88,6 @@ class TrajectoryConfig:
 
 
 GOAL_KINDS = ("root_xy", "com")
-PLAN_REACH_TOLERANCE = (3e-3, 0.03)   # (m, rad) of the reach constraint on keyframes and planned paths
 START_KINDS = ("keyframe", "behind_object")
 
 
@@ -254,10 +253,13 @@ class Planner:
 
             self._reach = InsertionPlanner(self, self.tc).reach()
         if self._reach is None:
+            from ..robots.description import load_robot
             from ..tasks.reach import ReachChecker
 
-            # Stricter than the executor's IK tolerance (5 mm, 0.05 rad), so that a planned path keeps a margin.
-            checkers = {t: ReachChecker(self.spec.name, t, tolerance=PLAN_REACH_TOLERANCE) for t in self.tools}
+            # The description's plan_reach tolerance is stricter than the executor's reach tolerance, so
+            # that a planned path keeps a margin.
+            tol = load_robot(self.spec.robot).plan_reach_tolerance
+            checkers = {t: ReachChecker(self.spec.name, t, tolerance=tol) for t in self.tools}
             self._reach = {t: (lambda tv, obj, c=c: c(tv)[1]) for t, c in checkers.items()}
         return self._reach
 

@@ -47,6 +47,7 @@ from ..config import ConfigError, ConfigNode
 from ..geometry.pieces import Body, Link, box
 from ..geometry.sapien_shapes import to_sapien_pose
 from ..geometry.transforms import invert, make_pose, matrix_to_quat, slerp, transform_points
+from ..robots.description import load_robot
 from . import sim_build
 from .energy import EnergyField
 from .sim_build import BuiltBody, pose_matrix
@@ -89,15 +90,23 @@ class ToolUseEnv(BaseEnv):
     """PhysX body type of the tool: kinematic (moved by the robot or directly) or static (hooks)."""
     holds_tool = True
     """Whether the robot holds the tool in its hand (Panda tasks); hooks are fixed to the wall."""
-    grasp_link_name = "panda_hand_tcp"
     max_dense_reward = 1.0
     reconfigure_on_seed = True
     """Rebuild the PhysX scene on every seeded reset: PhysX keeps contact caches across teleports, so
     without a fresh scene the same start state can evolve differently (≈1 mm after a hard impact)."""
     gc_every = 25
     """Run the garbage collector after every gc_every-th scene rebuild (see ``_clear``)."""
-    ik_tolerance = (5e-3, 0.05)
-    """(metres, radians): IK placements farther than this from the target count as unreachable."""
+
+    @property
+    def ik_tolerance(self) -> tuple[float, float]:
+        """(metres, radians): IK placements farther than this from the target count as unreachable (the
+        robot description's ``tolerances.reach``)."""
+        return load_robot(self.task_spec.robot).reach_tolerance
+
+    @property
+    def grasp_link_name(self) -> str:
+        """The link holding the tool (the robot description's TCP link)."""
+        return load_robot(self.task_spec.robot).tcp_link
 
     def __init__(self, *args, tool: str | None = None, tool_control: str = "robot", robot_uids=None,
                  robot_init_qpos_noise: float = 0.0, **kwargs):

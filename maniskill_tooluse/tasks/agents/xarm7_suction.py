@@ -1,9 +1,10 @@
 """UFactory xArm7 with a suction cup at the flange (ScissorsHanging), and the suction model it uses.
 
-The robot is ManiSkill's bundled ``assets/robots/xarm7/xarm7.urdf`` plus two links written into a
-derived URDF in the cache directory (mesh paths made absolute): ``suction_cup`` (a cylinder of
-``CUP_RADIUS`` × ``CUP_LENGTH`` along the flange's z axis) and ``suction_tcp`` at the cup's lip, whose z
-axis is the approach direction (pointing out of the cup).
+The robot is its description ``configs/robots/xarm7_suction.yaml`` (:mod:`maniskill_tooluse.robots`):
+ManiSkill's bundled ``assets/robots/xarm7/xarm7.urdf`` plus two links written into a derived URDF in the
+cache directory (mesh paths made absolute): ``suction_cup`` (a cylinder of ``CUP_RADIUS`` ×
+``CUP_LENGTH`` along the flange's z axis) and ``suction_tcp`` at the cup's lip, whose z axis is the
+approach direction (pointing out of the cup). Joints, home pose, TCP link and drives come from there too.
 
 Suction (:class:`SuctionCup`): while switched on and not holding anything, the cup grabs the first
 dynamic body whose collision shapes come within ``reach`` (3 mm) of the cup's shapes, by creating a stiff
@@ -15,26 +16,22 @@ Every controller's action ends with one suction dimension: > 0 switches suction 
 """
 from __future__ import annotations
 
-import hashlib
-import os
-from pathlib import Path
-
 import gymnasium as gym
 import numpy as np
 import sapien
 import sapien.physx as physx
 import torch
 
-from mani_skill import PACKAGE_ASSET_DIR
 from mani_skill.agents.base_agent import BaseAgent, Keyframe
 from mani_skill.agents.controllers import PDEEPoseControllerConfig, PDJointPosControllerConfig, deepcopy_dict
 from mani_skill.agents.registration import register_agent
 
-from ...geometry.sapien_shapes import cache_dir
+from ...robots.description import load_robot
 
-CUP_RADIUS = 0.015
-CUP_LENGTH = 0.05
-SOURCE_URDF = Path(PACKAGE_ASSET_DIR) / "robots" / "xarm7" / "xarm7.urdf"
+DESCRIPTION = load_robot("xarm7_suction")
+CUP_RADIUS = DESCRIPTION.suction.cup_radius
+CUP_LENGTH = DESCRIPTION.suction.cup_length
+SOURCE_URDF = DESCRIPTION.source_urdf()
 
 
 class SuctionCup:
@@ -45,7 +42,7 @@ class SuctionCup:
     grabbed (the robot's own links). ``stiffness``/``damping``: of the linear (N/m, N·s/m) and angular
     (N·m/rad, N·m·s/rad) drive axes."""
 
-    def __init__(self, scene: sapien.Scene, tcp, cup_shapes, exclude=(), reach: float = 0.003,
+    def __init__(self, scene: sapien.Scene, tcp, cup_shapes, exclude=(), reach: float = DESCRIPTION.suction.grab_distance,
                  stiffness=(3e3, 30.0), damping=(60.0, 0.6)):
         self.scene, self.tcp = scene, tcp
         self.cup_shapes = set(cup_shapes)
@@ -116,43 +113,7 @@ class SuctionCup:
 
 def derived_urdf() -> str:
     """Path of the xArm7 + suction-cup URDF in the cache directory (written on first use)."""
-    src = SOURCE_URDF.read_text()
-    mesh_dir = (SOURCE_URDF.parent / "meshes").resolve()
-    text = src.replace('filename="meshes/', f'filename="{mesh_dir}/')
-    cup = f"""
-  <link name="suction_cup">
-    <inertial>
-      <origin rpy="0 0 0" xyz="0 0 {CUP_LENGTH / 2}"/>
-      <mass value="0.05"/>
-      <inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/>
-    </inertial>
-    <collision>
-      <origin rpy="0 0 0" xyz="0 0 {CUP_LENGTH / 2}"/>
-      <geometry><cylinder radius="{CUP_RADIUS}" length="{CUP_LENGTH}"/></geometry>
-    </collision>
-  </link>
-  <joint name="joint_suction_cup" type="fixed">
-    <origin rpy="0 0 0" xyz="0 0 0"/>
-    <parent link="link_eef"/>
-    <child link="suction_cup"/>
-  </joint>
-  <link name="suction_tcp"/>
-  <joint name="joint_suction_tcp" type="fixed">
-    <origin rpy="0 0 0" xyz="0 0 {CUP_LENGTH}"/>
-    <parent link="suction_cup"/>
-    <child link="suction_tcp"/>
-  </joint>
-</robot>"""
-    # No visual for the cup: primitive visuals need a render device even when nothing renders.
-    text = text.replace("</robot>", cup)
-    key = hashlib.sha1(text.encode()).hexdigest()[:12]
-    path = cache_dir() / "robots" / f"xarm7_suction_{key}.urdf"
-    if not path.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    return str(path)
+    return DESCRIPTION.urdf_path()
 
 
 @register_agent()
@@ -161,17 +122,17 @@ class XArm7Suction(BaseAgent):
     ``pd_joint_pos`` (7 absolute joint targets, rad), ``pd_joint_delta_pos`` (7 deltas in [-1, 1] →
     ±0.1 rad), ``pd_ee_delta_pose`` (TCP translation/rotation deltas in [-1, 1] → ±0.1 m / ±0.1 rad)."""
 
-    uid = "xarm7_suction"
-    arm_joint_names = [f"joint{i}" for i in range(1, 8)]
-    ee_link_name = "suction_tcp"
-    arm_stiffness = 1e3
-    arm_damping = 1e2
-    arm_force_limit = 200
-    disable_self_collisions = True
+    uid = DESCRIPTION.uid
+    arm_joint_names = list(DESCRIPTION.arm_joints)
+    ee_link_name = DESCRIPTION.tcp_link
+    arm_stiffness = DESCRIPTION.sim.stiffness
+    arm_damping = DESCRIPTION.sim.damping
+    arm_force_limit = DESCRIPTION.sim.force_limit
+    disable_self_collisions = DESCRIPTION.sim.disable_self_collisions
 
     keyframes = dict(
-        # Upright, cup pointing down in front of the base.
-        rest=Keyframe(qpos=np.array([0.0, -0.5, 0.0, 0.6, 0.0, 1.1, 0.0]), pose=sapien.Pose()),
+        # The description's home pose: upright, the cup pointing down in front of the base.
+        rest=Keyframe(qpos=DESCRIPTION.home_qpos(), pose=sapien.Pose()),
     )
 
     def __init__(self, *args, **kwargs):
