@@ -308,3 +308,51 @@ def fit_to_limits(traj: TimedTrajectory, q: np.ndarray, dt: float, *, joint_spee
         f = np.maximum(_window_mean(_window_max(need, 2 * half), half), 1.0)
         cur = cur.stretched(0.5 * (f[:-1] + f[1:])).resample(dt)
     raise AssertionError("unreachable")
+
+
+def joined(lead_times_n: int, lead_poses: np.ndarray, lead_q: np.ndarray, traj: TimedTrajectory, q: np.ndarray,
+           dt: float) -> TimedTrajectory:
+    """A lead of ``lead_times_n`` samples (every ``dt`` s, its last sample the path's first) followed by
+    the path ``traj`` with joints ``q``; events move with the path."""
+    lead_t = np.arange(lead_times_n) * dt
+    shift = lead_t[-1]
+    return TimedTrajectory(np.concatenate([lead_t, traj.times[1:] + shift]), np.concatenate([lead_poses, traj.poses[1:]]),
+                           traj.frame, np.concatenate([lead_q, q[1:]]), [(t + shift, n) for t, n in traj.events])
+
+
+def limited_trajectory(arm: ArmPath, traj: TimedTrajectory, q_now: np.ndarray, dt: float, *, joint_speed, joint_acc,
+                       tcp_speed, tcp_acc, start_tolerance: float, approach_speed: float):
+    """The joint trajectory a rig is sent for a plan: IK of every sample followed from the measured
+    joints ``q_now`` (or the best of several IK chains when that one runs into a limit), a slow joint-space
+    approach first when the path's first joints are more than ``start_tolerance`` rad from ``q_now`` (at
+    ``approach_speed`` of the joint-speed cap), and the whole slowed down smoothly until joint speed and
+    acceleration and TCP speed and acceleration keep the caps (:func:`fit_to_limits`).
+
+    Returns (trajectory on the ``dt`` grid with ``joints``, "" or why no such trajectory was found, info).
+    ``arm`` is rooted at the rig's base and limited to its joint-speed cap."""
+    traj = traj if traj.on_grid(dt) else traj.resample(dt)
+    q, why = arm.plan_joints(traj, q_now)
+    info = {"ik": "warm-started from the measured joints"}
+    if not arm.followable(q, why, traj.times):
+        q2, why2 = arm.path_joints(traj, q_now)
+        if arm.followable(q2, why2, traj.times):
+            q, why, info["ik"] = q2, why2, "best of several IK chains"
+        else:
+            return None, why2 if q is None or why.startswith("joint speed") else why, info
+    gap = float(np.abs(q[0] - q_now).max())
+    info["start_gap_rad"] = gap
+    if gap > start_tolerance:
+        lead_q, lead_poses = arm.joint_lead(q_now, q[0], dt, approach_speed)
+        lead_q[-1] = q[0]
+        lead_poses[-1] = traj.poses[0]
+        full = joined(len(lead_q), lead_poses, lead_q, traj, q, dt)
+        info["approach_s"] = float((len(lead_q) - 1) * dt)
+    else:
+        full = TimedTrajectory(traj.times, traj.poses, traj.frame, q, list(traj.events))
+    positions = lambda qq: arm.world_poses(qq)[:, :3, 3]  # noqa: E731
+    fitted, qf, worst = fit_to_limits(full, full.joints, dt, joint_speed=joint_speed, joint_acc=joint_acc,
+                                      tcp_speed=tcp_speed, tcp_acc=tcp_acc, positions_of=positions)
+    info.update(planned_s=traj.duration, executed_s=fitted.duration, slowdown=fitted.duration / max(full.duration, 1e-9))
+    if worst > 1.0 + 1e-9:
+        return fitted, f"retiming: the path still needs {worst:.2f}× a cap after slowing it down", info
+    return fitted, "", info

@@ -208,13 +208,16 @@ class Planner:
     def __init__(self, task: str, method: str = "mee", *, tools: list[str] | None = None, seed: int = 0,
                  workers: int = 1, progress: bool = False, budget_scale: float = 1.0, keyframe_scale: float = 1.0,
                  models: dict | None = None,
-                 reach: dict | None = None, use_reach: bool = True, check=None):
+                 reach: dict | None = None, use_reach: bool = True, check=None, place_object=None):
         self.spec = load_task(task)
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; allowed: {', '.join(METHODS)}")
         # ``check(tool, start_state, timed) -> (success, reason)``: executes a rollout-based plan's
         # candidates before one is chosen (see ``plan``; ``execution.sim.PlanCheck``); None: unchecked.
         self.check = check
+        # ``place_object(env)``: puts the object where it really is (a pose source: a rig's measurement)
+        # in the planning scene, instead of the reset seed's placement; None: the seed's.
+        self.place_object = place_object
         self.method, self.seed, self.workers, self.progress = method, seed, workers, progress
         # ``seed`` fixes the scene (the object's start pose); ``opt_seed`` the optimizers' randomness. They
         # are the same unless a caller re-plans the same scene with another optimizer seed.
@@ -266,7 +269,10 @@ class Planner:
     def scene(self, tool: str):
         from ..tasks.direct import make_direct_env
 
-        return make_direct_env(self.spec.name, tool, self.seed)
+        env = make_direct_env(self.spec.name, tool, self.seed)
+        if self.place_object is not None:
+            self.place_object(env)
+        return env
 
     # --- stages -------------------------------------------------------------------------------
     def keyframe(self, env) -> KeyframeResult:
@@ -409,6 +415,8 @@ class Planner:
                                 "iterations or other tools")
         if key.tool != self.tools[0]:
             env.reset(seed=self.seed, options={"tool": key.tool})
+            if self.place_object is not None:
+                self.place_object(env)
         timings = {}
         if isinstance(self.tc, InsertionConfig):
             from .insertion import InsertionPlanner
