@@ -531,10 +531,13 @@ class SimXArmAPI(FakeXArmAPI):
         self._gym = gym.make(spec.env_id, tool=kwargs.pop("tool", None) or spec.default_tool, tool_control="robot",
                              control_mode="pd_joint_pos", sim_backend="physx_cpu", render_backend="none")
         self.env = self._gym.unwrapped
-        self.env.reset(seed=int(seed))
+        self.seed = int(seed)
+        self._base = to_sapien_pose(rig.base_in_world)
+        self._placed = None
+        self.env.reset(seed=self.seed)
         robot = self.env.agent.robot._objs[0]
         # the robot stands where the rig file puts it (the task's scene.robot_base for hardware/sim_rig.yaml)
-        robot.set_root_pose(to_sapien_pose(rig.base_in_world))
+        robot.set_root_pose(self._base)
         del sapien
         names = [j.name for j in robot.get_active_joints()]
         self._arm_index = np.array([next(i for i, n in enumerate(names) if n == a or n.endswith("_" + a))
@@ -582,6 +585,20 @@ class SimXArmAPI(FakeXArmAPI):
     def evaluate(self) -> dict:
         return {k: (v.item() if hasattr(v, "item") else v) for k, v in self.env.evaluate().items()}
 
+    def set_tool(self, tool: str) -> None:
+        """Mount hook ``tool`` on the wall (the plan's choice): the scene is reset with the same seed, so
+        the arm and the object start where they were (the object where :meth:`place_object` put it)."""
+        if tool == self.env.tool_name:
+            return
+        self.env.reset(seed=self.seed, options={"tool": tool})
+        self.env.agent.robot._objs[0].set_root_pose(self._base)
+        if self._placed is not None:
+            self.env.set_object_state(*self._placed)
+            self.env.step_physics(1)
+        self._q = self._sim_q()
+        self._target = self._q.copy()
+        self._prev_target = self._q.copy()
+
     def place_arm(self, q) -> None:
         """Teleport the arm to joints ``q`` (rad), at rest (a dry run starts where the real arm stands)."""
         self.env.set_arm_joints(np.asarray(q, float), self._arm_index)
@@ -591,6 +608,7 @@ class SimXArmAPI(FakeXArmAPI):
 
     def place_object(self, root: np.ndarray, joints=None) -> None:
         """Put the object where the operator placed it (a pose given on the command line)."""
+        self._placed = (np.asarray(root, float), joints)
         self.env.set_object_state(root, joints)
         self.env.step_physics(1)
 

@@ -54,6 +54,8 @@ Scalar names (:data:`SCALAR_NAMES`)
     ``object/tool_distance``    distance (m) from the object's centre of mass to the tool's work frame
     ``object/escaped``          0/1, 1 once the object has left the tool (task's escape region)
     ``disturbance/force_norm``  norm (N) of the disturbance force applied at this step
+    ``execution/tracking_error``  distance (m) of the measured commanded frame from its command at this step
+    ``execution/suction``       0/1, the suction as commanded at this step
     ``optimizer/<stage>/best``  best cost of an optimizer iteration (timeline ``iteration``);
     ``optimizer/<stage>/mean``  mean cost of the population; ``<stage>`` = ``keyframe``, ``vpsto``, ...
     Other names are allowed (segments of letters, digits, ``_ - .``), except under ``world`` / ``events``.
@@ -66,6 +68,10 @@ Event kinds (:data:`EVENT_KINDS`; ``data`` is any JSON-serialisable mapping, num
     ``plan_ready``         {n_waypoints?, duration_s?, cost?, ...}
     ``execution_started``  {}
     ``suction_on`` / ``suction_off``  {}
+    ``execution_stopped``  {reason, refused (nothing was sent), suction (its state after the stop), set_state_4?}
+    ``rig_connected``      {bringup: [[step, code], ...], envelope_readback, controller} (xArm backend)
+    ``rig_trajectory``     {ik, start_gap_rad, approach_s, planned_s, executed_s, slowdown} (xArm backend)
+    ``envelope``           {ok, reason, samples, period_s, checks: {quantity: {value, limit, unit, sample}}}
     ``object_escaped``     {step: control step at which the object left the tool, reason?}
     ``success``            {value: bool or float (the task's ``evaluate()["success"]``)}
     ``run_finished``       {seconds: {stage: wall seconds}, status: "ok"|"error"}
@@ -114,6 +120,10 @@ EVENT_KINDS = {
     "execution_started": "execution of the plan begins",
     "suction_on": "the suction cup grips",
     "suction_off": "the suction cup releases",
+    "execution_stopped": "execution ended early: reason, refused, suction",
+    "rig_connected": "xArm backend brought up: bringup, envelope_readback",
+    "rig_trajectory": "the joint trajectory sent to the rig: slowdown, approach",
+    "envelope": "the software envelope's verdict on every sample: ok, reason, checks",
     "object_escaped": "the object left the tool: step",
     "success": "task outcome: value",
     "run_finished": "the run ends: seconds {stage: s}, status",
@@ -126,6 +136,8 @@ SCALAR_NAMES = {
     "object/tool_distance": "object COM to tool work frame distance, m",
     "object/escaped": "0/1, 1 once the object left the tool",
     "disturbance/force_norm": "disturbance force norm, N",
+    "execution/tracking_error": "measured vs commanded frame position, m",
+    "execution/suction": "0/1 suction commanded",
     "optimizer/<stage>/best": "best cost per iteration (timeline 'iteration')",
     "optimizer/<stage>/mean": "mean population cost per iteration (timeline 'iteration')",
 }

@@ -512,6 +512,11 @@ def analyse(rec: Recording, escape_distance: float | None = None) -> dict:
         forces_at = [f"{n} {d['at_escape_N']:.1f} N" for n, d in dist.items() if d.get("at_escape_N") is not None]
         problems.append(f"object escaped {where}, found via {esc['source']}"
                         + (f"; force then: {', '.join(forces_at)}" if forces_at else ""))
+    for e in rec.events_of("execution_stopped"):
+        d = e.data
+        what = "refused before any motion" if d.get("refused") else "stopped"
+        problems.append(f"execution {what}{'' if e.step is None else f' at step {e.step}'}: {d.get('reason') or e.message}"
+                        + (f"; suction {d['suction']}" if d.get("suction") else ""))
     if out["success"] is not None and not out["success"]["value"]:
         problems.append("task not successful (success = %s)" % out["success"]["value"])
     elif out["success"] is None and out["stage"] in ("execution", "evaluation"):

@@ -7,6 +7,9 @@ import os
 
 from ..geometry.sapien_shapes import cache_dir
 
+CUP_LINK = "suction_cup"
+"""The link of the suction cup's collision cylinder in a derived URDF."""
+
 
 def suction_urdf(desc) -> str:
     """Path of the robot's URDF with two links added at the flange: ``suction_cup`` (a cylinder of the
@@ -17,7 +20,7 @@ def suction_urdf(desc) -> str:
     text = src.replace('filename="meshes/', f'filename="{mesh_dir}/')
     r, length = desc.suction.cup_radius, desc.suction.cup_length
     cup = f"""
-  <link name="suction_cup">
+  <link name="{CUP_LINK}">
     <inertial>
       <origin rpy="0 0 0" xyz="0 0 {length / 2}"/>
       <mass value="0.05"/>
@@ -31,12 +34,12 @@ def suction_urdf(desc) -> str:
   <joint name="joint_suction_cup" type="fixed">
     <origin rpy="0 0 0" xyz="0 0 0"/>
     <parent link="{desc.flange}"/>
-    <child link="suction_cup"/>
+    <child link="{CUP_LINK}"/>
   </joint>
   <link name="{desc.tcp_link}"/>
   <joint name="joint_{desc.tcp_link}" type="fixed">
     <origin rpy="0 0 0" xyz="0 0 {length}"/>
-    <parent link="suction_cup"/>
+    <parent link="{CUP_LINK}"/>
     <child link="{desc.tcp_link}"/>
   </joint>
 </robot>"""

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..config import ConfigNode, available, config_dir, load_yaml
 from ..geometry.transforms import euler_to_quat, make_pose
+from ..robots.description import robot_names
 
 POSE_VARIABLES = ("x", "y", "z", "roll", "pitch", "yaw")
 OBJECT_BASES = ("se2", "se3")
@@ -246,7 +247,7 @@ def load_task(name: str) -> TaskSpec:
     spec = TaskSpec(
         name=c.req("name", str, choices=[canon]),
         env_id=c.req("env_id", str),
-        robot=c.req("robot", str, choices=("panda", "xarm7_suction")),
+        robot=c.req("robot", str, choices=robot_names()),
         object=obj,
         tools=tools,
         default_tool=c.req("default_tool", str, choices=tools),

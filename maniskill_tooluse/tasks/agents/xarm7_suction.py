@@ -27,6 +27,7 @@ from mani_skill.agents.controllers import PDEEPoseControllerConfig, PDJointPosCo
 from mani_skill.agents.registration import register_agent
 
 from ...robots.description import load_robot
+from ...robots.urdf import CUP_LINK
 
 DESCRIPTION = load_robot("xarm7_suction")
 CUP_RADIUS = DESCRIPTION.suction.cup_radius
@@ -159,7 +160,7 @@ class XArm7Suction(BaseAgent):
 
     def _after_init(self):
         self.tcp = self.robot.find_link_by_name(self.ee_link_name)
-        cup = self.robot.find_link_by_name("suction_cup")
+        cup = self.robot.find_link_by_name(CUP_LINK)
         links = [lk._objs[0] for lk in self.robot.links]
         shapes = cup._objs[0].get_collision_shapes()
         if len(shapes) != 1:
