@@ -132,7 +132,8 @@ class _StepLogger:
             stop = info.get("stop", {})
             rec.event("execution_stopped", result.reason, level="WARN", step=max(result.steps - 1, 0),
                       reason=result.reason, refused=bool(info.get("refused", result.steps <= 1)),
-                      suction=stop.get("suction", info.get("suction_after")), set_state_4=stop.get("set_state_4"))
+                      suction=stop.get("suction", info.get("suction_after")), set_state_4=stop.get("set_state_4"),
+                      codes=[list(c) for c in info.get("codes", [])])
 
     @property
     def robustness_array(self) -> np.ndarray:
@@ -288,7 +289,8 @@ def _print_dry_run_notes(rig, notes, ex, result):
     print(f"controller  {rig.address}: error/warning {c['error_warn']}, joints "
           f"{np.round(np.degrees(c['joints']), 1).tolist() if c['joints'] is not None else '?'} deg")
     print("envelope    " + ("the controller's reduced mode matches the rig file" if not c["mismatches"]
-                            else "DIFFERS from the rig file: " + "; ".join(c["mismatches"])))
+                            else "DIFFERS from the rig file (a run sets it at bring-up and compares again): "
+                            + "; ".join(c["mismatches"])))
     real = notes.get("real")
     if real is not None and result.joints is not None and len(result.joints):
         rows = real.compare_kinematics(np.asarray(result.joints))

@@ -2,9 +2,12 @@
 
 :class:`~maniskill_tooluse.planning.timed_trajectory.TimedTrajectory` (what the planner hands over),
 :class:`~.base.Executor` and :class:`~.base.ExecutionResult` (the interface), :class:`~.sim.SimExecutor`
-(ManiSkill backend). The robot reach constraint the planner uses lives with the tasks
-(:class:`maniskill_tooluse.tasks.reach.ReachChecker`). ``base`` imports no simulator; ``sim`` imports
-ManiSkill/SAPIEN, so it is loaded on first use.
+(ManiSkill backend), :class:`~.xarm.XArmExecutor` (the xArm7 suction rig through xarm-python-sdk, with
+its rig files :mod:`.rig`, the safety envelope :mod:`.envelope` and the controller fake :mod:`.xarm_fake`).
+The robot reach constraint the planner uses lives with the tasks
+(:class:`maniskill_tooluse.tasks.reach.ReachChecker`), joint paths and retiming with the planner
+(:mod:`maniskill_tooluse.planning.arm_path`). ``base`` imports no simulator; ``sim`` and ``xarm`` import
+ManiSkill/SAPIEN, so they are loaded on first use.
 """
 from .base import ExecutionResult, Executor, NotConnectedError, StepCallback
 from ..planning.timed_trajectory import EVENTS, FRAMES, TimedTrajectory
@@ -15,6 +18,10 @@ def __getattr__(name):
         from .sim import SimExecutor
 
         return SimExecutor
+    if name == "XArmExecutor":
+        from .xarm import XArmExecutor
+
+        return XArmExecutor
     if name in ("ReachChecker", "arm_kinematics"):
         from ..tasks import reach
 
@@ -23,4 +30,4 @@ def __getattr__(name):
 
 
 __all__ = ["EVENTS", "FRAMES", "ExecutionResult", "Executor", "NotConnectedError", "ReachChecker",
-           "SimExecutor", "StepCallback", "TimedTrajectory", "arm_kinematics"]
+           "SimExecutor", "StepCallback", "TimedTrajectory", "XArmExecutor", "arm_kinematics"]

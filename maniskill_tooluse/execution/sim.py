@@ -4,9 +4,9 @@
 the env's control frequency (100 Hz for the three tasks), one control step per trajectory period:
 
 * ``control="robot"``: the robot's ``pd_joint_pos`` controller drives. Before moving, every sample is
-  turned into arm joint targets by IK (the same kinematics as :class:`~.reach.ReachChecker`, warm-started
-  from the previous sample): Panda tasks command the tool frame, the hand target being
-  ``tool pose · grasp`` with the grasp the env chose when it placed the tool; ScissorsHanging commands
+  turned into arm joint targets by IK (:class:`~maniskill_tooluse.planning.arm_path.ArmPath`: the robot
+  description's kinematics, as in the reach checks, warm-started from the previous sample): Panda tasks
+  command the tool frame, the hand target being ``tool pose · grasp`` with the grasp the env chose when it placed the tool; ScissorsHanging commands
   the xArm7's suction TCP. A sample out of reach (error above the env's IK tolerance), a joint-speed
   limit that the path would exceed, or a start pose away from the robot's present one stops execution
   before anything moves, with the reason. Suction events switch the xArm7's suction through the

@@ -199,6 +199,7 @@ class XArmExecutor(Executor):
         self._fault: str | None = None
         self._stop_reason: str | None = None
         self._interrupted = False
+        self._executing = False
         self.bringup: list[tuple[str, int]] = []
         """(step, return code) of every bring-up call, in order."""
         self.envelope_readback: dict = {}
@@ -484,8 +485,10 @@ class XArmExecutor(Executor):
 
     def stop(self, reason: str = "stop requested") -> None:
         """Ask a running :meth:`execute` to stop before its next command (it then calls
-        ``set_state(4)``); outside execute, stop the arm now."""
+        ``set_state(4)``); outside execute, ``set_state(4)`` now. The suction keeps its state."""
         self._stop_reason = str(reason) or "stop requested"
+        if not self._executing and self.api is not None:
+            self._halt()
 
     def _halt(self) -> dict:
         """``set_state(4)`` and what state the suction is in."""
@@ -541,6 +544,8 @@ class XArmExecutor(Executor):
         reason, stopped = "", False
         clock = self.clock
         old_handler = self._install_sigint()
+        self._executing = True
+        late = 0
         try:
             t0 = clock.now()
             for k in range(n):
@@ -580,9 +585,21 @@ class XArmExecutor(Executor):
                     info["codes"].append((k + 1, "set_servo_angle_j", c))
                     reason, stopped = f"command refused: set_servo_angle_j at sample {k + 1} returned {code_text(c)}", True
                     break
-                clock.sleep_until(t0 + (k + 1) * self.dt)
+                deadline = t0 + (k + 1) * self.dt
+                clock.sleep_until(deadline)
+                behind = clock.now() - deadline
+                if behind > 0.5 * self.dt:
+                    # the loop fell behind (a busy host): the schedule slips rather than sending the next
+                    # targets faster than one per period (each target is at most one period's step away)
+                    late += 1
+                    t0 += behind
+        except BaseException:
+            self._halt()          # whatever went wrong here, the arm does not wait for the next target
+            raise
         finally:
+            self._executing = False
             self._restore_sigint(old_handler)
+            info["late_periods"] = late
         if stopped:
             info["stop"] = self._halt()
             info["interrupted"] = self._interrupted

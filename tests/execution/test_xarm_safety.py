@@ -256,3 +256,23 @@ def test_a_confirmed_pick_goes_on_and_the_suction_state_is_reported():
     reads = [c for c in fake.calls if c.name == "get_vacuum_gripper"]
     assert reads and reads[0].kwargs == {"hardware_version": 1}
     assert res.suction[49] == False and res.suction[50] == True     # noqa: E712  (switched at t = 0.5 s)
+
+
+def test_an_exception_while_streaming_stops_the_arm_and_is_raised():
+    ex, fake = connected()
+
+    def boom(k, state):
+        if k == 10:
+            raise ZeroDivisionError("a bug in a callback")
+
+    with pytest.raises(ZeroDivisionError):
+        ex.execute(SAFE, on_step=boom)
+    assert len(motion(fake)) == 10
+    assert fake.calls[-1].name in ("set_state", "get_vacuum_gripper") and fake.state == 4
+
+
+def test_stop_outside_execution_stops_the_arm_now():
+    ex, fake = connected()
+    ex.stop("operator")
+    assert fake.calls[-1].name in ("set_state", "get_vacuum_gripper")
+    assert [c for c in fake.calls if c.name == "set_state"][-1].kwargs == {"state": 4} and fake.state == 4

@@ -79,7 +79,7 @@ def test_a_dry_run_sends_no_motion_and_prints_the_envelope(tmp_path, monkeypatch
     assert "envelope (" in out and "verdict: every sample inside the envelope" in out
     assert "dry run     nothing was sent to a robot" in out
     assert "the controller's reduced mode matches the rig file" not in out    # never set: it differs
-    assert "DIFFERS from the rig file: reduced mode is off" in out
+    assert "DIFFERS from the rig file (a run sets it at bring-up and compares again): reduced mode is off" in out
     assert "kinematics  sample 0: controller FK vs ours 0.00 mm" in out
     (real,) = controllers
     names = {c.name for c in real.calls}
