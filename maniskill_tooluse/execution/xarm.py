@@ -8,8 +8,9 @@ unrelated servo library), with a safety envelope on both sides of the link.
   checked: connect (within ``controller.connect_timeout``), clean error and warning, motion enable,
   mode 0, state 0; TCP offset and payload; collision sensitivity; self-collision detection; the
   controller-side envelope (reduced mode with the TCP boundary box and the fence on, reduced TCP and
-  joint speed, reduced joint ranges), read back with ``get_reduced_states`` and compared with the rig
-  file (a mismatch refuses to run); then servo mode (1) and state 0.
+  joint speed, reduced joint ranges); the suction switched off (refused while it holds something);
+  the envelope read back with ``get_reduced_states`` and compared with the rig file (a mismatch refuses
+  to run); then servo mode (1) and state 0.
 * **Software envelope before any motion** (:mod:`.envelope`): the whole trajectory, every control
   sample, is checked first; a trajectory that fails is refused with the sample, the quantity and the
   limit, and nothing is sent.
@@ -35,6 +36,7 @@ import logging
 import math
 import signal
 import socket
+import sys
 import threading
 import time
 
@@ -81,9 +83,15 @@ def _code(ret) -> int:
 
 def import_sdk():
     """``(XArmAPI, x_code)`` from xarm-python-sdk; ``import xarm`` prints the SDK's version to stdout."""
-    with contextlib.redirect_stdout(io.StringIO()):
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
         from xarm.core.config import x_code
+        from xarm.core.utils import log
         from xarm.wrapper import XArmAPI
+    # the SDK's log handlers bind sys.stdout when first imported: give them the real one back
+    for h in (log.Logger.stream_handler, log.stream_handler):
+        if h.stream is buf:
+            h.setStream(sys.__stdout__)
     return XArmAPI, x_code
 
 
@@ -98,39 +106,39 @@ def controller_message(kind: str, code: int) -> str:
     return f"controller {kind} {code}" + (f": {title}" if title else "")
 
 
-@contextlib.contextmanager
-def _quiet_sdk():
-    """The SDK logs every failed call to stdout while connecting; one line of ours says what failed."""
-    from xarm.core.utils.log import logger
-
-    level = logger.level
-    logger.setLevel(logging.CRITICAL + 10)
-    try:
-        yield
-    finally:
-        logger.setLevel(level)
-
-
 def open_controller(rig):
     """An ``XArmAPI`` connected to the rig's controller (``is_radian=True``), or :class:`RigError` within
     ``controller.connect_timeout`` when it does not answer. The SDK's constructor may block for ~12 s on a
     host that accepts the connection but never replies, so it runs in a thread that is given up after
-    the timeout; its process-wide socket timeout (1 s) is restored afterwards."""
+    the timeout (a connection it makes after that is closed at once); the SDK's log, which repeats every
+    failed call while connecting, is silenced until the thread ends, and its process-wide socket timeout
+    (1 s) is restored."""
+    from xarm.core.utils.log import logger
+
     XArmAPI, _ = import_sdk()
     result: dict = {}
+    gave_up = threading.Event()
+    level = logger.level
+    logger.setLevel(logging.CRITICAL + 10)
 
     def work():
         try:
-            result["api"] = XArmAPI(rig.address, is_radian=True)
+            api = XArmAPI(rig.address, is_radian=True)
+            if gave_up.is_set():
+                api.disconnect()
+            result["api"] = api
         except Exception as e:  # the SDK raises a bare Exception('connect socket failed')
             result["error"] = e
+        finally:
+            logger.setLevel(level)
 
     old = socket.getdefaulttimeout()
-    with _quiet_sdk():
-        th = threading.Thread(target=work, name="xarm-connect", daemon=True)
-        th.start()
-        th.join(rig.connect_timeout)
+    th = threading.Thread(target=work, name="xarm-connect", daemon=True)
+    th.start()
+    th.join(rig.connect_timeout)
     socket.setdefaulttimeout(old)
+    if th.is_alive():
+        gave_up.set()
     where = f"{rig.file}: controller.address {rig.address}"
     if th.is_alive():
         raise RigError(f"{where}: the controller did not answer within {rig.connect_timeout:g} s "
@@ -269,6 +277,17 @@ class XArmExecutor(Executor):
             self._call("set_reduced_joint_range", api.set_reduced_joint_range, rig.controller_joint_ranges(),
                        is_radian=True)
             self._call("set_reduced_mode", api.set_reduced_mode, True)
+            # the suction starts in a known state: off, with nothing held (an object still held from an
+            # earlier stop is the operator's to take, not ours to drop)
+            code, held = self.suction_state()
+            if code != 0:
+                raise RigError(f"{rig.file}: bring-up: get_vacuum_gripper returned {code_text(code)} "
+                               f"(suction.hardware_version {rig.suction_hardware}?)")
+            if held == 1:
+                raise RigError(f"{rig.file}: bring-up: the suction cup holds an object; take it off (or release "
+                               "it in UFACTORY Studio) before a run")
+            self._call("set_vacuum_gripper(off)", api.set_vacuum_gripper, False, wait=False,
+                       hardware_version=rig.suction_hardware)
             mismatches = self.compare_envelope()
             if mismatches:
                 raise RigError(f"{rig.file}: the controller's envelope differs from the rig file: "

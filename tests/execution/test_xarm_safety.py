@@ -69,11 +69,11 @@ def test_a_trajectory_inside_the_envelope_is_streamed_sample_by_sample():
 def test_bring_up_follows_the_sdks_order_and_checks_the_envelope_it_set():
     ex, fake = connected()
     names = [c.name for c in fake.calls if not c.name.startswith(("register", "get_"))]
-    assert names[:17] == [
+    assert names == [
         "clean_error", "clean_warn", "motion_enable", "set_mode", "set_state", "set_tcp_offset", "set_tcp_load",
         "set_collision_sensitivity", "set_self_collision_detection", "set_reduced_tcp_boundary", "set_fence_mode",
         "set_reduced_max_tcp_speed", "set_reduced_max_joint_speed", "set_reduced_joint_range", "set_reduced_mode",
-        "set_mode", "set_state"]
+        "set_vacuum_gripper", "set_mode", "set_state"]
     modes = [c.args[0] for c in fake.calls if c.name == "set_mode"]
     assert modes == [0, 1]                                # mode 0 first, servo mode last
     read = [c.name for c in fake.calls].index("get_reduced_states")
@@ -269,6 +269,15 @@ def test_an_exception_while_streaming_stops_the_arm_and_is_raised():
         ex.execute(SAFE, on_step=boom)
     assert len(motion(fake)) == 10
     assert fake.calls[-1].name in ("set_state", "get_vacuum_gripper") and fake.state == 4
+
+
+def test_bring_up_refuses_a_cup_that_still_holds_something():
+    fake = FakeXArmAPI("fake", is_radian=True)
+    fake._vacuum_on = fake._holding = True          # left on, holding, by an earlier run
+    ex = XArmExecutor(RIG, api=fake)
+    with pytest.raises(RigError, match="the suction cup holds an object; take it off"):
+        ex.connect()
+    assert not motion(fake) and not [c for c in fake.calls if c.name == "set_vacuum_gripper"]
 
 
 def test_stop_outside_execution_stops_the_arm_now():
