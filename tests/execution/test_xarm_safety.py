@@ -241,7 +241,8 @@ def test_a_pick_not_confirmed_stops_and_switches_the_suction_off():
     traj = TimedTrajectory(SAFE.times, SAFE.poses, "tcp", SAFE.joints, [(0.5, "suction_on")])
     res, fake = _stopped([Fault("suction_timeout")], traj)
     assert res.reason == f"suction: set_vacuum_gripper(on) returned 41 (suction timeout (no pick confirmed)) within 3 s; switched off again"
-    vac = [c for c in fake.calls if c.name == "set_vacuum_gripper"]
+    bringup_off, *vac = [c for c in fake.calls if c.name == "set_vacuum_gripper"]
+    assert bringup_off.args == (False,) and bringup_off.time == 0.0
     assert vac[0].args == (True,) and vac[0].kwargs == {"wait": True, "timeout": 3.0, "hardware_version": 1}
     assert vac[1].args == (False,)
     assert vac[0].ret == 41 and not _no_motion_after(fake, vac[0].time)
