@@ -26,7 +26,6 @@ scene's truth (``sim_truth``, ``evaluate``) for the recording and the success co
 """
 from __future__ import annotations
 
-import math
 import signal
 from dataclasses import dataclass, field
 
@@ -519,8 +518,6 @@ class SimXArmAPI(FakeXArmAPI):
         from ..tasks.sim_build import pose_matrix
         from ..tasks.spec import load_task
 
-        import sapien
-
         from ..geometry.sapien_shapes import to_sapien_pose
 
         spec = load_task(rig.task)
@@ -538,7 +535,6 @@ class SimXArmAPI(FakeXArmAPI):
         robot = self.env.agent.robot._objs[0]
         # the robot stands where the rig file puts it (the task's scene.robot_base for hardware/sim_rig.yaml)
         robot.set_root_pose(self._base)
-        del sapien
         names = [j.name for j in robot.get_active_joints()]
         self._arm_index = np.array([next(i for i, n in enumerate(names) if n == a or n.endswith("_" + a))
                                     for a in rig.robot.arm_joints])

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import ConfigNode, available, config_dir, load_named
+from ..config import ConfigNode, available, load_named
 from ..geometry.transforms import euler_to_quat, make_pose
 
 
@@ -218,7 +218,3 @@ def load_robot(uid: str) -> RobotDescription:
         reach_tolerance=tols["reach"], plan_reach_tolerance=tols["plan_reach"], suction=suction,
         gripper_open=gripper_open, sim=sim, file=c.file)
     return desc
-
-
-def robots_dir() -> Path:
-    return config_dir() / "robots"
