@@ -75,7 +75,10 @@ planner:
     sigma0: 0.5
     v_max: [0.30, 0.30, 0.8]       # per tool variable (x m/s, y m/s, yaw rad/s)
     a_max: [1.0, 1.0, 3.0]
-    beta: 0.002                    # β' of Eq. 4 (per step and joule of Q̊)
+    # β' of Eq. 4 (per step and joule of Q̊) = 1 cm / (100 steps · 31.3 mJ, the umbrella's median held
+    # label): the object held at its typical energy all the way is worth 1 cm of goal error
+    # (docs/protocol.md, "the β' ablation")
+    beta: 0.0032
     weights: {goal: 1.0, key_tool: 1.0, key_obj: 1.0}
     rollout_sim_freq: 200 Hz       # physics rate of the planner's rollouts (execution runs at sim_freq)
     # Execution check (not in the paper): the lowest-cost candidates (each VP-STO iteration's best) are
@@ -90,7 +93,11 @@ planner:
 disturbance:
   kind: rim
   magnitude: weight        # m g
-  # how long each step's force acts: the whole plan step (plan_step, our reading of the paper) or one
-  # physics substep at its start (physics_step); `tooluse-eval --pulses plan_step,physics_step` reports both
-  pulse: plan_step
+  # how long each step's push acts (docs/protocol.md): one control period of the executor (the
+  # primary reading); plan_step (the whole plan step), physics_step (one substep) or a time ('10 ms')
+  duration: control_period
   rim_points: 4
+  # tooluse-eval --sweep: the same plans and force sequences on magnitudes (x weight) x durations
+  sweep:
+    magnitudes: [0.25, 0.5, 1.0, 1.5, 2.0]
+    durations: [physics_step, control_period, plan_step]

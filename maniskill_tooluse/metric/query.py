@@ -17,9 +17,10 @@ from ..config import config_dir, load_yaml
 from ..geometry.registry import load_object, load_tool
 from ..robustness.cspace import ObjectCSpace
 from ..tasks.spec import load_task
+from .fast import FastFeatures
 from .features import FeatureMap
 from .model import FoldedMLP, clamp_value
-from .train import feature_options, model_path, network_of
+from .train import feature_options, model_path, network_of, read_checkpoint
 
 
 @dataclass(frozen=True)
@@ -71,14 +72,13 @@ class RobustnessModel:
         self.x_mean, self.x_std = n["x_mean"], n["x_std"]
         self.v_mean, self.v_std = n["v_mean"], n["v_std"]
         self.folded = FoldedMLP(self.net)
+        # the same features in one compiled pass (bit for bit; tests/metric/test_fast.py)
+        self.fast_features = FastFeatures(self.features)
         self.unified_cfg = load_unified(self.task, self.metric)
 
     @classmethod
     def load(cls, path: str | Path) -> "RobustnessModel":
-        path = Path(path)
-        if not path.exists():
-            raise FileNotFoundError(f"no model file at {path}; train it with `tooluse-train` (see README)")
-        return cls(torch.load(path, map_location="cpu", weights_only=False), str(path))
+        return cls(read_checkpoint(path), str(path))
 
     @classmethod
     def for_pair(cls, task: str, tool: str, metric: str, root=None) -> "RobustnessModel":
@@ -100,7 +100,7 @@ class RobustnessModel:
         return np.where(status >= u.q_thres, u.q_max + value, 0.0)
 
     def __call__(self, tool_values: np.ndarray, obj_states: np.ndarray) -> Prediction:
-        p, v = self.predict_features(self.features(tool_values, obj_states))
+        p, v = self.predict_features(self.fast_features(tool_values, obj_states))
         return Prediction(p, v, self.unified(p, v))
 
 
