@@ -18,6 +18,7 @@ import numpy as np
 from ..config import TASK_ENV_VERSION, ConfigNode, available, config_dir, load_yaml
 from ..config import canonical_task as config_canonical_task, task_names as config_task_names
 from ..geometry.transforms import euler_to_quat, make_pose
+from ..robots.description import robot_names
 from .fixtures import FIXTURE_KINDS
 
 POSE_VARIABLES = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -250,7 +251,7 @@ def load_task(name: str) -> TaskSpec:
     spec = TaskSpec(
         name=c.req("name", str, choices=[canon]),
         env_id=c.req("env_id", str),
-        robot=c.req("robot", str, choices=("panda", "xarm7_suction")),
+        robot=c.req("robot", str, choices=robot_names()),
         object=obj,
         tools=tools,
         default_tool=c.req("default_tool", str, choices=tools),
