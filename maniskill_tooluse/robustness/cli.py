@@ -98,6 +98,8 @@ def parser(argv=None) -> Parser:
                     help="label one object state instead of a dataset (comma-separated state vector)")
     ap.add_argument("--tool-at", type=reals(what="tool values"), help="with --at: the tool's configuration (comma-separated)")
     ap.add_argument("--summary", action="store_true", help="write data/labels/README.md from the datasets")
+    ap.add_argument("--compare", metavar="REV",
+                    help="with --summary: a before/after table against the datasets committed at git revision REV")
     ap.add_argument("--routes", action="store_true",
                     help="build the (--task, --tool) pair's route library instead of a dataset (see robustness/routes.py)")
     ap.add_argument("--save-every", type=real(0.1, 3600, unit="s"), default=5.0,
@@ -107,7 +109,8 @@ def parser(argv=None) -> Parser:
     exclusive(ap, argv, "--summary", "--routes", "--at", "--all")
     requires(ap, argv, "--tool-at", "--at")
     requires(ap, argv, "--force-workers", "--workers")
-    only_with(ap, argv, ("--summary",), "--summary", ("--out",))
+    only_with(ap, argv, ("--summary",), "--summary", ("--out", "--compare"))
+    requires(ap, argv, "--compare", "--summary")
     only_with(ap, argv, ("--at",), "a single label (--at)",
               ("--task", "--tool", "--metric", "--tool-at", "--seed", "--out", "--label-config"))
     only_with(ap, argv, ("--routes",), "--routes",
@@ -138,7 +141,7 @@ def main(argv=None) -> int:
         if args.summary:
             from .summary import write_summary
 
-            print(write_summary(args.out))
+            print(write_summary(args.out, compare=args.compare))
             return 0
         if args.routes:
             from .routes import build_routes

@@ -38,12 +38,93 @@ def summary_rows(root=None) -> list[dict]:
                     if flag in t.column_names:
                         row[metric][flag] = np.asarray(t.column(flag).to_pylist(), bool)
                         row[metric]["all_values"] = value
+                if "focus_box" in t.column_names:
+                    row[metric]["focus_box"] = np.asarray(t.column("focus_box").to_pylist(), int)
                 row[metric]["focus"] = (meta.get("budget") or {}).get("focus")
             out.append(row)
     return out
 
 
-def write_summary(root=None) -> Path:
+def _held_of(metric: str, table) -> tuple[int, float, float]:
+    """(rows, share held, median held value) of a dataset table: MEE held above 0.1 mJ (J), PCC
+    partially caged (m)."""
+    caged = np.asarray(table.column("caged").to_pylist(), bool)
+    value = np.asarray(table.column("value").to_pylist(), float)
+    held = is_held(metric, value) if metric == "mee" else caged
+    return len(value), float(held.mean()) if len(value) else float("nan"), \
+        float(np.median(value[held])) if held.any() else float("nan")
+
+
+def _git_dataset(rev: str, path: Path):
+    """The dataset table committed at ``rev`` (None where it did not exist)."""
+    import io
+    import subprocess
+
+    import pyarrow.parquet as pq
+
+    rel = path.resolve().relative_to(REPO_ROOT)
+    r = subprocess.run(["git", "-C", str(REPO_ROOT), "show", f"{rev}:{rel.as_posix()}"], capture_output=True, timeout=60)
+    if r.returncode != 0:
+        return None
+    return pq.read_table(io.BytesIO(r.stdout))
+
+
+def _same_rows(a, b) -> bool:
+    """Two dataset tables with the same columns and values (NaN equal to NaN)."""
+    if a.schema.names != b.schema.names or a.num_rows != b.num_rows:
+        return False
+    for name in a.schema.names:
+        x, y = np.asarray(a.column(name).to_pylist()), np.asarray(b.column(name).to_pylist())
+        same = np.array_equal(x, y, equal_nan=True) if x.dtype.kind == "f" else np.array_equal(x, y)
+        if not same:
+            return False
+    return True
+
+
+def compare_lines(rev: str, root=None) -> list[str]:
+    """A before/after table of every dataset that differs from its version at git revision ``rev``."""
+    import subprocess
+
+    if subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "--verify", f"{rev}^{{commit}}"],
+                      capture_output=True).returncode != 0:
+        raise ValueError(f"--compare: {rev!r} is not a git revision of {REPO_ROOT}")
+    out = ["", f"## Before and after: the datasets against their versions at `{rev}`", "",
+           "Held: MEE Q_mee > 0.1 mJ, PCC partially caged; values are the held rows' median (mJ for MEE, mm "
+           "for PCC). `fixtures`: the escape problem's obstacles besides the tool (budget `fixtures`).", "",
+           "| task | tool | metric | rows before | rows after | held before | held after | median held before | "
+           "median held after | fixtures before | fixtures after |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    n = 0
+    for task in task_names():
+        for tool in load_task(task).tools:
+            for metric, unit in (("mee", 1e-3), ("pcc", 1e-3)):
+                path = dataset_path(task, tool, metric, root)
+                if not path.exists():
+                    continue
+                old = _git_dataset(rev, path)
+                new, meta = read_dataset(path)
+                if old is not None and _same_rows(old, new):
+                    continue
+                a = _held_of(metric, old) if old is not None else (0, float("nan"), float("nan"))
+                b = _held_of(metric, new)
+                old_meta = {}
+                if old is not None and old.schema.metadata:
+                    import json
+
+                    old_meta = json.loads(old.schema.metadata.get(b"tooluse", b"{}"))
+                fx = lambda m: ", ".join((m.get("budget") or {}).get("fixtures") or []) or "none"   # noqa: E731
+                med = lambda v: "—" if not np.isfinite(v) else f"{abs(v) / unit:.2f}"   # noqa: E731
+                out.append(f"| {task} | {tool} | {metric.upper()} | {a[0]} | {b[0]} | {a[1]:.1%} | {b[1]:.1%} | "
+                           f"{med(a[2])} | {med(b[2])} | {fx(old_meta)} | {fx(meta)} |")
+                n += 1
+    if not n:
+        out.append(f"| (no dataset differs from `{rev}`) |  |  |  |  |  |  |  |  |  |  |")
+    return out
+
+
+def write_summary(root=None, compare: str | None = None) -> Path:
+    """``data/labels/README.md`` (under ``root``); with ``compare`` (a git revision), a before/after
+    table of the datasets that changed since it."""
     rows = summary_rows(root)
     lines = [
         "# Robustness label datasets",
@@ -89,6 +170,8 @@ def write_summary(root=None) -> Path:
             cells.append(f"{m['seconds']:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
     lines += _draw_lines(rows)
+    if compare:
+        lines += compare_lines(compare, root)
     root = Path(root) if root is not None else REPO_ROOT / "data" / "labels"
     path = root / "README.md"
     with OutputLock(path, "label summary"):
@@ -110,15 +193,25 @@ def _draw_lines(rows) -> list[str]:
             f = m.get("focused", np.zeros(n, bool))
             st = m.get("settled")
             held = is_held(metric, v) if metric == "mee" else np.isfinite(v)
-            box = m.get("focus") or {}
-            where = ", ".join(f"{part} {k} in [{lo:.3g}, {hi:.3g}]" for part in ("tool", "object")
-                              for k, (lo, hi) in (box.get(part) or {}).items())
+            focus = m.get("focus") or {}
+            boxes = focus if isinstance(focus, list) else [focus]
+
+            def where_of(box):
+                return ", ".join(f"{part} {k} in [{lo:.3g}, {hi:.3g}]" for part in ("tool", "object")
+                                 for k, (lo, hi) in (box.get(part) or {}).items())
             what = "Q_mee > 0.1 mJ" if metric == "mee" else "q_pc = 1"
-            kinds = [("uniform", ~f), ("focused", f)] if "focused" in m else [("drawn", np.ones(n, bool))]
+            if "focus_box" in m:   # several boxes: each one's draws apart
+                fb = m["focus_box"]
+                kinds = [("uniform", fb < 0)] + [(f"box {k + 1}", fb == k) for k in range(len(boxes))]
+                where = "; ".join(f"box {k + 1}: {b.get('fraction', 0):.0%}, {where_of(b)}" for k, b in enumerate(boxes))
+            else:
+                kinds = [("uniform", ~f), ("focused", f)] if "focused" in m else [("drawn", np.ones(n, bool))]
+                where = where_of(boxes[0])
             if st is not None:
                 kinds = [(f"{k}, {'settled' if s_ else 'as drawn'}", sel & (st if s_ else ~st)) for k, sel in kinds for s_ in (False, True)]
             shares = "; ".join(f"{held[sel].mean():.2%} of the {sel.sum()} {k}" for k, sel in kinds if sel.any())
-            head = f"{f.mean():.0%} of the rows drawn in the focus box ({where + ', in m and rad' if where else 'see metadata'})" \
+            head = f"{f.mean():.0%} of the rows drawn in the focus box{'es' if len(boxes) > 1 else ''} " \
+                   f"({where + ', in m and rad' if where else 'see metadata'})" \
                 if "focused" in m else "the rows drawn in the task's bounds"
             if st is not None:
                 head += f", {st.mean():.0%} settled on the tool"
