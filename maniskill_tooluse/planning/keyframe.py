@@ -16,6 +16,7 @@ import cma
 import numpy as np
 
 from ..robustness.offsets import states_from_offsets
+from .seeds import cma_seed
 
 PENALTY = 1e3
 
@@ -155,7 +156,7 @@ class KeyframeOptimizer:
                  seed: int = 0):
         self.space, self.score_fn = space, score_fn
         self.es = cma.CMAEvolutionStrategy(np.full(space.dim, 0.5), sigma0,
-                                           {"popsize": popsize, "bounds": [0.0, 1.0], "seed": int(seed) + 1,
+                                           {"popsize": popsize, "bounds": [0.0, 1.0], "seed": cma_seed(seed, 1),
                                             "verbose": -9})
         self.per_tool = {t: ToolBest() for t in space.tools}
         # every feasible candidate per tool: (score (n,), tool values (n, k), object states (n, d)) chunks
@@ -275,5 +276,5 @@ class KeyframeOptimizer:
             x = self.space.encode_anchored(x, r.obj_state)
         x0 = np.clip((x - self.space.low) / self.space.span, 0.0, 1.0)
         self.es = cma.CMAEvolutionStrategy(x0, sigma, {"popsize": self.es.popsize, "bounds": [0.0, 1.0],
-                                                       "seed": int(self.es.opts["seed"]) + 7, "verbose": -9})
+                                                       "seed": cma_seed(self.es.opts["seed"], 7), "verbose": -9})
         self._polish_u0 = u0

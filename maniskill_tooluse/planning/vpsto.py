@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import cma
 import numpy as np
 
+from .seeds import cma_seed
+
 
 def spline_basis(n_segments: int, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Basis matrices (len(s), N + 3) of position, first and second phase derivative of the clamped
@@ -147,7 +149,7 @@ class VPSTO:
             self.mu = mu if via_mean is None else np.asarray(via_mean, float).reshape(self.n_inner, self.d)
             self.L = np.linalg.cholesky(np.linalg.inv(Gi))
             x0 = np.zeros(self.n_inner * self.d)
-            opts = {"popsize": pop_size, "seed": int(seed) + 1, "verbose": -9, "CMA_active": active}
+            opts = {"popsize": pop_size, "seed": cma_seed(seed, 1), "verbose": -9, "CMA_active": active}
             self.es = cma.CMAEvolutionStrategy(x0, sigma0, opts)
         else:
             self.mu = np.zeros((0, self.d))

@@ -120,3 +120,15 @@ def test_candidates_are_feasible_best_first_and_spaced_apart():
     gaps = np.abs(tv[:, None] - tv[None]).max(axis=2) / 2.0
     assert gaps[~np.eye(6, dtype=bool)].min() >= 0.05
     assert opt.candidates("a", 0) == []
+
+
+def test_optimizer_seeds_at_the_top_of_numpys_range_wrap_and_stay_deterministic():
+    """A run seed may be any of numpy's [0, 2**32 - 1] (the argument layer); the optimizers seed CMA-ES with
+    small offsets of it, which must not leave that range (numpy refuses 2**32), nor become 0 (CMA-ES: "from
+    the clock"). In range nothing changes."""
+    from maniskill_tooluse.planning.seeds import cma_seed
+
+    assert [cma_seed(s, 1) for s in (0, 5, 2**32 - 2)] == [1, 6, 2**32 - 1]
+    assert cma_seed(2**32 - 1, 1) == 1 and cma_seed(2**32 - 1, 7) == 7 and cma_seed(0) == 2**32 - 1
+    top = run(2**32 - 1)
+    assert top.feasible and top.tool_values.tolist() == run(2**32 - 1).tool_values.tolist()
