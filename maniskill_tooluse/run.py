@@ -22,9 +22,23 @@ import time
 
 import numpy as np
 
+from .cli.args import SEED_MAX, Parser, add_workers, count, output_dir, real, seed, task_name
 from .config import USER_ERRORS, user_error
 
 BACKENDS = ("sim", "xarm")
+
+
+def replan_seed(run_seed: int, attempt: int) -> int | None:
+    """The optimizers' seed of plan ``attempt`` of a run with seed ``run_seed``: None for the first (the
+    planner then uses ``run_seed``), else ``run_seed * 1000 + attempt`` while that is a seed, and beyond
+    (run seeds above 4 294 967) the pair folded into one seed by numpy's SeedSequence. The earlier formula
+    is kept where it stays in range, so every run it could seed re-plans as before."""
+    if not attempt:
+        return None
+    legacy = run_seed * 1000 + attempt
+    if legacy <= SEED_MAX:
+        return legacy
+    return int(np.random.SeedSequence([run_seed, attempt]).generate_state(1)[0])
 
 
 def _parse_tools(text, spec):
@@ -198,18 +212,26 @@ def execute_on_rig(ex, plan, spec, rec, *, metric_model=None, dry_run: bool = Fa
     return result, log.robustness_array, log.escaped_at, report
 
 
-def _object_pose_arg(text: str) -> tuple[float, float, float]:
-    """``X,Y,YAW`` (metres, metres, radians unless a unit is written: ``0.02,-0.2,15 deg``)."""
+def object_pose(text: str) -> tuple[float, float, float]:
+    """``--object-pose X,Y,YAW`` (metres, metres, radians unless a unit is written: ``0.02,-0.2,15 deg``),
+    each finite."""
+    import math
+
     from .config import parse_quantity
 
-    parts = [p.strip() for p in text.split(",")]
+    parts = [p.strip() for p in str(text).split(",")]
     if len(parts) != 3:
-        raise ValueError(f"--object-pose needs X,Y,YAW (e.g. 0.0,-0.22,15deg), got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be X,Y,YAW (e.g. 0.0,-0.22,15deg), got {text!r}")
     try:
-        x, y, yaw = (parse_quantity(p) for p in parts)
+        x, y, yaw = (float(parse_quantity(p)) for p in parts)
     except ValueError as e:
-        raise ValueError(f"--object-pose {text!r}: {e}") from None
+        raise argparse.ArgumentTypeError(f"must be X,Y,YAW (e.g. 0.0,-0.22,15deg): {e}") from None
+    if not all(math.isfinite(v) for v in (x, y, yaw)):
+        raise argparse.ArgumentTypeError(f"must be finite numbers, got {text!r}")
     return x, y, yaw
+
+
+object_pose.__name__ = "pose"
 
 
 def _placer(spec, args, ex):
@@ -226,7 +248,7 @@ def _placer(spec, args, ex):
         return (lambda env: env.set_object_state(root, joints if len(joints) else None)), "sim truth"
     if args.object_pose is None:
         raise ValueError("--pose-source pose needs --object-pose X,Y,YAW (metres, metres, yaw)")
-    x, y, yaw = _object_pose_arg(args.object_pose)
+    x, y, yaw = args.object_pose
     from .geometry.transforms import make_pose
 
     table = spec.section("scene").data.get("table", {})
@@ -301,19 +323,21 @@ def _print_dry_run_notes(rig, notes, ex, result):
         real.close()
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="tooluse-run", description=__doc__.split("\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    ap.add_argument("--task", required=True)
+def parser(argv=None) -> Parser:
+    """The command line of ``tooluse-run`` (``argv``: what the cross-flag checks look at; None: sys.argv)."""
+    ap = Parser(prog="tooluse-run", description=__doc__.split("\n")[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    ap.add_argument("--task", required=True, type=task_name)
     ap.add_argument("--backend", default="sim", choices=BACKENDS)
     ap.add_argument("--method", default="mee", help="mee (ours), pcc or norob")
     ap.add_argument("--tools", help="comma-separated subset of the task's tools (default: all)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--workers", type=int, default=2, help="rollout processes (default 2)")
-    ap.add_argument("--budget-scale", type=float, default=1.0, help="scale the planner's iterations/populations")
+    ap.add_argument("--seed", type=seed, default=0)
+    add_workers(ap, 2, "rollout processes")
+    ap.add_argument("--budget-scale", type=real(0, low_open=True, name="budget_scale"), default=1.0,
+                    help="scale the planner's iterations/populations")
     ap.add_argument("--control", default="robot", choices=("robot", "direct"),
                     help="sim backend: drive the robot (default) or the tool directly")
-    ap.add_argument("--replans", type=int, default=2,
+    ap.add_argument("--replans", type=count("replans", minimum=0), default=2,
                     help="plan again (next planner seed) when the robot cannot follow a plan (default 2)")
     ap.add_argument("--rig", help="xarm backend: the rig file (hardware/<rig>.yaml, or its name: "
                                   "xarm7_suction, sim_rig)")
@@ -323,11 +347,29 @@ def main(argv=None) -> int:
     ap.add_argument("--pose-source", choices=("sim", "pose"),
                     help="xarm backend: where the object's pose comes from: the simulated scene (sim rigs, dry "
                          "runs; the default there) or --object-pose (the default on a real rig)")
-    ap.add_argument("--object-pose", help="X,Y,YAW of the object on the table (m, m, rad or e.g. 15deg)")
-    ap.add_argument("--run-id")
-    ap.add_argument("--logs-dir", default="logs")
+    ap.add_argument("--object-pose", type=object_pose,
+                    help="X,Y,YAW of the object on the table (m, m, rad or e.g. 15deg)")
+    ap.add_argument("--run-id", help="the recording's name (logs/<run-id>.rrd); refused if it already has one")
+    ap.add_argument("--logs-dir", type=output_dir, default="logs")
     ap.add_argument("--no-progress", action="store_true")
-    args = ap.parse_args(argv)
+
+    @ap.check
+    def _xarm_only(a):
+        if a.backend != "xarm":
+            given = [f for f in ("--rig", "--dry-run", "--pose-source", "--object-pose") if ap.given(argv, f)]
+            if given:
+                return f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for --backend xarm"
+        return None
+
+    return ap
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args = parser(argv).parse_args(argv)
+    except SystemExit as e:
+        return int(e.code or 0)
     try:
         from .planning.insertion import PlanningError
     except ImportError:  # pragma: no cover
@@ -356,20 +398,17 @@ def main(argv=None) -> int:
             if args.control != "robot":
                 raise ValueError("--control direct is for --backend sim")
             if args.pose_source is None:
-                args.pose_source = "pose" if args.object_pose or not (rig.is_fake or args.dry_run) else "sim"
-            if args.pose_source == "sim" and args.object_pose:
+                args.pose_source = "pose" if args.object_pose is not None or not (rig.is_fake or args.dry_run) else "sim"
+            if args.pose_source == "sim" and args.object_pose is not None:
                 raise ValueError("--object-pose is read with --pose-source pose (the default when it is given)")
-        elif args.rig or args.dry_run or args.pose_source or args.object_pose:
-            raise ValueError("--rig, --dry-run, --pose-source and --object-pose are for --backend xarm")
-        if args.budget_scale <= 0:
-            raise ValueError(f"--budget-scale must be positive, got {args.budget_scale}")
-        if args.replans < 0:
-            raise ValueError(f"--replans must be 0 or more, got {args.replans}")
         from .execution.sim import PlanCheck
         from .planning.planner import Planner
-        from .recording.recorder import Recorder
+        from .recording.recorder import Recorder, check_run_id
 
         t0 = time.perf_counter()
+        if args.run_id is not None:
+            # a run id names one run: refused now (taken, or being recorded) rather than after planning
+            check_run_id(args.run_id, args.logs_dir)
         notes: dict = {}
         if rig is not None:
             # bring-up (or the dry run's fake) before planning: an unreachable controller or a rig whose
@@ -381,7 +420,7 @@ def main(argv=None) -> int:
                           check=PlanCheck(spec.name, args.seed, args.control), place_object=place)
         models = planner.models()   # fails early (before planning) if a model file is missing
         report = None
-        with Recorder(run_id=args.run_id, logs_dir=args.logs_dir) as rec:
+        with Recorder(run_id=args.run_id, logs_dir=args.logs_dir, replace=args.run_id is None) as rec:
             rec.event("run_started", task=spec.name, stage="plan", method=args.method, seed=args.seed,
                       tools=tools, backend=args.backend, escape_distance=spec.escape.beyond,
                       **({} if rig is None else {"rig": rig.file, "dry_run": args.dry_run, "pose_source": pose_source}))
@@ -391,7 +430,7 @@ def main(argv=None) -> int:
             for attempt in range(args.replans + 1):
                 # A plan the robot cannot follow (refused before moving: out of reach, a joint limit on
                 # the way) is planned again with the next planner seed; the scene stays the same.
-                planner.opt_seed = args.seed * 1000 + attempt if attempt else None
+                planner.opt_seed = replan_seed(args.seed, attempt)
                 with rec.stage("plan"):
                     plan = planner.plan()
                 planner.check.close()       # its scene is not needed during execution

@@ -87,10 +87,10 @@ def test_not_yaml_is_a_clear_error(tmp_path, capsys):
     (["--backend", "xarm"], "--backend xarm needs --rig: a rig file in hardware/ (sim_rig, xarm7_suction)"),
     (["--backend", "xarm", "--rig", "lab_b"], "unknown rig 'lab_b'; allowed: sim_rig, xarm7_suction"),
     (["--backend", "xarm", "--rig", "nowhere.yaml"], "nowhere.yaml: file not found"),
-    (["--backend", "sim", "--rig", "sim_rig"], "--rig, --dry-run, --pose-source and --object-pose are for --backend xarm"),
+    (["--backend", "sim", "--rig", "sim_rig"], "--rig is for --backend xarm"),
     (["--backend", "xarm", "--rig", "sim_rig", "--pose-source", "pose"], "--pose-source pose needs --object-pose"),
     (["--backend", "xarm", "--rig", "sim_rig", "--object-pose", "0.9,0,0"], "--object-pose: x = 0.9 m is off the table"),
-    (["--backend", "xarm", "--rig", "sim_rig", "--object-pose", "0,0"], "--object-pose needs X,Y,YAW"),
+    (["--backend", "xarm", "--rig", "sim_rig", "--object-pose", "0,0"], "--object-pose must be X,Y,YAW"),
 ])
 def test_bad_command_lines_are_one_clear_line(argv, message, capsys):
     assert run_main(["--task", "ScissorsHanging", *argv, "--no-progress"]) == 2

@@ -53,8 +53,8 @@ def test_tool_task_run_succeeds_with_the_robot_holding_the_tool(task, method, to
     (["--task", "Juggling"], "unknown task 'Juggling'; allowed: FishScooping, ScissorsHanging, TapePulling"),
     (["--task", "TapePulling", "--tools", "umbrella,spoon"], "unknown tool 'spoon' for TapePulling; allowed: cloth_hanger, umbrella, mug_tree"),
     (["--task", "TapePulling", "--method", "vibes"], "unknown method 'vibes'; allowed: mee, pcc, norob"),
-    (["--task", "TapePulling", "--backend", "sim", "--budget-scale", "0"], "--budget-scale must be positive"),
-    (["--task", "TapePulling", "--replans", "-1"], "--replans must be 0 or more"),
+    (["--task", "TapePulling", "--backend", "sim", "--budget-scale", "0"], "--budget-scale must be above 0, got 0"),
+    (["--task", "TapePulling", "--replans", "-1"], "--replans must be at least 0, got -1"),
 ])
 def test_bad_input_is_a_clear_error(argv, message, capsys):
     assert run_main(argv + ["--no-progress"]) == 2
@@ -79,3 +79,16 @@ def test_unreachable_goal_is_a_clear_error(tmp_path, capsys):
                      "--no-progress", "--logs-dir", str(tmp_path)])
     assert code == 2
     assert "no feasible keyframe for any of mug_tree" in capsys.readouterr().err
+
+
+def test_replan_seeds_keep_the_earlier_formula_in_range_and_fold_beyond():
+    """Issue 23: ``seed * 1000 + attempt`` passed 2**32 for run seeds above 4 294 967; where it stays in
+    range (every earlier run, `make run`'s seed 0 included) the re-plans keep their seeds."""
+    from maniskill_tooluse.cli.args import SEED_MAX
+    from maniskill_tooluse.run import replan_seed
+
+    assert replan_seed(0, 0) is None and replan_seed(2**32 - 1, 0) is None    # the first plan: the run seed
+    assert [replan_seed(0, a) for a in (1, 2)] == [1, 2] and replan_seed(4_294_967, 20) == 4_294_967_020
+    folded = {replan_seed(s, a) for s in (4_294_968, 2**32 - 1) for a in range(1, 21)}
+    assert len(folded) == 40 and all(0 <= v <= SEED_MAX for v in folded)
+    assert replan_seed(2**32 - 1, 3) == replan_seed(2**32 - 1, 3)

@@ -159,7 +159,6 @@ def test_two_tooluse_runs_with_one_run_id(tmp_path):
     assert a["integrity"]["ok"] and a["verdict"] in ("success", "failed")
 
 
-@pytest.mark.xfail(run=False, reason="run.py passes Recorder(replace=False) for a given --run-id after merge")
 def test_a_finished_run_id_is_refused_by_tooluse_run_before_planning(tmp_path):
     _successful_run(tmp_path, "taken")
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
