@@ -25,15 +25,21 @@ and the scissors hung there; two protocols: a force ramp 0 → 50 N in fixed dir
 fall, and (``--impulse``, default on) 100 short random pushes per episode at each level of a force grid,
 the threshold being the level at which half the episodes fall. With ``--runs`` also the
 tool-selection frequencies of ``--methods``.
+
+One study writes ``<out>/<task>/`` at a time (a second is refused, naming the first's pid). A study in which
+a method produced no result, or a summary holds NaN, leaves the previous report alone and writes
+``FAILED.md`` beside it (what failed, the command), exit code 1; the next study that succeeds removes it.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import shlex
 import sys
 import time
-from pathlib import Path
 
+from ..cli.args import (SEED_MAX, Parser, add_workers, count, existing_file, output_dir, real, seed, seed_list,
+                        task_name)
 from ..config import USER_ERRORS, user_error
 from .parts import Parts as _Partial  # noqa: F401  (the earlier name, kept for callers)
 
@@ -77,23 +83,6 @@ def _durations(text: str | None, spec, flag: str = "--durations") -> list:
     return out
 
 
-def _seeds(text: str) -> list[int]:
-    """``--plan-seeds``: '0-7', '0,2,5' or a mix ('0-3,8'); seeds are 0 or more."""
-    import re
-
-    out = []
-    for part in [p.strip() for p in text.split(",") if p.strip()]:
-        m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
-        if m is None or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
-            raise ValueError(f"--plan-seeds: {part!r} is not a seed or a range such as 0-7")
-        out += list(range(int(m.group(1)), int(m.group(2) or m.group(1)) + 1))
-    if not out:
-        raise ValueError("--plan-seeds needs at least one seed, e.g. 0-7")
-    if len(set(out)) != len(out):
-        raise ValueError(f"--plan-seeds lists a seed twice: {text}")
-    return out
-
-
 def _check_models(task: str, methods: list[str], tools: list[str]) -> None:
     """Fail before any work if a learned model a method needs is missing."""
     from ..metric.query import RobustnessModel
@@ -115,21 +104,28 @@ def _models_exist(task: str, method: str, tools: list[str]) -> bool:
     return all(model_path(task, t, method).exists() for t in tools)
 
 
-def main(argv=None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ap = argparse.ArgumentParser(prog="tooluse-eval", description=__doc__.split("\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    ap.add_argument("--task", required=True)
-    ap.add_argument("--methods", default="mee,pcc,norob", help="comma-separated: mee, pcc, norob (default all)")
-    ap.add_argument("--runs", type=int, help="keyframe optimizations per method for tool selection (default 20; "
-                                             "with --threshold default 0)")
-    ap.add_argument("--episodes", type=int, default=100, help="disturbed episodes per plan and reading (default 100)")
-    ap.add_argument("--seed", type=int, default=0, help="disturbance seed and first keyframe seed (default 0)")
-    ap.add_argument("--plan-seed", type=int, help="one plan with this seed instead of the most frequent tool's first run")
-    ap.add_argument("--plan-seeds", help="plan each method once per seed, e.g. 0-7 or 0,3,5 (the scene's and the "
-                                         "optimizers' seed); every plan is evaluated on the same force sequences")
-    ap.add_argument("--plans", type=int, help="N plans per method: plan seeds --seed … --seed+N-1 (as --plan-seeds)")
-    ap.add_argument("--budget-scale", type=float, default=1.0, help="scale the planner's iterations/populations")
+def parser(argv=None) -> Parser:
+    """The command line of ``tooluse-eval`` (``argv``: what the cross-flag checks look at; None: sys.argv)."""
+    ap = Parser(prog="tooluse-eval", description=__doc__.split("\n")[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    ap.add_argument("--task", required=True, type=task_name)
+    ap.add_argument("--methods", default="mee,pcc,norob",
+                    help="comma-separated: mee, pcc, norob (default all)")
+    ap.add_argument("--runs", type=count("runs", minimum=0),
+                    help="keyframe optimizations per method for tool selection (default 20; with "
+                         "--threshold default 0)")
+    ap.add_argument("--episodes", type=count("episodes"), default=100,
+                    help="disturbed episodes per plan and reading (default 100)")
+    ap.add_argument("--seed", type=seed, default=0, help="disturbance seed and first keyframe seed (default 0)")
+    ap.add_argument("--plan-seed", type=seed,
+                    help="one plan with this seed instead of the most frequent tool's first run")
+    ap.add_argument("--plan-seeds", type=seed_list("plans"),
+                    help="plan each method once per seed, e.g. 0-7 or 0,3,5 (the scene's and the optimizers' seed); "
+                         "every plan is evaluated on the same force sequences")
+    ap.add_argument("--plans", type=count("plans"),
+                    help="N plans per method: plan seeds --seed … --seed+N-1 (as --plan-seeds)")
+    ap.add_argument("--budget-scale", type=real(0, low_open=True, name="budget_scale"), default=1.0,
+                    help="scale the planner's iterations/populations")
     ap.add_argument("--durations", help="push durations to read: comma-separated physics_step, control_period, "
                                         "plan_step or a time (10ms); the first is the primary reading, the others are "
                                         "run on the same plans and forces at the weight's magnitude and reported "
@@ -137,26 +133,47 @@ def main(argv=None) -> int:
     ap.add_argument("--pulses", help="the earlier name of --durations")
     ap.add_argument("--sweep", action="store_true", help="also the task's grid (disturbance.sweep: magnitudes x "
                                                          "durations) on the same plans and forces; writes sweep.png")
-    ap.add_argument("--sweep-episodes", type=int, default=30, help="episodes per grid point of --sweep (default 30)")
+    ap.add_argument("--sweep-episodes", type=count("episodes"), default=30,
+                    help="episodes per grid point of --sweep (default 30)")
     ap.add_argument("--beta-ablation", action="store_true",
                     help="also MEE plans with beta' = 0 on the trajectory (keyframe still MEE-guided), same plan seeds, "
                          "evaluated under the primary reading")
-    ap.add_argument("--workers", type=int, default=2, help="rollout processes of the trajectory optimizer (default 2)")
+    add_workers(ap, 2, "rollout processes of the trajectory optimizer")
     ap.add_argument("--per-tool", action="store_true", help="also the per-tool MEE study (paper Fig. 5, reach off)")
     ap.add_argument("--threshold", action="store_true", help="ScissorsHanging: the hook force-threshold tests")
     ap.add_argument("--threshold-method", default="auto", choices=("auto", "mee", "pcc", "norob"),
                     help="keyframes of the threshold test (auto: mee if its models exist, else norob)")
     ap.add_argument("--no-ramp", action="store_true", help="ScissorsHanging: skip the quasi-static ramp protocol")
     ap.add_argument("--no-impulse", action="store_true", help="ScissorsHanging: skip the impulse protocol")
-    ap.add_argument("--impulse-episodes", type=int, help="ScissorsHanging: episodes per force level of the impulse "
-                                                         "protocol (default: the task's disturbance.impulse.episodes)")
-    ap.add_argument("--out", default="reports", help="reports directory (default reports/; writes <out>/<task>/)")
-    ap.add_argument("--logs-dir", default="logs")
-    ap.add_argument("--record", type=int, default=2, help="record this many episodes per method (default 2); "
-                                                              "with --threshold: > 0 records every ramp push")
-    ap.add_argument("--notes", help="a markdown file appended to 'Where we differ from the paper'")
+    ap.add_argument("--impulse-episodes", type=count("episodes"),
+                    help="ScissorsHanging: episodes per force level of the impulse protocol (default: the task's "
+                         "disturbance.impulse.episodes)")
+    ap.add_argument("--out", type=output_dir, default="reports",
+                    help="reports directory (default reports/; writes <out>/<task>/)")
+    ap.add_argument("--logs-dir", type=output_dir, default="logs")
+    ap.add_argument("--record", type=count("record", minimum=0), default=2,
+                    help="record this many episodes per method (default 2); with --threshold: > 0 records every ramp push")
+    ap.add_argument("--notes", type=existing_file, help="a markdown file appended to 'Where we differ from the paper'")
     ap.add_argument("--no-progress", action="store_true")
-    args = ap.parse_args(argv)
+
+    @ap.check
+    def _derived_seeds(a):
+        # keyframe runs use seeds --seed … --seed+runs-1, --plans the plan seeds --seed … --seed+plans-1
+        for flag, n in (("--runs", a.runs), ("--plans", a.plans)):
+            if n and a.seed + n - 1 > SEED_MAX:
+                return (f"--seed {a.seed} with {flag} {n} uses seeds up to {a.seed + n - 1}, beyond numpy's range "
+                        f"[0, {SEED_MAX}]")
+        return None
+
+    return ap
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args = parser(argv).parse_args(argv)
+    except SystemExit as e:
+        return int(e.code or 0)
     command = "tooluse-eval " + " ".join(shlex.quote(a) for a in argv)
     try:
         from ..tasks.spec import load_task
@@ -167,20 +184,6 @@ def main(argv=None) -> int:
         if args.threshold and spec.name != "ScissorsHanging":
             raise ValueError(f"--threshold is the ScissorsHanging test; {spec.name} is evaluated by disturbed episodes")
         runs = args.runs if args.runs is not None else (0 if threshold else 20)
-        if runs < 0:
-            raise ValueError(f"--runs must be 0 or more, got {runs}")
-        if not threshold and args.episodes < 1:
-            raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
-        if args.budget_scale <= 0:
-            raise ValueError(f"--budget-scale must be positive, got {args.budget_scale}")
-        if args.workers < 1:
-            raise ValueError(f"--workers must be at least 1, got {args.workers}")
-        if args.record < 0:
-            raise ValueError(f"--record must be 0 or more, got {args.record}")
-        if args.sweep_episodes < 1:
-            raise ValueError(f"--sweep-episodes must be at least 1, got {args.sweep_episodes}")
-        if args.impulse_episodes is not None and args.impulse_episodes < 1:
-            raise ValueError(f"--impulse-episodes must be at least 1, got {args.impulse_episodes}")
         if args.pulses and args.durations:
             raise ValueError("--pulses is the earlier name of --durations: give one of them")
         flag = "--pulses" if args.pulses else "--durations"
@@ -189,17 +192,10 @@ def main(argv=None) -> int:
             raise ValueError("give one of --plan-seed, --plan-seeds, --plans")
         plan_seeds = None
         if args.plan_seeds is not None:
-            plan_seeds = _seeds(args.plan_seeds)
+            plan_seeds = list(args.plan_seeds)
         elif args.plans is not None:
-            if args.plans < 1:
-                raise ValueError(f"--plans must be at least 1, got {args.plans}")
             plan_seeds = list(range(args.seed, args.seed + args.plans))
-        notes = None
-        if args.notes:
-            p = Path(args.notes)
-            if not p.is_file():
-                raise FileNotFoundError(f"--notes: no file at {p}")
-            notes = p.read_text()
+        notes = args.notes.read_text() if args.notes else None
         progress = not args.no_progress
         if not threshold:
             args.durations = _durations(args.durations, spec, flag)
@@ -213,7 +209,7 @@ def main(argv=None) -> int:
                                      "hangs the scissors and pushes them")
             if args.no_ramp and args.no_impulse:
                 raise ValueError("--no-ramp and --no-impulse leave no threshold protocol to run")
-        out_dir = Path(args.out) / spec.name
+        out_dir = args.out / spec.name
         from .report import machine_info
 
         machine = machine_info()
@@ -232,6 +228,61 @@ def main(argv=None) -> int:
         return 130
     except USER_ERRORS as e:
         return user_error("tooluse-eval", e)
+
+
+def _nan_fields(summary: dict) -> list[str]:
+    return [k for k, v in summary.items() if isinstance(v, float) and math.isnan(v)]
+
+
+def study_failures(results: dict, per_tool: dict | None = None) -> list[str]:
+    """Why a study's report must not replace the previous one: a method (or a tool of the per-tool study)
+    without any result, and every summary of an evaluated plan that holds NaN (all its episodes
+    diverged). Plan seeds that failed while others of the method were evaluated are results: the report
+    counts them."""
+    from .study import LABEL
+
+    out = []
+    groups = [(LABEL.get(m, m), r) for m, r in results.items()]
+    groups += [(f"per tool, {t}", r) for t, r in (per_tool or {}).items()]
+    for label, r in groups:
+        if r.first_error:
+            out.append(f"{label}: {r.first_error}")
+        for p in r.evaluated:
+            for kind, d in (("reading", p.readings), ("sweep point", p.sweep)):
+                for key, v in d.items():
+                    bad = _nan_fields(v["summary"])
+                    if bad:
+                        more = f" and {len(bad) - 1} more" if len(bad) > 1 else ""
+                        out.append(f"{label}, plan seed {p.seed}, {kind} {key}: summary holds NaN ({bad[0]}{more}; "
+                                   f"{v['summary'].get('diverged', '?')} episodes diverged)")
+    return out
+
+
+def threshold_failures(result: dict) -> list[str]:
+    """The threshold test's counterpart of :func:`study_failures`: a hook whose impulse test failed, and NaN
+    among the thresholds and fall fractions."""
+    out = []
+    for h, e in result["hooks"].items():
+        imp = e.get("impulse") or {}
+        if imp.get("error"):
+            out.append(f"{h}: impulse protocol: {imp['error']}")
+        values = {"ramp threshold": e.get("threshold_N"), "impulse threshold": imp.get("threshold_N")}
+        values.update({f"fall fraction {i}": f for i, f in enumerate(imp.get("fall_fraction") or [])})
+        bad = [k for k, v in values.items() if isinstance(v, float) and math.isnan(v)]
+        if bad:
+            out.append(f"{h}: {', '.join(bad)} NaN")
+    return out
+
+
+def _fail(out_dir, task: str, problems: list[str], command: str) -> int:
+    from ..datasets.files import write_failure_note
+
+    note = write_failure_note(out_dir, f"tooluse-eval {task} failed", [*problems, f"command: `{command}`"])
+    for p in problems:
+        print(f"tooluse-eval: failed: {p}", file=sys.stderr)
+    print(f"failed      {note} (the report beside it is the last that succeeded, if any; not replaced)",
+          file=sys.stderr)
+    return 1
 
 
 def _print_method(name: str, r) -> None:
@@ -259,6 +310,14 @@ def _print_method(name: str, r) -> None:
 
 
 def _study(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress) -> int:
+    from ..datasets.files import OutputLock
+
+    with OutputLock(out_dir / "README.md", "report"):   # one study writes a report folder at a time
+        return _study_locked(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress)
+
+
+def _study_locked(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress) -> int:
+    from ..datasets.files import clear_failure_note
     from ..recording.recorder import Recorder
     from .disturbance import configured_protocol
     from .parts import Parts
@@ -295,17 +354,18 @@ def _study(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, no
         per_tool = run_per_tool(spec.name, episodes=args.episodes, seed=args.seed, budget_scale=args.budget_scale,
                                 workers=args.workers, durations=args.durations, parts=parts, progress=progress)
     wall = {"total": time.perf_counter() - t0}
+    problems = study_failures(results, per_tool)
+    if problems:
+        return _fail(out_dir, spec.name, problems, opts["command"])
     readme = write_study_report(spec.name, results, out_dir, args=opts, per_tool=per_tool, machine=machine, wall=wall,
                                 notes=notes, sweep=protocol.sweep if args.sweep else None)
+    clear_failure_note(out_dir)
     print(f"report      {readme}  (wall time {wall['total']:.0f} s)")
-    return 0 if any(r.evaluated for r in results.values()) else 1
+    return 0
 
 
 def _threshold(spec, methods, runs, args, opts, machine, t0, out_dir, notes, progress) -> int:
-    from ..recording.recorder import Recorder
-    from .report import write_threshold_report
-    from .study import tool_selection
-    from .threshold import run_threshold
+    from ..datasets.files import OutputLock
 
     tools = list(spec.tools)
     method = args.threshold_method
@@ -315,6 +375,17 @@ def _threshold(spec, methods, runs, args, opts, machine, t0, out_dir, notes, pro
             print("tooluse-eval: note: no MEE models for the hooks; keyframes from NoRob (any feasible hang)",
                   file=sys.stderr)
     _check_models(spec.name, list(methods) + [method], tools)
+    with OutputLock(out_dir / "README.md", "report"):   # one study writes a report folder at a time
+        return _threshold_locked(spec, methods, runs, method, args, opts, machine, t0, out_dir, notes, progress)
+
+
+def _threshold_locked(spec, methods, runs, method, args, opts, machine, t0, out_dir, notes, progress) -> int:
+    from ..datasets.files import clear_failure_note
+    from ..recording.recorder import Recorder
+    from .report import write_threshold_report
+    from .study import tool_selection
+    from .threshold import run_threshold
+
     selection = None
     if runs:
         selection = {m: tool_selection(spec.name, m, runs, args.seed, budget_scale=args.budget_scale, progress=progress)
@@ -339,8 +410,12 @@ def _threshold(spec, methods, runs, args, opts, machine, t0, out_dir, notes, pro
                            progress=progress, recorder_for=recorder_for)
     wall = {"total": time.perf_counter() - t0}
     opts = dict(opts, threshold_method=method, runs=runs, impulse_episodes=impulse.episodes)
+    problems = threshold_failures(result)
+    if problems:
+        return _fail(out_dir, spec.name, problems, opts["command"])
     readme = write_threshold_report(result, out_dir, args=opts, machine=machine, selection=selection, wall=wall,
                                     notes=notes)
+    clear_failure_note(out_dir)
     for h, e in result["hooks"].items():
         if e["keyframe"]["obj_state"] is None:
             print(f"{h:14s} no hanging keyframe")

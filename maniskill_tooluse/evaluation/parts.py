@@ -1,9 +1,10 @@
 """Finished parts of a study, kept so that an interrupted ``tooluse-eval`` run resumes.
 
 Parts live under ``<out>/<task>/.partial/<key>/<name>.pkl``. The key hashes the options every part
-depends on (task, budget scale), the shipped networks' modification times and the contents of the
-package's code and configs (but :data:`PRESENTATION`, the report writer): retrained models, a changed
-config or changed code start afresh, a reworded report does not. Each
+depends on (task, budget scale), the networks' modification times (``models_dir()``) and the contents of
+the package's code and of the configs the study reads (``config_dir()``, each file named
+``configs/<path>`` whichever folder holds them; but :data:`PRESENTATION`, the report writer): retrained
+models, a changed config or changed code start afresh, a reworded report does not. Each
 part's name says what else it depends on (method, plan seed, reading, episode count, disturbance
 seed), so adding a sweep or more plan seeds to a finished study computes only what is new.
 """
@@ -19,19 +20,30 @@ PRESENTATION = {(Path(__file__).resolve().parent / "report.py").resolve()}
 """Code that only writes reports from finished results: editing it keeps the parts."""
 
 
+def sources_digest() -> str:
+    """SHA-1 of the package's code and the configs (``config_dir()``), in the order of their names: each
+    file's name (``maniskill_tooluse/...`` and ``configs/...``, relative as in the repository) then its
+    bytes. For the repository's own ``configs/`` this is the digest the key has always had, so studies
+    keep resuming; ``$TOOLUSE_CONFIG_DIR`` makes its YAML files count instead."""
+    from ..config import config_dir
+
+    package = Path(__file__).resolve().parents[1]
+    configs = Path(config_dir()).resolve()
+    files = [(str(f.relative_to(package.parent)), f) for f in package.rglob("*.py") if f.resolve() not in PRESENTATION]
+    files += [(str(Path("configs") / f.relative_to(configs)), f) for f in configs.rglob("*.yaml")]
+    sources = hashlib.sha1()
+    for name, f in sorted(files, key=lambda nf: Path(nf[0])):   # Path order (by parts), as the paths were sorted
+        sources.update(name.encode() + f.read_bytes())
+    return sources.hexdigest()
+
+
 class Parts:
     def __init__(self, out_dir: Path, options: dict, *, quiet: bool = False):
         from ..metric.train import models_dir
 
         stamp = sorted((str(p.relative_to(models_dir())), p.stat().st_mtime_ns)
                        for p in (models_dir() / options["task"]).rglob("*.pt"))
-        package = Path(__file__).resolve().parents[1]
-        sources = hashlib.sha1()
-        for f in sorted([*package.rglob("*.py"), *(package.parent / "configs").rglob("*.yaml")]):
-            if f.resolve() in PRESENTATION:
-                continue
-            sources.update(str(f.relative_to(package.parent)).encode() + f.read_bytes())
-        key = json.dumps([options, stamp, sources.hexdigest()], sort_keys=True, default=str)
+        key = json.dumps([options, stamp, sources_digest()], sort_keys=True, default=str)
         self.dir = Path(out_dir) / ".partial" / hashlib.sha1(key.encode()).hexdigest()[:12]
         self.quiet = quiet
         self.computed: list[str] = []     # names computed (not resumed) by this object, in order

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..datasets.files import atomic_write, atomic_write_text
 from ..geometry.registry import load_object, load_tool
 from ..tasks.spec import load_task
 from .disturbance import Reading, duration_label, duration_short, duration_text
@@ -188,7 +189,7 @@ def plot_paths(runs: dict, task: str, path: Path, title: str) -> Path | None:
     axes[0][0].legend(loc="best", fontsize=7)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130))
     plt.close(fig)
     return path
 
@@ -226,7 +227,7 @@ def plot_deviations(runs: dict, task: str, path: Path) -> Path | None:
         axes[0].legend(fontsize=7, loc="upper left")
     fig.suptitle(f"{task}: deviation from the undisturbed execution ({_reading_label(runs)})", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130))
     plt.close(fig)
     return path
 
@@ -257,7 +258,7 @@ def _plot_over_plans(runs: dict, task: str, path: Path) -> Path:
     axes[0].legend(fontsize=7, loc="upper left")
     fig.suptitle(f"{task}: one dot per plan ({_reading_label(runs)})", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130))
     plt.close(fig)
     return path
 
@@ -305,7 +306,7 @@ def plot_sweep(runs: dict, grid, path: Path, task: str, primary=None) -> Path | 
     fig.suptitle(f"{task}: means over plans of the same plans and force sequences on the disturbance grid "
                  "(bands: 95 % CI over plans, clipped to the quantity's range; circle: the primary reading)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130))
     plt.close(fig)
     return path
 
@@ -571,7 +572,7 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
                "paper": {"deviation_m": PAPER_DEVIATION_M.get(task), "tools": PAPER_TOOLS.get(task)},
                "methods": {k: r.to_json() for k, r in runs.items()}, "over_plans": summary, "paired": pairs,
                "per_tool": None if per_tool is None else {t: r.to_json() for t, r in per_tool.items()}}
-    (out_dir / "results.json").write_text(json.dumps(results, indent=1, default=_json_default))
+    atomic_write_text(out_dir / "results.json", json.dumps(results, indent=1, default=_json_default))
     arrays = {}
     for group, d in (("method", runs), ("tool", per_tool or {})):
         for k, r in d.items():
@@ -579,7 +580,7 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
                 arrays[f"{group}_{k}_reference"] = r.reference.astype(np.float32)
                 arrays[f"{group}_{k}_paths"] = _stack_padded(r.paths)
                 arrays[f"{group}_{k}_tool_poses"] = r.tool_poses
-    np.savez_compressed(out_dir / "trajectories.npz", **arrays)
+    atomic_write(out_dir / "trajectories.npz", lambda tmp: np.savez_compressed(tmp, **arrays))
     shown = {k: r for k, r in runs.items() if k != "mee_beta0"}
     plot_paths(shown, task, out_dir / "trajectories.png",
                f"{task}: object paths under random forces (red), undisturbed (black); the first plan of each method\n"
@@ -793,7 +794,7 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
               "- `trajectories.npz`: tracked object positions per control sample (reference and every episode of the "
               "first plan of each method) and the tool's start/end poses.",
               "- Recordings of the first episodes: `logs/eval-<task>-<method>-e<episode>.rrd` (`tooluse-replay`).", ""]
-    (out_dir / "README.md").write_text("\n".join(lines))
+    atomic_write_text(out_dir / "README.md", "\n".join(lines))
     return out_dir / "README.md"
 
 
@@ -913,7 +914,7 @@ def plot_threshold(result: dict, path: Path) -> Path | None:
     ax.set_title("ScissorsHanging, ramp: force 0 → %g N over %g s through the scissors' centre of mass" %
                  (cap, result["config"]["ramp"]), fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130))
     plt.close(fig)
     return path
 
@@ -946,7 +947,7 @@ def plot_threshold_impulse(result: dict, path: Path) -> Path | None:
     ax.set_title(f"ScissorsHanging, impulse: {ic['pulses']} pushes of {duration_label(ic['duration'])} per episode,\n"
                  f"one every {ic['interval']} control periods, directions uniform on the sphere", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130))
     plt.close(fig)
     return path
 
@@ -975,7 +976,7 @@ def write_threshold_report(result: dict, out_dir: Path, *, args: dict, machine: 
     data = {"task": "ScissorsHanging", "args": args, "machine": machine, "wall_seconds": wall or {},
             "threshold": result, "selection": selection,
             "paper": {"thresholds": PAPER_THRESHOLDS_N, "tool_text": PAPER_SCISSORS_TOOL_TEXT}}
-    (out_dir / "results.json").write_text(json.dumps(data, indent=1, default=_json_default))
+    atomic_write_text(out_dir / "results.json", json.dumps(data, indent=1, default=_json_default))
     protocols = result.get("protocols", ["ramp"])
     if "ramp" in protocols:
         plot_threshold(result, out_dir / "threshold.png")
@@ -1109,5 +1110,5 @@ def write_threshold_report(result: dict, out_dir: Path, *, args: dict, machine: 
     if notes:
         lines += ["", notes.strip()]
     lines += ["", "Recordings of the ramp pushes (with `--record`): `logs/threshold-<hook>-<direction>.rrd`.", ""]
-    (out_dir / "README.md").write_text("\n".join(lines))
+    atomic_write_text(out_dir / "README.md", "\n".join(lines))
     return out_dir / "README.md"

@@ -4,9 +4,9 @@ and no file changed under the repository's data/, models/, reports/ and configs/
 copies the TOOLUSE_* variables point at).
 
 The expectations are the problem in words (the flag and its bound, the file and the check), written
-from the issue, not copied from the code's messages. tooluse-run and tooluse-eval take the argument
-layer after the branches that edit them are merged: their cases are marked xfail until then, and the
-ones that would start unbounded work before that (a process per row, 5 GB of candidates) are not run.
+from the issue, not copied from the code's messages. Before tooluse-run and tooluse-eval took the
+argument layer, several of their cases started unbounded work (a process per row, 5 GB of candidates);
+now each fails in its parser, in about a second.
 """
 from __future__ import annotations
 
@@ -20,9 +20,6 @@ import pytest
 from bad_input_helpers import PROTECTED, ROOT, LockHolder, changed, command_env, fingerprint, run_command
 
 CORES = len(os.sched_getaffinity(0))
-# Not run before the merge: before it, each of these inputs starts planning (tens of seconds to unbounded
-# work: a process per row, 5 GB of candidates). After it each fails in its parser, in about a second.
-NOT_YET = pytest.mark.xfail(run=False, strict=False, reason="applied to run.py / evaluation/cli.py after merge")
 
 
 @dataclass
@@ -131,24 +128,24 @@ CASES = [
     Case("seed-word", "tooluse-demo", ["--seed", "abc"], ("--seed", "whole number")),
     Case("task-unknown", "tooluse-demo", ["--task", "Juggling"], ("unknown task", "Juggling")),
     Case("task-other-version", "tooluse-demo", ["--task", "ScissorsHanging-v2"], ("unknown task",)),
-    # --- tooluse-run (its parser is the lead's to change after merge) --------------------------
+    # --- tooluse-run ---------------------------------------------------------------------------
     Case("task-unknown", "tooluse-run", ["--task", "Juggling"], ("unknown task", "Juggling")),
-    Case("seed-negative", "tooluse-run", ["--task", "ScissorsHanging", "--seed", "-1"], ("--seed", "4294967295"), marks=(NOT_YET,)),
-    Case("budget-scale-inf", "tooluse-run", ["--task", "ScissorsHanging", "--budget-scale", "inf"], ("--budget-scale", "finite"), marks=(NOT_YET,)),
-    Case("budget-scale-nan", "tooluse-run", ["--task", "ScissorsHanging", "--budget-scale", "nan"], ("--budget-scale", "finite"), marks=(NOT_YET,)),
-    Case("budget-scale-huge", "tooluse-run", ["--task", "ScissorsHanging", "--budget-scale", "1e9"], ("--budget-scale", "at most"), marks=(NOT_YET,)),
-    Case("workers-thousand", "tooluse-run", ["--task", "ScissorsHanging", "--workers", "1000"], ("--workers", "ceiling"), marks=(NOT_YET,)),
-    Case("replans-thousand", "tooluse-run", ["--task", "ScissorsHanging", "--replans", "1000"], ("--replans", "ceiling"), marks=(NOT_YET,)),
-    Case("run-id-taken", "tooluse-run", ["--task", "ScissorsHanging", "--run-id", "taken", "--logs-dir", "{logs}"], ("taken", "already has a recording"), marks=(NOT_YET,)),
-    # --- tooluse-eval (likewise) ---------------------------------------------------------------
+    Case("seed-negative", "tooluse-run", ["--task", "ScissorsHanging", "--seed", "-1"], ("--seed", "4294967295")),
+    Case("budget-scale-inf", "tooluse-run", ["--task", "ScissorsHanging", "--budget-scale", "inf"], ("--budget-scale", "finite")),
+    Case("budget-scale-nan", "tooluse-run", ["--task", "ScissorsHanging", "--budget-scale", "nan"], ("--budget-scale", "finite")),
+    Case("budget-scale-huge", "tooluse-run", ["--task", "ScissorsHanging", "--budget-scale", "1e9"], ("--budget-scale", "at most")),
+    Case("workers-thousand", "tooluse-run", ["--task", "ScissorsHanging", "--workers", "1000"], ("--workers", "ceiling")),
+    Case("replans-thousand", "tooluse-run", ["--task", "ScissorsHanging", "--replans", "1000"], ("--replans", "ceiling")),
+    Case("run-id-taken", "tooluse-run", ["--task", "ScissorsHanging", "--run-id", "taken", "--logs-dir", "{logs}"], ("taken", "already has a recording")),
+    # --- tooluse-eval --------------------------------------------------------------------------
     Case("task-unknown", "tooluse-eval", ["--task", "Juggling"], ("unknown task", "Juggling")),
     Case("methods-unknown", "tooluse-eval", ["--task", "TapePulling", "--methods", "mee,vibes"], ("method", "vibes")),
     Case("runs-negative", "tooluse-eval", ["--task", "TapePulling", "--runs", "-1"], ("--runs",)),
     Case("record-negative", "tooluse-eval", ["--task", "TapePulling", "--record", "-1"], ("--record",)),
-    Case("episodes-huge", "tooluse-eval", ["--task", "TapePulling", "--episodes", "1000000000000", "--out", "{out}"], ("--episodes", "ceiling"), marks=(NOT_YET,)),
-    Case("seed-negative", "tooluse-eval", ["--task", "TapePulling", "--seed", "-1", "--out", "{out}"], ("--seed", "4294967295"), marks=(NOT_YET,)),
-    Case("budget-scale-inf", "tooluse-eval", ["--task", "TapePulling", "--budget-scale", "inf", "--out", "{out}"], ("--budget-scale", "finite"), marks=(NOT_YET,)),
-    Case("workers-thousand", "tooluse-eval", ["--task", "TapePulling", "--workers", "1000", "--out", "{out}"], ("--workers", "ceiling"), marks=(NOT_YET,)),
+    Case("episodes-huge", "tooluse-eval", ["--task", "TapePulling", "--episodes", "1000000000000", "--out", "{out}"], ("--episodes", "ceiling")),
+    Case("seed-negative", "tooluse-eval", ["--task", "TapePulling", "--seed", "-1", "--out", "{out}"], ("--seed", "4294967295")),
+    Case("budget-scale-inf", "tooluse-eval", ["--task", "TapePulling", "--budget-scale", "inf", "--out", "{out}"], ("--budget-scale", "finite")),
+    Case("workers-thousand", "tooluse-eval", ["--task", "TapePulling", "--workers", "1000", "--out", "{out}"], ("--workers", "ceiling")),
 ]
 
 
@@ -200,6 +197,7 @@ def sandbox(tmp_path_factory):
     (files / "broken.yaml").write_text("search: [unclosed\n")
     (files / "garbage.rrd").write_bytes(np.random.default_rng(1).bytes(3000))
     (files / "empty.rrd").write_bytes(b"")
+    (box / "logs" / "taken.rrd").write_bytes(b"a finished run's recording")   # run id "taken" is used
     places = {"out": box / "out", "files": files, "existing": box / "existing", "corrupt": box / "corrupt",
               "models_corrupt": box / "models_corrupt", "logs": box / "logs"}
     env = command_env(TOOLUSE_CONFIG_DIR=box / "configs", TOOLUSE_MODELS_DIR=box / "models",
@@ -236,7 +234,6 @@ def test_bad_input_is_one_clear_line_and_changes_nothing(case, sandbox):
 
 
 def test_the_table_covers_every_command_with_enough_cases():
-    running = [c for c in CASES if NOT_YET not in c.marks]
-    assert len(running) >= 60
+    assert len(CASES) >= 60
     assert {c.prog for c in CASES} == {"tooluse-label", "tooluse-train", "tooluse-add-tool", "tooluse-replay",
                                        "tooluse-demo", "tooluse-run", "tooluse-eval"}
