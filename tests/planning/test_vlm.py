@@ -401,3 +401,21 @@ def test_cli_failures_are_one_line_in_process(case, expected, server, tmp_path, 
                  "--logs-dir", str(tmp_path / "logs"), "--cache-dir", str(tmp_path / "cache")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith("tooluse-vlm: error: ") and expected in err[0], err
+
+
+@pytest.mark.parametrize("argv,expected", [
+    (["--runs", "0"], "--runs must be at least 1, got 0"),
+    (["--runs", "5000"], "--runs must be at most 1000"),
+    (["--retries", "-1"], "--retries must be at least 0, got -1"),
+    (["--retries", "11"], "--retries must be at most 10"),
+    (["--timeout", "0"], "--timeout must be above 0 s"),
+    (["--timeout", "nan"], "--timeout must be a finite number"),
+    (["--timeout", "7200"], "--timeout must be at most 3600 s"),
+])
+def test_cli_bounds_are_the_argument_layers(argv, expected, tmp_path, capsys):
+    from maniskill_tooluse.planning.vlm.cli import main
+
+    assert main(["--task", "tape_pulling", *argv, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("tooluse-vlm: error: ") and expected in err[0], err
+    assert not any(tmp_path.iterdir())

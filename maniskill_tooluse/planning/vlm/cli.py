@@ -19,6 +19,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ...cli.args import Parser, count, real, seed, task_name
 from ...config import USER_ERRORS, user_error
 
 PROG = "tooluse-vlm"
@@ -28,15 +29,17 @@ def main(argv=None) -> int:
     import shlex
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    ap.add_argument("--task", required=True)
-    ap.add_argument("--runs", type=int, help="independent requests (default: configs/vlm.yaml runs, the paper's 5)")
-    ap.add_argument("--seed", type=int, default=0, help="first run index (default 0)")
+    ap = Parser(prog=PROG, description=__doc__.split("\n")[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    ap.add_argument("--task", required=True, type=task_name)
+    ap.add_argument("--runs", type=count("runs"), help="independent requests (default: configs/vlm.yaml runs, the paper's 5)")
+    ap.add_argument("--seed", type=seed, default=0, help="first run index (default 0)")
     ap.add_argument("--base-url", help="the endpoint (overrides configs/vlm.yaml and $TOOLUSE_VLM_BASE_URL)")
     ap.add_argument("--model", help="the model (overrides configs/vlm.yaml and $TOOLUSE_VLM_MODEL)")
-    ap.add_argument("--timeout", type=float, help="seconds per request (overrides endpoint.timeout)")
-    ap.add_argument("--retries", type=int, help="retries of a failed request (overrides endpoint.retries)")
+    ap.add_argument("--timeout", type=real(0, 3600, low_open=True, unit="s"),
+                    help="seconds per request (overrides endpoint.timeout)")
+    ap.add_argument("--retries", type=count("retries", minimum=0),
+                    help="retries of a failed request (overrides endpoint.retries)")
     ap.add_argument("--offline", action="store_true", help="answer from the cache only; a missing run is an error")
     ap.add_argument("--image", help="send this PNG instead of the drawn scene (e.g. a photo of the rig)")
     ap.add_argument("--draw-only", action="store_true", help="write the image and the prompt, ask nothing")
@@ -44,7 +47,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="reports", help="reports directory (default reports/; writes <out>/<task>/)")
     ap.add_argument("--logs-dir", help="where requests are recorded (default: storage.logs of the config)")
     ap.add_argument("--cache-dir", help="the answer cache (default: storage.cache of the config)")
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:
+        return int(e.code or 0)
     command = "tooluse-vlm " + " ".join(shlex.quote(a) for a in argv)
     try:
         from ...tasks.spec import load_task
@@ -57,14 +63,8 @@ def main(argv=None) -> int:
         cfg = load_vlm_config(args.config)
         changes = {k: v for k, v in (("base_url", args.base_url), ("model", args.model), ("timeout", args.timeout),
                                      ("retries", args.retries)) if v is not None}
-        if args.timeout is not None and args.timeout <= 0:
-            raise ValueError(f"--timeout must be positive, got {args.timeout}")
-        if args.retries is not None and args.retries < 0:
-            raise ValueError(f"--retries must be 0 or more, got {args.retries}")
         cfg = cfg.with_endpoint(**changes).with_storage(args.logs_dir, args.cache_dir)
         runs = cfg.runs if args.runs is None else args.runs
-        if runs < 1:
-            raise ValueError(f"--runs must be at least 1, got {runs}")
         if not args.draw_only and not cfg.endpoint.model:
             # nothing to look up either: the cache is keyed by the model
             raise VLMNotConfigured(how_to_configure(cfg))
