@@ -1,6 +1,6 @@
 """``tooluse-run``: the main job — select the tool, plan, execute, record.
 
-    tooluse-run --task ScissorsHanging --backend sim [--method mee|pcc|norob] [--tools a,b,c] [--seed S]
+    tooluse-run --task ScissorsHanging --backend sim [--method mee|pcc|norob|vlm] [--tools a,b,c] [--seed S]
     tooluse-run --task ScissorsHanging --backend xarm --rig hardware/sim_rig.yaml      # the controller fake
     tooluse-run --task ScissorsHanging --backend xarm --rig xarm7_suction --dry-run --object-pose 0,-0.22,0
 
@@ -13,6 +13,10 @@ With ``--backend xarm`` the plan goes to the xArm backend (``execution/xarm.py``
 (``hardware/``, see ``hardware/README.md``): brought up before planning, the object's pose from a pose
 source, the joint trajectory checked sample by sample against the rig's envelope before anything is sent.
 ``--dry-run`` sends nothing: it prints the envelope report and runs the plan on the sim-backed fake.
+
+With ``--method vlm`` a vision-language model chooses the tool (``planning/vlm``, run index ``--seed``; its
+endpoint from ``configs/vlm.yaml`` or ``$TOOLUSE_VLM_BASE_URL`` / ``$TOOLUSE_VLM_MODEL``), and the planner
+plans that tool as NoRob does (docs/vlm.md). Without an endpoint it says how to configure one and exits 2.
 """
 from __future__ import annotations
 
@@ -329,7 +333,8 @@ def parser(argv=None) -> Parser:
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--task", required=True, type=task_name)
     ap.add_argument("--backend", default="sim", choices=BACKENDS)
-    ap.add_argument("--method", default="mee", help="mee (ours), pcc or norob")
+    ap.add_argument("--method", default="mee", help="mee (ours), pcc, norob or vlm (a vision-language model chooses "
+                                                    "the tool, planned as norob; docs/vlm.md)")
     ap.add_argument("--tools", help="comma-separated subset of the task's tools (default: all)")
     ap.add_argument("--seed", type=seed, default=0)
     add_workers(ap, 2, "rollout processes")
@@ -361,6 +366,12 @@ def parser(argv=None) -> Parser:
                 return f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for --backend xarm"
         return None
 
+    @ap.check
+    def _vlm_tools(a):
+        if a.method == "vlm" and a.tools is not None:
+            return "--tools does not apply to --method vlm: the model chooses among all the task's tools"
+        return None
+
     return ap
 
 
@@ -378,12 +389,12 @@ def main(argv=None) -> int:
 
     ex = None
     try:
-        from .planning.objective import METHODS
+        from .planning.objective import ALL_METHODS
         from .tasks.spec import load_task
 
         spec = load_task(args.task)
-        if args.method not in METHODS:
-            raise ValueError(f"unknown method {args.method!r}; allowed: {', '.join(METHODS)}")
+        if args.method not in ALL_METHODS:
+            raise ValueError(f"unknown method {args.method!r}; allowed: {', '.join(ALL_METHODS)}")
         tools = _parse_tools(args.tools, spec)
         rig = None
         if args.backend == "xarm":
@@ -409,13 +420,24 @@ def main(argv=None) -> int:
         if args.run_id is not None:
             # a run id names one run: refused now (taken, or being recorded) rather than after planning
             check_run_id(args.run_id, args.logs_dir)
+        vlm, method = None, args.method
+        if args.method == "vlm":
+            # before any planning or bring-up: without an endpoint (or with a failing one) this is one line, exit 2
+            from .planning.vlm import PLANNER_METHOD, VLMNotConfigured, load_vlm_config, select_tool
+            from .planning.vlm.client import how_to_configure
+
+            cfg = load_vlm_config()
+            if not cfg.endpoint.model:   # before drawing the scene (seconds): nothing to ask or to replay
+                raise VLMNotConfigured(how_to_configure(cfg))
+            tool, _, vlm = select_tool(spec.name, args.seed, cfg)
+            tools, method = [tool], PLANNER_METHOD
         notes: dict = {}
         if rig is not None:
             # bring-up (or the dry run's fake) before planning: an unreachable controller or a rig whose
             # controller envelope differs stops here, and the pose source may need the scene
             ex, notes = _connect_rig(rig, args)
         place, pose_source = _placer(spec, args, ex)
-        planner = Planner(spec.name, args.method, tools=tools, seed=args.seed, workers=args.workers,
+        planner = Planner(spec.name, method, tools=tools, seed=args.seed, workers=args.workers,
                           progress=not args.no_progress, budget_scale=args.budget_scale,
                           check=PlanCheck(spec.name, args.seed, args.control), place_object=place)
         models = planner.models()   # fails early (before planning) if a model file is missing
@@ -424,6 +446,11 @@ def main(argv=None) -> int:
             rec.event("run_started", task=spec.name, stage="plan", method=args.method, seed=args.seed,
                       tools=tools, backend=args.backend, escape_distance=spec.escape.beyond,
                       **({} if rig is None else {"rig": rig.file, "dry_run": args.dry_run, "pose_source": pose_source}))
+            if vlm is not None:
+                a = vlm.answer
+                rec.event("vlm_answer", a.tool, tool=a.tool, confidences=dict(a.confidences), reasoning=a.reasoning,
+                          plan_sketch=list(a.plan_sketch), model=vlm.model, run_index=vlm.run_index,
+                          cached=vlm.cached, key=vlm.key, planner_method=method)
             if rig is not None:
                 rec.event("rig_connected", rig.file, bringup=[list(b) for b in ex.bringup],
                           envelope_readback=ex.envelope_readback, controller=rig.controller_kind)
@@ -456,6 +483,10 @@ def main(argv=None) -> int:
         interrupted = bool(result.info.get("interrupted"))
         print(f"task        {spec.name}  (method {args.method}, seed {args.seed}, backend {args.backend}"
               + ("" if rig is None else f", rig {rig.file}{', dry run' if args.dry_run else ''}") + ")")
+        if vlm is not None:
+            print(f"vlm         {vlm.model} chose {vlm.answer.tool} (" + ", ".join(
+                f"{t} {c:.2f}" for t, c in vlm.answer.confidences.items()) + ")"
+                + (" from the cache" if vlm.cached else "") + f"; planned as {method}")
         print("tools       " + ", ".join(f"{t}: {b.value:.4g}{'' if b.feasible else ' (infeasible)'}"
                                           for t, b in plan.keyframe.per_tool.items()))
         print(f"chosen      {plan.tool}  (keyframe robustness {plan.keyframe.value:.4g})")

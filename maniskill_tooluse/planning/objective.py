@@ -27,6 +27,9 @@ import numpy as np
 from ..robustness.collision import CollisionChecker
 
 METHODS = ("mee", "pcc", "norob")
+#: Every method a command accepts: the planner's, and ``vlm``, where a vision-language model chooses the tool
+#: and the planner plans it as ``norob`` (:mod:`.vlm`). The planner itself accepts only :data:`METHODS`.
+ALL_METHODS = (*METHODS, "vlm")
 #: Violation (in the constraint's metres) of a candidate whose tool overlaps a fixture.
 TOOL_OVERLAP_PENALTY = 0.01
 
