@@ -26,6 +26,10 @@ fall, and (``--impulse``, default on) 100 short random pushes per episode at eac
 the threshold being the level at which half the episodes fall. With ``--runs`` also the
 tool-selection frequencies of ``--methods``.
 
+``--methods vlm``: a vision-language model chooses the tool (``--runs`` requests, run indices ``--seed`` …;
+docs/vlm.md), its confidences are the paper's Table I, and each plan seed plans the chosen tool as NoRob
+does. Without an endpoint it says how to configure one and exits 2, before any work.
+
 One study writes ``<out>/<task>/`` at a time (a second is refused, naming the first's pid). A study in which
 a method produced no result, or a summary holds NaN, leaves the previous report alone and writes
 ``FAILED.md`` beside it (what failed, the command), exit code 1; the next study that succeeds removes it.
@@ -59,9 +63,9 @@ def _comma_list(text: str, flag: str, allowed, what: str) -> list[str]:
 
 
 def _methods(text: str) -> list[str]:
-    from ..planning.objective import METHODS
+    from ..planning.objective import ALL_METHODS
 
-    return _comma_list(text, "--methods", METHODS, "method")
+    return _comma_list(text, "--methods", ALL_METHODS, "method")
 
 
 def _durations(text: str | None, spec, flag: str = "--durations") -> list:
@@ -88,7 +92,7 @@ def _check_models(task: str, methods: list[str], tools: list[str]) -> None:
     from ..metric.query import RobustnessModel
 
     for m in methods:
-        if m == "norob":
+        if m in ("norob", "vlm"):   # no learned metric: NoRob scores every feasible keyframe 0; vlm plans as NoRob
             continue
         for t in tools:
             try:
@@ -96,6 +100,19 @@ def _check_models(task: str, methods: list[str], tools: list[str]) -> None:
             except FileNotFoundError as e:
                 raise FileNotFoundError(f"{e} (needed by method {m} for tool {t}; evaluate without it with "
                                         f"--methods norob, or train: tooluse-train --task {task} --tool {t} --metric {m})") from None
+
+
+def _check_vlm(methods: list[str]) -> None:
+    """Fail before any work if ``vlm`` is asked for and no model is configured (the cache is keyed by the
+    model, so without one there is nothing to replay either)."""
+    if "vlm" not in methods:
+        return
+    from ..planning.vlm import VLMNotConfigured, load_vlm_config
+    from ..planning.vlm.client import how_to_configure
+
+    cfg = load_vlm_config()
+    if not cfg.endpoint.model:
+        raise VLMNotConfigured(how_to_configure(cfg))
 
 
 def _models_exist(task: str, method: str, tools: list[str]) -> bool:
@@ -110,9 +127,9 @@ def parser(argv=None) -> Parser:
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--task", required=True, type=task_name)
     ap.add_argument("--methods", default="mee,pcc,norob",
-                    help="comma-separated: mee, pcc, norob (default all)")
+                    help="comma-separated: mee, pcc, norob, vlm (default mee,pcc,norob)")
     ap.add_argument("--runs", type=count("runs", minimum=0),
-                    help="keyframe optimizations per method for tool selection (default 20; with "
+                    help="keyframe optimizations (vlm: requests) per method for tool selection (default 20; with "
                          "--threshold default 0)")
     ap.add_argument("--episodes", type=count("episodes"), default=100,
                     help="disturbed episodes per plan and reading (default 100)")
@@ -220,8 +237,10 @@ def main(argv=None) -> int:
                 "sweep": args.sweep, "sweep_episodes": args.sweep_episodes if args.sweep else None,
                 "beta_ablation": args.beta_ablation}
         if threshold:
+            _check_vlm(methods if runs else [])
             return _threshold(spec, methods if runs else [], runs, args, opts, machine, t0, out_dir, notes, progress)
         _check_models(spec.name, methods + (["mee"] if args.per_tool else []), list(spec.tools))
+        _check_vlm(methods)
         return _study(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress)
     except KeyboardInterrupt:
         print("\ninterrupted (finished parts are kept: run the same command again to resume)", file=sys.stderr)
@@ -336,6 +355,14 @@ def _study_locked(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_
             raise ValueError(f"{spec.file}: key 'disturbance.sweep' is missing; --sweep needs its magnitudes and durations")
         sweep = protocol.sweep.readings()
     parts = Parts(out_dir, {"task": spec.name, "budget_scale": args.budget_scale})
+    selections = {}
+    if "vlm" in methods:
+        # first: a failing endpoint or an invalid answer stops the study (one line, exit 2) before hours of
+        # planning; answers come from the VLM's own cache when it holds them (keyed by the model, unlike parts)
+        from ..planning.vlm import format_table, vlm_selection
+
+        selections["vlm"] = vlm_selection(spec.name, max(runs, 1), args.seed)
+        print(format_table(spec.name, selections["vlm"]), flush=True)
     results = {}
     variants = list(methods) + (["mee_beta0"] if args.beta_ablation else [])
     for m in variants:
@@ -347,7 +374,7 @@ def _study_locked(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_
             (results["mee"].shown.seed if ablation and not plan_seeds and results["mee"].shown else None),
             plan_seeds=plan_seeds, durations=args.durations[:1] if ablation else args.durations,
             sweep=[] if ablation else sweep, sweep_episodes=args.sweep_episodes, parts=parts, progress=progress,
-            recorder_for=None if ablation else recorder_for)
+            recorder_for=None if ablation else recorder_for, selection=selections.get(m))
         _print_method(LABEL.get(m, m), results[m])
     per_tool = None
     if args.per_tool:
@@ -388,7 +415,14 @@ def _threshold_locked(spec, methods, runs, method, args, opts, machine, t0, out_
 
     selection = None
     if runs:
-        selection = {m: tool_selection(spec.name, m, runs, args.seed, budget_scale=args.budget_scale, progress=progress)
+        got = {}
+        if "vlm" in methods:   # first, as in the study: a failing endpoint stops before any keyframe search
+            from ..planning.vlm import format_table, vlm_selection
+
+            got["vlm"] = vlm_selection(spec.name, runs, args.seed)
+            print(format_table(spec.name, got["vlm"]), flush=True)
+        selection = {m: got[m] if m in got else
+                     tool_selection(spec.name, m, runs, args.seed, budget_scale=args.budget_scale, progress=progress)
                      for m in methods}
 
     def recorder_for(hook, direction):

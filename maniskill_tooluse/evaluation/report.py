@@ -36,8 +36,8 @@ PAPER_DEVIATION_M = {
 """Paper Table II: average positional deviation (m) of the object under random forces, as printed: a mean ± a
 spread the paper does not define (nor the number of plans or episodes behind it)."""
 PAPER_TOOLS = {
-    "TapePulling": {"mee": "umbrella", "pcc": "umbrella", "norob": "umbrella"},
-    "FishScooping": {"mee": "shovel"},   # PCC and NoRob "vary in their selections"
+    "TapePulling": {"mee": "umbrella", "pcc": "umbrella", "norob": "umbrella", "vlm": "umbrella"},
+    "FishScooping": {"mee": "shovel", "vlm": "shovel"},   # PCC and NoRob "vary in their selections"
 }
 """Paper §VII-B: the tool each method selects (where the paper says)."""
 PAPER_SELECTION_TEXT = {
@@ -499,7 +499,8 @@ def differences(task: str, runs: dict, args: dict, per_tool: dict | None) -> lis
         if r.selection and want and r.selection["frequency"].get(want, 0) < len(r.selection["runs"]):
             f = r.selection["frequency"]
             out.append(f"**Tool selection.** {LABEL[k]} chose {want} in {f.get(want, 0)} of "
-                       f"{len(r.selection['runs'])} keyframe runs (paper: {'all methods select it' if task == 'TapePulling' else 'consistently'}).")
+                       f"{len(r.selection['runs'])} {'requests' if k == 'vlm' else 'keyframe runs'} "
+                       f"(paper: {'all methods select it' if task == 'TapePulling' else 'consistently'}).")
         bad = [p for p in r.evaluated if not p.plan.get("reference_success", True)]
         if bad:
             out.append(f"**{len(bad)} of {len(r.evaluated)} of {LABEL.get(k, k)}'s plans do not succeed undisturbed** "
@@ -696,6 +697,7 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
 
     lines += ["## Tool selection", ""]
     sel = {m: r.selection for m, r in runs.items() if r.selection}
+    vlm_sel = sel.pop("vlm", None)    # a model's confidences, not keyframe optimizations: Table I below
     if sel:
         n = max(len(s["runs"]) for s in sel.values())
         lines.append(f"{n} keyframe optimizations per method (seeds {args.get('seed', 0)} … {args.get('seed', 0) + n - 1}; "
@@ -718,8 +720,10 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
             lines += [""] + notes_sel
         if task in PAPER_SELECTION_TEXT:
             lines += ["", "Paper (§VII-B): " + PAPER_SELECTION_TEXT[task]]
-    else:
+    elif vlm_sel is None:
         lines.append("Not run (`--runs 0`).")
+    if vlm_sel is not None:
+        lines += ([""] if sel else []) + _vlm_section(task, vlm_sel)
     lines.append("")
     if per_tool:
         lines += ["## Robustness per tool (paper Fig. 5)", "",
@@ -796,6 +800,13 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
               "- Recordings of the first episodes: `logs/eval-<task>-<method>-e<episode>.rrd` (`tooluse-replay`).", ""]
     atomic_write_text(out_dir / "README.md", "\n".join(lines))
     return out_dir / "README.md"
+
+
+def _vlm_section(task: str, selection: dict) -> list:
+    """The VLM's tool selection as the paper's Table I (its confidence per tool over the runs)."""
+    from ..planning.vlm import table_markdown
+
+    return ["### VLM: the model's confidence per tool (paper Table I)", ""] + table_markdown(task, selection)
 
 
 def _sweep_section(runs: dict, grid, primary, args) -> list:
@@ -1031,6 +1042,8 @@ def write_threshold_report(result: dict, out_dir: Path, *, args: dict, machine: 
                             [[LABEL.get(m, m)] + [s["frequency"].get(c, 0) for c in tools + ["none feasible"]]
                              for m, s in selection.items()]))
         lines += ["", PAPER_SCISSORS_TOOL_TEXT, ""]
+        if "vlm" in selection:
+            lines += _vlm_section("ScissorsHanging", selection["vlm"]) + [""]
     period_ms = 1e3 / float(spec.control_freq)
     lines += ["## Protocols", "",
               "- **Keyframe:** per hook, the planner's keyframe optimization with that hook only (the scissors' release pose "

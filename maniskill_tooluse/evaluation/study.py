@@ -1,13 +1,15 @@
 """The paper's planning study for one task (§VII-B/C): tool selection over repeated keyframe
 optimizations, full plans per method (one per plan seed), and their disturbed open-loop episodes.
 
-For each method (``mee``, ``pcc``, ``norob``; ``mee_beta0`` is the β' ablation: MEE's keyframe, the
-trajectory planned with β' = 0):
+For each method (``mee``, ``pcc``, ``norob``, ``vlm``; ``mee_beta0`` is the β' ablation: MEE's keyframe,
+the trajectory planned with β' = 0):
 
 1. **Tool selection.** ``runs`` keyframe optimizations (``Planner(task, method, seed=s).keyframe(env)``,
    s = seed … seed+runs−1; each seed is also the scene's reset seed, so the object's start jitter varies
    between runs): how often each tool wins, and each tool's best keyframe value per run (mean, std, max
-   over the runs where that tool had a feasible keyframe).
+   over the runs where that tool had a feasible keyframe). ``vlm``: ``runs`` requests to the vision-language
+   model instead (:func:`~maniskill_tooluse.planning.vlm.vlm_selection`, its confidences per tool), and
+   every plan of step 2 plans the tool it chose most often, as NoRob does (that tool only, β = 0).
 2. **Plans.** A full plan (keyframe, then trajectory) per plan seed s of ``plan_seeds`` (s is the
    scene's reset seed and the optimizers' seed, as in step 1). Without ``plan_seeds``: one plan, with
    ``plan_seed`` or else the seed of the first run that chose the method's most frequent tool (ties:
@@ -42,9 +44,10 @@ from ..tasks.spec import load_task
 from .disturbance import Reading, duration_label
 from .episodes import DisturbedEpisodes, summarize, summarize_rows
 
-METHOD_BASE = {"mee": "mee", "pcc": "pcc", "norob": "norob", "mee_beta0": "mee"}
-"""Each study method and the planner method it runs (``mee_beta0``: MEE with β' = 0 on the trajectory)."""
-LABEL = {"mee": "MEE", "pcc": "PCC", "norob": "NoRob", "mee_beta0": "MEE, β' = 0"}
+METHOD_BASE = {"mee": "mee", "pcc": "pcc", "norob": "norob", "mee_beta0": "mee", "vlm": "norob"}
+"""Each study method and the planner method it runs (``mee_beta0``: MEE with β' = 0 on the trajectory;
+``vlm``: NoRob on the tool the VLM chose, ``planning.vlm.PLANNER_METHOD``)."""
+LABEL = {"mee": "MEE", "pcc": "PCC", "norob": "NoRob", "mee_beta0": "MEE, β' = 0", "vlm": "VLM"}
 
 
 # ---------------------------------------------------------------------------------------------- #
@@ -388,18 +391,22 @@ def evaluate_plan_run(pr: PlanRun, plan, *, readings: list, episodes: int, seed:
 
 def plan_and_evaluate(task: str, method: str, seed: int, *, episodes: int, dseed: int, readings: list,
                       sweep=(), sweep_episodes: int = 0, budget_scale: float = 1.0, workers: int = 1,
-                      beta: float | None = None, parts=None, progress: bool = False, recorder_for=None) -> PlanRun:
+                      beta: float | None = None, tools: list | None = None, parts=None, progress: bool = False,
+                      recorder_for=None) -> PlanRun:
     """Plan ``method`` with plan seed ``seed`` (saved as a part) and evaluate it; failures are kept in the
-    PlanRun (a planning failure is deterministic and saved too)."""
+    PlanRun (a planning failure is deterministic and saved too). ``tools``: the candidates (default the
+    task's), part of the parts' names when given (the VLM's choice may change with its model)."""
     from ..planning.insertion import PlanningError
 
     pr = PlanRun(method, int(seed))
-    tag = "" if beta is None else f"-beta{beta:g}"
+    tag = ("" if beta is None else f"-beta{beta:g}") + ("" if tools is None else "-" + "+".join(tools))
+    kw = {} if tools is None else {"tools": list(tools)}
 
     def compute():
         t0 = time.perf_counter()
         try:
-            plan = make_plan(task, method, seed, budget_scale=budget_scale, workers=workers, progress=progress, beta=beta)
+            plan = make_plan(task, method, seed, budget_scale=budget_scale, workers=workers, progress=progress, beta=beta,
+                             **kw)
         except PlanningError as e:
             return {"error": str(e), "traceback": None}
         except Exception as e:   # noqa: BLE001 — one plan's crash must not lose the other plans' hours
@@ -425,16 +432,32 @@ def run_method(task: str, method: str, *, runs: int, episodes: int, seed: int = 
                workers: int = 1, plan_seed: int | None = None, plan_seeds: list | None = None,
                pulses: list | None = None, durations: list | None = None, primary=None, sweep=(),
                sweep_episodes: int = 0, beta: float | None = None, parts=None, progress: bool = False,
-               recorder_for=None) -> MethodRun:
+               recorder_for=None, selection: dict | None = None) -> MethodRun:
     """Steps 1–3 of the module docstring for one method. ``primary``: the primary reading (default the
     task's configured duration at magnitude 1); ``durations`` (or its earlier name ``pulses``): further
-    durations at magnitude 1, the first of them the primary when ``primary`` is None."""
+    durations at magnitude 1, the first of them the primary when ``primary`` is None. ``selection``: a tool
+    selection already made (``vlm``: :func:`~maniskill_tooluse.planning.vlm.vlm_selection`'s), used
+    instead of making one."""
     from tqdm import tqdm
 
     from .disturbance import configured_protocol
 
     run = MethodRun(method)
-    if runs > 0:
+    tools = None
+    if method == "vlm":
+        # the model chooses the tool (runs seed … seed+runs−1, at least one), then every plan seed plans that
+        # tool as NoRob does. Not a part: the VLM's own cache replays answers, keyed by the model.
+        if selection is None:
+            from ..planning.vlm import vlm_selection
+
+            selection = vlm_selection(task, max(runs, 1), seed)
+        run.selection = selection
+        run.seconds["selection"] = selection["seconds"]
+        tools = [selection["chosen"]]
+    elif selection is not None:
+        run.selection = selection
+        run.seconds["selection"] = selection["seconds"]
+    elif runs > 0:
         def select():
             return tool_selection(task, method, runs, seed, budget_scale=budget_scale, progress=progress)
         run.selection = select() if parts is None else parts.get(f"selection-{method}-r{runs}-d{seed}", select)
@@ -454,7 +477,8 @@ def run_method(task: str, method: str, *, runs: int, episodes: int, seed: int = 
     for s in tqdm(seeds, desc=f"{LABEL.get(method, method)} plans", disable=not progress or len(seeds) < 2, leave=False):
         pr = plan_and_evaluate(task, method, s, episodes=episodes, dseed=seed, readings=readings, sweep=sweep,
                                sweep_episodes=sweep_episodes, budget_scale=budget_scale, workers=workers, beta=beta,
-                               parts=parts, progress=progress, recorder_for=recorder_for if s == seeds[0] else None)
+                               tools=tools, parts=parts, progress=progress,
+                               recorder_for=recorder_for if s == seeds[0] else None)
         run.plans.append(pr)
     sel = run.selection
     first = run.shown
