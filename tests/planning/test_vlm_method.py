@@ -120,11 +120,46 @@ def test_threshold_study_reports_the_vlm_as_table_one(endpoint, tmp_path, monkey
     assert sel["chosen"] == "treble_hook" and sel["frequency"]["treble_hook"] == 2 and len(endpoint.requests) == 2
 
 
+def test_every_plan_seed_plans_the_vlms_tool_as_norob(endpoint, tmp_path, monkeypatch):
+    """run_method("vlm"): the selection from the model, then per plan seed a NoRob plan of the chosen tool
+    only, saved under a part named after that tool (a later model may choose another). Planning and
+    episodes are stand-ins here; the slow test below runs them."""
+    from maniskill_tooluse.evaluation import study
+    from maniskill_tooluse.evaluation.parts import Parts
+
+    planned = []
+
+    def make_plan(task, method, seed, **kw):
+        planned.append((method, study.METHOD_BASE[method], seed, kw.get("tools")))
+        return f"plan {seed}"
+
+    def evaluate_plan_run(pr, plan, **kw):
+        pr.plan, pr.primary = {"tool": "umbrella", "plan": plan}, "p"
+        pr.readings["p"] = {"summary": {"end_deviation_mean_m": 0.01}, "episodes": []}
+        return pr
+
+    monkeypatch.setattr(study, "make_plan", make_plan)
+    monkeypatch.setattr(study, "evaluate_plan_run", evaluate_plan_run)
+    endpoint.answer(answer("umbrella", (0.40, 0.45, 0.15))).answer(answer("mug_tree", (0.1, 0.2, 0.7))).answer(
+        answer("umbrella", (0.3, 0.5, 0.2)))
+    parts = Parts(tmp_path / "out", {"task": "TapePulling", "budget_scale": 1.0}, quiet=True)
+    run = study.run_method("TapePulling", "vlm", runs=3, episodes=2, seed=0, plan_seeds=[0, 1], parts=parts)
+    assert run.selection["chosen"] == "umbrella" and run.selection["frequency"]["mug_tree"] == 1
+    assert planned == [("vlm", "norob", 0, ["umbrella"]), ("vlm", "norob", 1, ["umbrella"])]
+    assert [p.plan["plan"] for p in run.plans] == ["plan 0", "plan 1"] and len(endpoint.requests) == 3
+    assert {p.name for p in parts.dir.iterdir()} == {"plan-vlm-umbrella-s0.pkl", "plan-vlm-umbrella-s1.pkl"}
+    # one plan: the plan seed is the first run index that chose the tool; answers replay from the VLM's cache
+    planned.clear()
+    endpoint.close()
+    run = study.run_method("TapePulling", "vlm", runs=3, episodes=2, seed=0)
+    assert planned == [("vlm", "norob", 0, ["umbrella"])] and all(r["cached"] for r in run.selection["runs"])
+
+
 @pytest.mark.slow
 def test_tooluse_eval_methods_vlm_plans_and_evaluates_the_models_tool(endpoint, tmp_path, capsys):
     """The planning study end to end at tiny budgets: two requests choose the umbrella, NoRob plans it with
-    the first run index that chose it as plan seed, two disturbed episodes; the report has Table I. (About
-    a minute: a plan and its episodes.)"""
+    the first run index that chose it as plan seed, two disturbed episodes; the report has Table I. (10-20
+    s: a plan and its episodes; the fast test above checks the wiring.)"""
     from maniskill_tooluse.evaluation.cli import main
 
     endpoint.answer(answer("umbrella", (0.40, 0.45, 0.15))).answer(answer("umbrella", (0.42, 0.47, 0.11)))
