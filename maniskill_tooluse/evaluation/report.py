@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..datasets.files import atomic_write, atomic_write_text
 from ..geometry.registry import load_object, load_tool
 from ..tasks.spec import load_task
 from .disturbance import Reading, duration_label, duration_short, duration_text
@@ -35,8 +36,8 @@ PAPER_DEVIATION_M = {
 """Paper Table II: average positional deviation (m) of the object under random forces, as printed: a mean ± a
 spread the paper does not define (nor the number of plans or episodes behind it)."""
 PAPER_TOOLS = {
-    "TapePulling": {"mee": "umbrella", "pcc": "umbrella", "norob": "umbrella"},
-    "FishScooping": {"mee": "shovel"},   # PCC and NoRob "vary in their selections"
+    "TapePulling": {"mee": "umbrella", "pcc": "umbrella", "norob": "umbrella", "vlm": "umbrella"},
+    "FishScooping": {"mee": "shovel", "vlm": "shovel"},   # PCC and NoRob "vary in their selections"
 }
 """Paper §VII-B: the tool each method selects (where the paper says)."""
 PAPER_SELECTION_TEXT = {
@@ -188,7 +189,7 @@ def plot_paths(runs: dict, task: str, path: Path, title: str) -> Path | None:
     axes[0][0].legend(loc="best", fontsize=7)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130))
     plt.close(fig)
     return path
 
@@ -226,7 +227,7 @@ def plot_deviations(runs: dict, task: str, path: Path) -> Path | None:
         axes[0].legend(fontsize=7, loc="upper left")
     fig.suptitle(f"{task}: deviation from the undisturbed execution ({_reading_label(runs)})", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130))
     plt.close(fig)
     return path
 
@@ -257,7 +258,7 @@ def _plot_over_plans(runs: dict, task: str, path: Path) -> Path:
     axes[0].legend(fontsize=7, loc="upper left")
     fig.suptitle(f"{task}: one dot per plan ({_reading_label(runs)})", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130))
     plt.close(fig)
     return path
 
@@ -305,7 +306,7 @@ def plot_sweep(runs: dict, grid, path: Path, task: str, primary=None) -> Path | 
     fig.suptitle(f"{task}: means over plans of the same plans and force sequences on the disturbance grid "
                  "(bands: 95 % CI over plans, clipped to the quantity's range; circle: the primary reading)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130))
     plt.close(fig)
     return path
 
@@ -498,7 +499,8 @@ def differences(task: str, runs: dict, args: dict, per_tool: dict | None) -> lis
         if r.selection and want and r.selection["frequency"].get(want, 0) < len(r.selection["runs"]):
             f = r.selection["frequency"]
             out.append(f"**Tool selection.** {LABEL[k]} chose {want} in {f.get(want, 0)} of "
-                       f"{len(r.selection['runs'])} keyframe runs (paper: {'all methods select it' if task == 'TapePulling' else 'consistently'}).")
+                       f"{len(r.selection['runs'])} {'requests' if k == 'vlm' else 'keyframe runs'} "
+                       f"(paper: {'all methods select it' if task == 'TapePulling' else 'consistently'}).")
         bad = [p for p in r.evaluated if not p.plan.get("reference_success", True)]
         if bad:
             out.append(f"**{len(bad)} of {len(r.evaluated)} of {LABEL.get(k, k)}'s plans do not succeed undisturbed** "
@@ -571,7 +573,7 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
                "paper": {"deviation_m": PAPER_DEVIATION_M.get(task), "tools": PAPER_TOOLS.get(task)},
                "methods": {k: r.to_json() for k, r in runs.items()}, "over_plans": summary, "paired": pairs,
                "per_tool": None if per_tool is None else {t: r.to_json() for t, r in per_tool.items()}}
-    (out_dir / "results.json").write_text(json.dumps(results, indent=1, default=_json_default))
+    atomic_write_text(out_dir / "results.json", json.dumps(results, indent=1, default=_json_default))
     arrays = {}
     for group, d in (("method", runs), ("tool", per_tool or {})):
         for k, r in d.items():
@@ -579,7 +581,7 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
                 arrays[f"{group}_{k}_reference"] = r.reference.astype(np.float32)
                 arrays[f"{group}_{k}_paths"] = _stack_padded(r.paths)
                 arrays[f"{group}_{k}_tool_poses"] = r.tool_poses
-    np.savez_compressed(out_dir / "trajectories.npz", **arrays)
+    atomic_write(out_dir / "trajectories.npz", lambda tmp: np.savez_compressed(tmp, **arrays))
     shown = {k: r for k, r in runs.items() if k != "mee_beta0"}
     plot_paths(shown, task, out_dir / "trajectories.png",
                f"{task}: object paths under random forces (red), undisturbed (black); the first plan of each method\n"
@@ -695,6 +697,7 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
 
     lines += ["## Tool selection", ""]
     sel = {m: r.selection for m, r in runs.items() if r.selection}
+    vlm_sel = sel.pop("vlm", None)    # a model's confidences, not keyframe optimizations: Table I below
     if sel:
         n = max(len(s["runs"]) for s in sel.values())
         lines.append(f"{n} keyframe optimizations per method (seeds {args.get('seed', 0)} … {args.get('seed', 0) + n - 1}; "
@@ -717,8 +720,10 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
             lines += [""] + notes_sel
         if task in PAPER_SELECTION_TEXT:
             lines += ["", "Paper (§VII-B): " + PAPER_SELECTION_TEXT[task]]
-    else:
+    elif vlm_sel is None:
         lines.append("Not run (`--runs 0`).")
+    if vlm_sel is not None:
+        lines += ([""] if sel else []) + _vlm_section(task, vlm_sel)
     lines.append("")
     if per_tool:
         lines += ["## Robustness per tool (paper Fig. 5)", "",
@@ -793,8 +798,15 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
               "- `trajectories.npz`: tracked object positions per control sample (reference and every episode of the "
               "first plan of each method) and the tool's start/end poses.",
               "- Recordings of the first episodes: `logs/eval-<task>-<method>-e<episode>.rrd` (`tooluse-replay`).", ""]
-    (out_dir / "README.md").write_text("\n".join(lines))
+    atomic_write_text(out_dir / "README.md", "\n".join(lines))
     return out_dir / "README.md"
+
+
+def _vlm_section(task: str, selection: dict) -> list:
+    """The VLM's tool selection as the paper's Table I (its confidence per tool over the runs)."""
+    from ..planning.vlm import table_markdown
+
+    return ["### VLM: the model's confidence per tool (paper Table I)", ""] + table_markdown(task, selection)
 
 
 def _sweep_section(runs: dict, grid, primary, args) -> list:
@@ -913,7 +925,7 @@ def plot_threshold(result: dict, path: Path) -> Path | None:
     ax.set_title("ScissorsHanging, ramp: force 0 → %g N over %g s through the scissors' centre of mass" %
                  (cap, result["config"]["ramp"]), fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130))
     plt.close(fig)
     return path
 
@@ -946,7 +958,7 @@ def plot_threshold_impulse(result: dict, path: Path) -> Path | None:
     ax.set_title(f"ScissorsHanging, impulse: {ic['pulses']} pushes of {duration_label(ic['duration'])} per episode,\n"
                  f"one every {ic['interval']} control periods, directions uniform on the sphere", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130))
     plt.close(fig)
     return path
 
@@ -975,7 +987,7 @@ def write_threshold_report(result: dict, out_dir: Path, *, args: dict, machine: 
     data = {"task": "ScissorsHanging", "args": args, "machine": machine, "wall_seconds": wall or {},
             "threshold": result, "selection": selection,
             "paper": {"thresholds": PAPER_THRESHOLDS_N, "tool_text": PAPER_SCISSORS_TOOL_TEXT}}
-    (out_dir / "results.json").write_text(json.dumps(data, indent=1, default=_json_default))
+    atomic_write_text(out_dir / "results.json", json.dumps(data, indent=1, default=_json_default))
     protocols = result.get("protocols", ["ramp"])
     if "ramp" in protocols:
         plot_threshold(result, out_dir / "threshold.png")
@@ -1030,6 +1042,8 @@ def write_threshold_report(result: dict, out_dir: Path, *, args: dict, machine: 
                             [[LABEL.get(m, m)] + [s["frequency"].get(c, 0) for c in tools + ["none feasible"]]
                              for m, s in selection.items()]))
         lines += ["", PAPER_SCISSORS_TOOL_TEXT, ""]
+        if "vlm" in selection:
+            lines += _vlm_section("ScissorsHanging", selection["vlm"]) + [""]
     period_ms = 1e3 / float(spec.control_freq)
     lines += ["## Protocols", "",
               "- **Keyframe:** per hook, the planner's keyframe optimization with that hook only (the scissors' release pose "
@@ -1109,5 +1123,5 @@ def write_threshold_report(result: dict, out_dir: Path, *, args: dict, machine: 
     if notes:
         lines += ["", notes.strip()]
     lines += ["", "Recordings of the ramp pushes (with `--record`): `logs/threshold-<hook>-<direction>.rrd`.", ""]
-    (out_dir / "README.md").write_text("\n".join(lines))
+    atomic_write_text(out_dir / "README.md", "\n".join(lines))
     return out_dir / "README.md"
