@@ -21,6 +21,7 @@ from ..datasets.files import OutputLock, atomic_write
 from ..geometry.registry import load_object, load_tool
 from ..robustness.cspace import ObjectCSpace
 from ..robustness.dataset import dataset_path, read_dataset
+from ..robustness.labels import budget_out_of
 from ..tasks.spec import load_task
 from .features import FeatureMap
 from .model import RobustnessMLP, clamp_value
@@ -131,6 +132,9 @@ def load_arrays(task: str, tool: str, metric: str, data_root=None, features: dic
     x = fm(tv, ov)
     caged = np.asarray(cols["caged"], bool)
     value = np.asarray(cols["value"], float)
+    # rows whose search ran out of budget carry no label (robustness/labels.py): neither status nor value
+    keep = ~budget_out_of(table)
+    x, caged, value = x[keep], caged[keep], value[keep]
     meta = dict(meta, path=str(path.relative_to(REPO_ROOT)) if path.is_relative_to(REPO_ROOT) else str(path))
     meta.pop("configs", None)
     return fm, x, caged, value, meta

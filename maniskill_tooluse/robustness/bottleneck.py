@@ -24,7 +24,14 @@ when ``patience`` rounds have not improved the answer by more than the tolerance
 play the search is a pure function of its inputs and its random generator (reproducible labels).
 
 If no escape is found before the budget runs out, ``escaped`` is False: for MEE that is the complete-
-cage label q_c = 1 (no path within the budget, not a proof).
+cage label q_c = 1 (no path within the budget, not a proof). The budget is shared with the walks
+(below), but they cannot starve the roadmap: their evaluations (and nodes) count against it only while
+they leave the roadmap at least ``roadmap_share`` of it (per restart); walks that spent more (a ball in
+a cup under the fish's 48 batches of walks: the roadmap used to get one round, and the ball came out
+caged) leave the roadmap the whole budget again, counted from where they stopped. The walks' nodes stay
+in the roadmap and make its first rounds dearer, so a share is not enough there. Where the walks leave
+the share, nothing changes. A search that stops before its roadmap spent that share (the time cap) is
+marked ``starved``: out of budget, not caged.
 
 Before the roadmap, fields marked ``walkable`` get a few walks that never rise above the start's cost
 (plus the field's ``start_slack``; ``_walk``): one reaching the escaped region settles the answer, which
@@ -119,6 +126,9 @@ class SearchParams:
     walk_down: float = 0.1            # downward component of each walk's heading (horizontal part: 1)
     walk_batches: int = 1             # batches of ``walks`` walks, each with fresh headings; the next batch
                                       # starts only when every walk of the previous one has stopped
+    roadmap_share: float = 0.5        # of the search's evaluations (max_evals less the descent's share) and
+                                      # of max_nodes, per restart: walks that leave the roadmap less give
+                                      # it the whole budget again after them (see the module docstring)
 
 
 @dataclass
@@ -134,6 +144,11 @@ class SearchResult:
     cost_evals: int
     history: list = field(default_factory=list)   # (seconds, bottleneck, evals) after each round
     source: str = "roadmap"           # what found the path: "walk", "roadmap" or "given" (escape_source)
+    #: Why the roadmap stopped: "settled", "patience", "evals", "nodes" or "time" ("" when it did not run).
+    stopped: str = ""
+    #: No escape, and the roadmap stopped (at the time cap) before it had its guaranteed share of the
+    #: budget: the search ran out of budget, which says nothing about a cage.
+    starved: bool = False
 
     @property
     def value(self) -> float:
@@ -281,7 +296,7 @@ class BottleneckSearch:
         eu, ev, elb = self._eu, self._ev, self._elb
         status = self._ew
         bad = np.isinf(status)
-        stop_at = self.p.max_evals * (1 - self.p.refine_fraction)
+        stop_at = self._search_evals()
         while not reached[self.goal].any() and self.cost_evals < stop_at:
             ru, rv = reached[eu], reached[ev]
             cross = np.flatnonzero((ru != rv) & ~bad)
@@ -643,7 +658,7 @@ class BottleneckSearch:
         t0 = time.perf_counter()
         share = dataclasses.replace(p, restarts=1, max_evals=max(p.max_evals // p.restarts, 1),
                                     max_nodes=max(p.max_nodes // p.restarts, 1))
-        best, evals, edges, history, rounds = None, 0, 0, [], 0
+        best, evals, edges, history, rounds, complete = None, 0, 0, [], 0, False
         for r in range(p.restarts):
             sub = self if r == 0 else BottleneckSearch(self.space, self.field, self.escaped_fn, self.box,
                                                        self.states[0], share, self.rng, routes=self.routes)
@@ -654,6 +669,7 @@ class BottleneckSearch:
             evals += res.cost_evals
             edges += res.edges_checked
             rounds += res.rounds
+            complete |= not res.starved
             history += [(h[0] + (time.perf_counter() - t0 - res.seconds), h[1], h[2] + evals - res.cost_evals)
                         for h in res.history]
             if best is None or (res.escaped and (not best.escaped or res.bottleneck < best.bottleneck)):
@@ -662,8 +678,9 @@ class BottleneckSearch:
                 break
             if time.perf_counter() - t0 >= p.time_budget:
                 break
+        # without an escape, the answer is a cage only if some restart had its whole share
         return dataclasses.replace(best, seconds=time.perf_counter() - t0, cost_evals=evals, edges_checked=edges,
-                                   rounds=rounds, history=history)
+                                   rounds=rounds, history=history, starved=not best.escaped and not complete)
 
     def _settle_level(self) -> float:
         """The highest escape that settles the answer: the start's cost (plus the field's slack)."""
@@ -673,6 +690,23 @@ class BottleneckSearch:
         """Whether an escape this high settles the answer (no escape can be usefully lower: MEE; no
         partial cage: PCC)."""
         return bottleneck <= self._settle_level()
+
+    def _search_evals(self) -> float:
+        """Evaluations at which the roadmap rounds stop (the descent keeps ``refine_fraction``): the
+        search's share S of ``max_evals``, counting the walks' evaluations, while they leave the roadmap
+        ``roadmap_share`` of S; past that, what the walks spent plus S (the walks would starve the
+        roadmap: it gets its whole budget after them)."""
+        p = self.p
+        share = p.max_evals * (1 - p.refine_fraction)
+        pre = getattr(self, "_pre_evals", 0)
+        return share if pre <= (1 - p.roadmap_share) * share else pre + share
+
+    def _search_nodes(self) -> float:
+        """Nodes at which the roadmap rounds stop: ``max_nodes`` while the walks' nodes leave the roadmap
+        ``roadmap_share`` of it, else the walks' nodes plus ``max_nodes``."""
+        p = self.p
+        pre = getattr(self, "_pre_nodes", 0)
+        return p.max_nodes if pre <= (1 - p.roadmap_share) * p.max_nodes else pre + p.max_nodes
 
     def _walk(self) -> tuple[list[int], float] | None:
         """Walks from the start that never rise above the start's cost, each heading its own way.
@@ -790,10 +824,14 @@ class BottleneckSearch:
                                 history=[(time.perf_counter() - t0, float(top), self.cost_evals)], source="given")
         r = getattr(self.space, "radius", 0.05)
         scales = np.array([2 * p.resolution, 0.1 * r, 0.3 * r, r])
+        # what the walks spent: the roadmap's guaranteed share is counted from here
+        self._pre_evals, self._pre_nodes = self.cost_evals, len(self.states)
         self._add(self.space.sample_uniform(p.initial_uniform, self.box, self.rng), np.inf)
         self._add(self._local(self.states[:1], p.initial_local, scales), np.inf)
         self._add_routes()
         incumbent, path, history, stale, rounds = np.inf, None, [], 0, 0
+        search_evals, search_nodes = self._search_evals(), self._search_nodes()
+        stopped = ""
         while True:
             rounds += 1
             if path is None and not self._flood()[self.goal[: len(self._reached)]].any():
@@ -810,12 +848,15 @@ class BottleneckSearch:
                 stale += 1
             elapsed = time.perf_counter() - t0
             history.append((elapsed, incumbent, self.cost_evals))
-            search_evals = p.max_evals * (1 - p.refine_fraction)
-            if elapsed >= p.time_budget or len(self.states) >= p.max_nodes or self.cost_evals >= search_evals:
+            if self.cost_evals >= search_evals or len(self.states) >= search_nodes or elapsed >= p.time_budget:
+                stopped = ("evals" if self.cost_evals >= search_evals else
+                           "nodes" if len(self.states) >= search_nodes else "time")
                 break
             if path is not None and rounds >= p.min_rounds and stale >= p.patience:
+                stopped = "patience"
                 break
             if path is not None and self.settles(incumbent):
+                stopped = "settled"
                 break   # the path never rises above the start (or its slack): that settles the answer
             m = p.round_samples
             if path is not None:
@@ -852,6 +893,11 @@ class BottleneckSearch:
             path, refined = self._descend(path, budget)
             incumbent = min(incumbent, refined)
             history.append((time.perf_counter() - t0, incumbent, self.cost_evals))
+        # Out of budget rather than caged: no escape, and the roadmap was cut off (the time cap) before
+        # it spent its guaranteed share of the evaluations or of the nodes.
+        starved = path is None and stopped == "time" and \
+            self.cost_evals - self._pre_evals < p.roadmap_share * p.max_evals * (1 - p.refine_fraction) and \
+            len(self.states) - self._pre_nodes < p.roadmap_share * p.max_nodes
         return SearchResult(
             escaped=path is not None,
             bottleneck=float(incumbent),
@@ -863,4 +909,6 @@ class BottleneckSearch:
             edges_checked=self.edges_checked,
             cost_evals=self.cost_evals,
             history=history,
+            stopped=stopped,
+            starved=starved,
         )

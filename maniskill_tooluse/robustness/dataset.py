@@ -42,7 +42,12 @@ SEARCH_KEYS = {
 }
 #: Optional search keys: absent, their SearchParams default holds and they are absent from the budget a
 #: dataset records (so datasets labelled before they existed still resume).
-SEARCH_OPTIONAL = {"restarts": int}   # independent roadmap searches sharing max_evals; the best answer wins
+SEARCH_OPTIONAL = {"restarts": int,   # independent roadmap searches sharing max_evals; the best answer wins
+                   # the share of the search's budget the roadmap keeps, whatever the walks spend (absent: 0.5,
+                   # SearchParams.roadmap_share; the shipped budgets never reach it)
+                   "roadmap_share": float}
+#: (min, max) of the optional search keys.
+SEARCH_OPTIONAL_RANGE = {"restarts": (1, None), "roadmap_share": (0.05, 1.0)}
 #: The walks that labels try before the roadmap (``BottleneckSearch._walk``): below the start's energy
 #: (MEE), or never closer to the tool than the start's clearance less the PCC tolerance (PCC).
 WALK_KEYS = {"steps": ("walk_steps", int), "walkers": ("walks", int), "candidates": ("walk_candidates", int),
@@ -81,7 +86,8 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     c = load_yaml(path or config_dir() / "labels.yaml")
     s = c.node("search")
     values = {k: s.req(k, kind, min=0) for k, kind in SEARCH_KEYS.items()}
-    values.update({k: s.req(k, kind, min=1) for k, kind in SEARCH_OPTIONAL.items() if k in s})
+    values.update({k: s.req(k, kind, min=SEARCH_OPTIONAL_RANGE[k][0], max=SEARCH_OPTIONAL_RANGE[k][1])
+                   for k, kind in SEARCH_OPTIONAL.items() if k in s})
     time_cap = s.req("time_cap", float, min=0)
     s.done()
     w = c.node("walk")
@@ -112,7 +118,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
             elif k == "routes":
                 routes_of = _routes_of(node.node("routes"), load_task(canon))
             elif k in SEARCH_OPTIONAL:
-                search[k] = node.req(k, SEARCH_OPTIONAL[k], min=1)
+                search[k] = node.req(k, SEARCH_OPTIONAL[k], min=SEARCH_OPTIONAL_RANGE[k][0], max=SEARCH_OPTIONAL_RANGE[k][1])
             elif k not in SEARCH_KEYS:
                 raise node.error(k, f"is not a search key; allowed: {', '.join([*SEARCH_KEYS, *SEARCH_OPTIONAL])}, "
                                     "walk, descent, focus, settle, physics_escape, routes")
@@ -422,7 +428,10 @@ def _work(index: int) -> dict:
 # --- the job ---------------------------------------------------------------------------------
 def _save(path: Path, rows: dict[int, dict], meta: dict) -> None:
     ordered = [rows[i] for i in sorted(rows)]
-    table = pa.Table.from_pylist(ordered) if ordered else pa.table({})
+    # every column any row has (``budget_out`` appears only on rows that ran out of budget; pyarrow
+    # would take the first row's columns alone)
+    names = list(dict.fromkeys(k for r in ordered for k in r))
+    table = pa.Table.from_pydict({k: [r.get(k) for r in ordered] for k in names}) if ordered else pa.table({})
     table = table.replace_schema_metadata({b"tooluse": json.dumps(meta).encode()})
     atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 

@@ -8,6 +8,10 @@ clearance (PCC), with the paper's definitions (Preliminary; SPEC §2).
   is partially caged (``q_pc = 1``, ``Q_pcc = −ε_min``) when ε_min < ε_col (a dilation in [0, ε_col]
   cages it without touching it); otherwise ``q_pc = 0`` and ``Q_pcc`` is undefined (NaN). No escape at
   all (a complete cage) gives ε_min = 0.
+* Out of budget: a search that found no escape before its roadmap had its guaranteed share of the
+  budget (``SearchParams.roadmap_share``; the time cap cut it short) proves nothing. Its label is
+  ``budget_out`` (column, True), neither caged nor free: ``caged`` False and ``value`` NaN, left out of
+  training and counted by the dataset summary.
 """
 from __future__ import annotations
 
@@ -25,6 +29,14 @@ METRICS = ("mee", "pcc")
 METHODS = ("roadmap", "bitstar")
 #: An MEE label above this (J) says the object is held: its cheapest escape rises above the start.
 HELD_ENERGY = 1e-4
+
+
+def budget_out_of(table) -> np.ndarray:
+    """(rows,) bool: the dataset rows whose search stopped for lack of budget (column ``budget_out``;
+    datasets without the column have none)."""
+    if "budget_out" not in table.column_names:
+        return np.zeros(table.num_rows, bool)
+    return np.array([bool(x) for x in table.column("budget_out").to_pylist()], bool)
 
 
 def is_held(metric: str, value: np.ndarray) -> np.ndarray:
@@ -46,6 +58,7 @@ class Label:
     evals: int
     rounds: int
     physics: float | None = None   # with physics escapes: their best (J above the start; inf: none; NaN: not tried)
+    budget_out: bool | None = None  # True: stopped for lack of budget, no verdict (absent otherwise)
 
     def as_row(self) -> dict:
         return {k: v for k, v in asdict(self).items() if v is not None}
@@ -83,10 +96,11 @@ def label_mee(problem: EscapeProblem, start: np.ndarray, params: SearchParams, r
     if physics is not None:   # NaN: not tried (the walks settled the label); inf: no push escaped
         ph = tried.get("result") if method == "roadmap" else None
         bound = float("nan") if ph is None else float(ph.bottleneck - r.start_cost)
+    out = bool(getattr(r, "starved", False))
     return Label(
-        caged=not r.escaped, value=r.value, seconds=time.perf_counter() - t0, start_cost=r.start_cost,
-        bottleneck=r.bottleneck, nodes=r.nodes, edges=r.edges_checked, evals=r.cost_evals, rounds=r.rounds,
-        physics=bound,
+        caged=not r.escaped and not out, value=float("nan") if out else r.value, seconds=time.perf_counter() - t0,
+        start_cost=r.start_cost, bottleneck=r.bottleneck, nodes=r.nodes, edges=r.edges_checked, evals=r.cost_evals,
+        rounds=r.rounds, physics=bound, budget_out=True if out else None,
     )
 
 
@@ -106,11 +120,13 @@ def label_pcc(problem: EscapeProblem, start: np.ndarray, params: SearchParams, r
     r = search.run()
     if r.escaped:
         eps_min, partial = -r.bottleneck, not search.settles(r.bottleneck)
+    elif r.starved:   # out of budget: no verdict
+        eps_min, partial = float("nan"), False
     else:   # a complete cage: any dilation blocks every escape
         eps_min = 0.0
         partial = eps_min < eps_col - tol - params.tol_abs
     return Label(
         caged=bool(partial), value=-eps_min if partial else float("nan"), seconds=time.perf_counter() - t0,
         start_cost=eps_col, bottleneck=eps_min, nodes=r.nodes, edges=r.edges_checked, evals=r.cost_evals,
-        rounds=r.rounds,
+        rounds=r.rounds, budget_out=True if r.starved else None,
     )

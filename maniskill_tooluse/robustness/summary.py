@@ -9,7 +9,7 @@ from ..config import REPO_ROOT
 from ..datasets.files import OutputLock, atomic_write_text
 from ..tasks.spec import load_task, task_names
 from .dataset import dataset_path, read_dataset
-from .labels import is_held
+from .labels import budget_out_of, is_held
 
 
 def _q(v: np.ndarray, unit: float, fmt: str) -> str:
@@ -33,7 +33,8 @@ def summary_rows(root=None) -> list[dict]:
                 value = np.asarray(t.column("value").to_pylist(), float)
                 secs = np.asarray(t.column("seconds").to_pylist(), float)
                 row[metric] = dict(n=len(caged), caged=caged.mean(), values=value[np.isfinite(value)],
-                                   seconds=float(np.median(secs)), version=meta.get("code_version", "?"))
+                                   seconds=float(np.median(secs)), version=meta.get("code_version", "?"),
+                                   budget_out=int(budget_out_of(t).sum()))
                 for flag in ("focused", "settled"):
                     if flag in t.column_names:
                         row[metric][flag] = np.asarray(t.column(flag).to_pylist(), bool)
@@ -149,20 +150,22 @@ def write_summary(root=None, compare: str | None = None) -> Path:
         "",
         "MEE: `caged` is q_c (no escape found within the budget), `value` is Q_mee in J (inf when caged).",
         "PCC: `caged` is q_pc (partially caged), `value` is Q_pcc = -ε_min in m (NaN when not partially caged).",
+        "`out of budget`: rows whose search stopped before its roadmap had its guaranteed share of the budget",
+        "(the time cap), column `budget_out`: no verdict, neither caged nor free, and left out of training.",
         "Most random starts are not held at all (Q_mee = 0), so besides the quartiles of all finite values the",
         "table gives the share of starts with Q_mee > 0.1 mJ, the quartiles among those and the largest value.",
         "",
-        "| task | tool | MEE rows | q_c = 1 | Q_mee quartiles (mJ) | Q_mee > 0 | quartiles of Q_mee > 0 (mJ) | max (mJ) | s/label | PCC rows | q_pc = 1 | Q_pcc quartiles (mm) | s/label |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| task | tool | MEE rows | q_c = 1 | out of budget | Q_mee quartiles (mJ) | Q_mee > 0 | quartiles of Q_mee > 0 (mJ) | max (mJ) | s/label | PCC rows | q_pc = 1 | out of budget | Q_pcc quartiles (mm) | s/label |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         cells = [r["task"], r["tool"]]
         for metric, unit, fmt in (("mee", 1e-3, ".1f"), ("pcc", 1e-3, ".2f")):
             m = r.get(metric)
             if m is None:
-                cells += ["0", "—", "—"] + (["—", "—", "—"] if metric == "mee" else []) + ["—"]
+                cells += ["0", "—", "—", "—"] + (["—", "—", "—"] if metric == "mee" else []) + ["—"]
                 continue
-            cells += [str(m["n"]), f"{m['caged']:.0%}", _q(m["values"], unit, fmt)]
+            cells += [str(m["n"]), f"{m['caged']:.0%}", str(m["budget_out"]), _q(m["values"], unit, fmt)]
             if metric == "mee":
                 pos = m["values"][is_held("mee", m["values"])]
                 share = len(pos) / max(len(m["values"]), 1)
