@@ -11,7 +11,14 @@
   ``beyond`` metres (horizontally) from the tool's work frame (task ``escape`` section);
 * sampling bounds: the tool's world bounding box grown by the object's radius, down to the escape depth;
   where a fixture under the tool (the table) leaves no room to fall that deep, out to ``beyond``
-  horizontally instead, so that the region the object can escape to lies in the box.
+  horizontally instead, so that the region the object can escape to lies in the box. The box also
+  holds the escape over the tool's highest point with a margin: the object can pass over the tool, and
+  down beside it, with its nearest point at least its own depth (:meth:`EscapeProblem.pass_depth`, at
+  least 5 mm) clear of the tool's bounding box. So the box reaches at least depth + margin beyond the
+  tool on every side. For a ball that is further than the old bound, the tool's box grown by the radius,
+  which a ball fills exactly (a BIT* that samples only in the box could never lift a ball over a rim, nor
+  lower it beside the wall); an elongated object (the fish, the scissors, the tape roll) lying flat
+  passes well inside the old bound, and its box is unchanged.
 
 The tool's configuration is fixed per query with :meth:`EscapeProblem.set_tool`; everything is in the
 world frame (metres, radians, joules).
@@ -29,6 +36,34 @@ from ..tasks.fixtures import escape_fixtures
 from ..tasks.spec import TaskSpec
 from .bottleneck import CostField
 from .cspace import Box, ObjectCSpace
+
+
+#: The least clearance (m) over the tool's highest point that the sampling box leaves an object passing over it.
+TOP_MARGIN = 5e-3
+
+
+def _pass_depth(obj: Body, directions: int = 4000) -> float:
+    """min over unit directions d of max over the object's core points c (relative to its root, joints
+    at rest) of c·d + core radius: the object's least extent below its root over orientations. The
+    directions tried are a Fibonacci lattice and the facet normals of the core points' hull (where the
+    minimum lies for boxes and hulls; for spheres and capsules the support function is smooth and the
+    lattice comes within a fraction of a percent). An upper bound either way."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    from ..geometry.pieces import _fibonacci_sphere
+
+    rest = obj.fk(np.eye(4))[0]
+    pts, rad = [], []
+    for li, piece in obj.pieces:
+        pts.append(transform_points(rest[li], piece.core_points))
+        rad.append(np.full(len(piece.core_points), piece.core_radius))
+    pts, rad = np.concatenate(pts), np.concatenate(rad)
+    d = _fibonacci_sphere(directions)
+    try:
+        d = np.concatenate([d, ConvexHull(pts).equations[:, :3]])
+    except (QhullError, ValueError):   # fewer than 4 points, or flat: the lattice alone
+        pass
+    return float(max((pts @ d.T + rad[:, None]).max(axis=0).min(), 0.0))
 
 
 class EscapeProblem:
@@ -61,6 +96,7 @@ class EscapeProblem:
         self._thin = 0.5 * float((obj_pts.max(axis=0) - obj_pts.min(axis=0)).min())
         verts = np.concatenate([p.mesh[0] for _, p in tool.pieces])
         self._tool_points = verts
+        self._pass_depth = _pass_depth(obj)
         self.work_local = tool.info.get("frames", {}).get("work", np.eye(4))
         self.set_tool(np.zeros(len(spec.tool_space.variables)))
 
@@ -159,14 +195,22 @@ class EscapeProblem:
         return any(hi[2] + self._thin >= depth and (lo[:2] <= mid).all() and (mid <= hi[:2]).all()
                    for lo, hi in self._fixture_boxes)
 
+    def pass_depth(self) -> float:
+        """How little the object's root can sit above the object's lowest point (m): the least, over
+        orientations (joints at rest), of the object's extent below its root. A ball: its radius; an
+        object lying flat: about half its thickness. The root passes over the tool's highest point at
+        that height above it."""
+        return self._pass_depth
+
     def search_box(self) -> Box:
         """Root-position sampling bounds (world) that contain the tool's neighbourhood and the escape
-        boundary."""
-        r = self.space.radius
-        low, high = self.tool_low - r, self.tool_high + r
+        boundary, the escape over the tool's top included (see the module's docstring)."""
+        h = self._pass_depth
+        grow = max(self.space.radius, h + max(h, TOP_MARGIN))
+        low, high = self.tool_low - grow, self.tool_high + grow
         esc = self.spec.escape
         if esc.below is not None:
-            low[2] = min(low[2], self.tool_low[2] - esc.below - r)
+            low[2] = min(low[2], self.tool_low[2] - esc.below - self.space.radius)
         if esc.beyond is not None and (self.space.base == "se2" or self.floor_blocks_fall()):
             c = self.work_pose[:3, 3]
             low[:2] = np.minimum(low[:2], c[:2] - esc.beyond - 0.02)
