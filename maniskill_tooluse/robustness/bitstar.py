@@ -86,9 +86,17 @@ class _MinimaxObjective(ob.OptimizationObjective):
     def __init__(self, si, adapter: _Adapter, field: CostField, resolution: float, floor: float):
         super().__init__(si)
         self.a, self.field, self.res, self.floor = adapter, field, resolution, floor
+        self._memo: dict[bytes, float] = {}
 
     def _cost(self, v):
-        return float(self.field.cost(v[None])[0])
+        # BIT* asks the heuristics of the same states again and again as its queue is re-sorted
+        key = v.tobytes()
+        c = self._memo.get(key)
+        if c is None:
+            if len(self._memo) > 200000:
+                self._memo.clear()
+            c = self._memo[key] = float(self.field.cost(v[None])[0])
+        return c
 
     def stateCost(self, s):
         return ob.Cost(self._cost(self.a.to_vec(s)))
@@ -108,7 +116,11 @@ class _MinimaxObjective(ob.OptimizationObjective):
         return ob.Cost(self.floor)
 
     def costToGo(self, s, goal):
-        return ob.Cost(self.floor)
+        # A minimax path from s includes s: its cost is an admissible cost-to-go (the start's cost is
+        # the floor). With it BIT*'s informed sampling rejects samples above the incumbent's level and
+        # its queue orders edges by the energy they must reach.
+        c = self._cost(self.a.to_vec(s))
+        return ob.Cost(max(c, self.floor) if np.isfinite(c) else self.floor)
 
     def motionCostHeuristic(self, s1, s2):
         return ob.Cost(max(self._cost(self.a.to_vec(s1)), self._cost(self.a.to_vec(s2))))
@@ -169,7 +181,8 @@ def bitstar_search(space: ObjectCSpace, field: CostField, escaped, box: Box, sta
     if len(goals) == 0:
         raise ValueError("no valid escaped state found in the sampling box")
     si = ob.SpaceInformation(a.compound)
-    si.setStateValidityChecker(lambda s: bool(np.isfinite(field.cost(a.to_vec(s)[None])[0])))
+    obj = _MinimaxObjective(si, a, field, resolution, c0)
+    si.setStateValidityChecker(lambda s: bool(np.isfinite(obj._cost(a.to_vec(s)))))
     si.setStateValidityCheckingResolution(0.01)
     si.setup()
     pdef = ob.ProblemDefinition(si)
@@ -178,7 +191,6 @@ def bitstar_search(space: ObjectCSpace, field: CostField, escaped, box: Box, sta
     pdef.addStartState(s)
     goal = _EscapeGoal(si, a, escaped, goals)
     pdef.setGoal(goal)
-    obj = _MinimaxObjective(si, a, field, resolution, c0)
     # OMPL stops at the first path whose cost beats the objective's threshold, 0 by default: with
     # energies below 0 (the tape's pulling field) BIT* returned its first solution. Only an escape
     # that never rises above the start settles the answer.
