@@ -80,3 +80,58 @@ def write_l_obj(path, w=0.03):
         fh.write("".join(f"v {x} {y} {z}\n" for x, y, z in v))
         fh.write("".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in f))
     return (0.2 * 0.03 + 0.03 * 0.07) * w
+
+
+def grid_mesh(xs, ys, zs, filled):
+    """(vertices, triangles) of a watertight, outward-wound mesh of the union of grid cells
+    ``filled[i, j, k]`` (cell i spans xs[i]..xs[i+1], ...): a face wherever a filled cell meets an
+    empty one."""
+    xs, ys, zs = (np.asarray(a, float) for a in (xs, ys, zs))
+    filled = np.asarray(filled, bool)
+    pad = np.pad(filled, 1)
+    verts, index, faces = [], {}, []
+
+    def vid(*ijk):
+        if ijk not in index:
+            index[ijk] = len(verts)
+            verts.append((xs[ijk[0]], ys[ijk[1]], zs[ijk[2]]))
+        return index[ijk]
+    for i, j, k in zip(*np.nonzero(filled)):
+        for axis in range(3):
+            for s in (-1, 1):
+                n = [i + 1, j + 1, k + 1]
+                n[axis] += s
+                if pad[tuple(n)]:
+                    continue
+                c = [i, j, k]
+                c[axis] += s > 0
+                a1, a2 = [(1, 2), (0, 2), (0, 1)][axis]
+                quad = []
+                for d1, d2 in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                    p = list(c)
+                    p[a1] += d1
+                    p[a2] += d2
+                    quad.append(vid(*p))
+                if (axis == 1) == (s > 0):
+                    quad = quad[::-1]
+                faces += [(quad[0], quad[1], quad[2]), (quad[0], quad[2], quad[3])]
+    return np.array(verts), np.array(faces)
+
+
+def write_obj(path, v, f):
+    with open(path, "w") as fh:
+        fh.write("".join(f"v {float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in v))
+        fh.write("".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in f))
+    return path
+
+
+#: The box cup of the mesh tests (m): 6 cm inside, 5 mm walls and floor, 5 cm tall.
+CUP_INNER, CUP_WALL, CUP_HEIGHT = 0.06, 0.005, 0.05
+
+
+def cup_mesh(scale=1.0):
+    a, w = CUP_INNER / 2, CUP_WALL
+    xs = np.array([-a - w, -a, a, a + w]) * scale
+    filled = np.ones((3, 3, 2), bool)
+    filled[1, 1, 1] = False
+    return grid_mesh(xs, xs, np.array([0.0, CUP_WALL, CUP_HEIGHT]) * scale, filled)
