@@ -65,6 +65,7 @@ def _log_plan(rec, plan, spec):
     key = plan.keyframe
     rec.event("tool_selected", plan.tool, tool=plan.tool, values={t: b.value for t, b in key.per_tool.items()},
               feasible={t: b.feasible for t, b in key.per_tool.items()},
+              rejected={t: b.reason() for t, b in key.per_tool.items() if not b.feasible},
               **({"unsettled": {t: b.unsettled_value for t, b in key.per_tool.items()},
                   "settled": {t: b.settled for t, b in key.per_tool.items()}}
                  if any(b.settled is not None for b in key.per_tool.values()) else {}))
@@ -459,7 +460,11 @@ def main(argv=None) -> int:
                 # the way) is planned again with the next planner seed; the scene stays the same.
                 planner.opt_seed = replan_seed(args.seed, attempt)
                 with rec.stage("plan"):
-                    plan = planner.plan()
+                    try:
+                        plan = planner.plan()
+                    except PlanningError as e:   # what rejected each tool's keyframes, in the recording too
+                        rec.event("keyframe_infeasible", str(e), level="ERROR", rejected=getattr(e, "rejected", {}))
+                        raise
                 planner.check.close()       # its scene is not needed during execution
                 _log_plan(rec, plan, spec)
                 metric = None if models is None else models[plan.tool]
@@ -487,9 +492,10 @@ def main(argv=None) -> int:
             print(f"vlm         {vlm.model} chose {vlm.answer.tool} (" + ", ".join(
                 f"{t} {c:.2f}" for t, c in vlm.answer.confidences.items()) + ")"
                 + (" from the cache" if vlm.cached else "") + f"; planned as {method}")
-        print("tools       " + ", ".join(f"{t}: {b.value:.4g}{'' if b.feasible else ' (infeasible)'}"
-                                          for t, b in plan.keyframe.per_tool.items()))
-        print(f"chosen      {plan.tool}  (keyframe robustness {plan.keyframe.value:.4g})")
+        from .planning.keyframe import tool_lines
+
+        for line in tool_lines(plan.keyframe, args.method):
+            print(line)
         print(f"plan        {len(plan.timed.times)} samples, {plan.timed.duration:.2f} s")
         if rig is not None:
             print(f"object      {pose_source}")

@@ -19,6 +19,8 @@ from ..robustness.offsets import states_from_offsets
 from .seeds import cma_seed
 
 PENALTY = 1e3
+#: How many of a tool's least-violating candidates explain its infeasibility (:attr:`ToolBest.rejected`).
+EXPLAIN_BEST = 20
 
 
 @dataclass(frozen=True)
@@ -134,6 +136,21 @@ class ToolBest:
     # candidates tried came to rest as feasible keyframes (None: not settled).
     unsettled_value: float | None = None
     settled: int | None = None
+    #: Why the tool has no feasible keyframe: of its ``rejected_of`` least-violating candidates, how many
+    #: each constraint rejected ({constraint: count}; the objective's CONSTRAINTS, and ``settling`` for
+    #: settled keyframes that did not come to rest). None while the tool is feasible or unexplained.
+    rejected: dict | None = None
+    rejected_of: int = 0
+
+    def reason(self) -> str:
+        """One line: what rejected the tool's best candidates (empty when feasible or unknown)."""
+        if self.feasible:
+            return ""
+        if not self.rejected:
+            return "no candidate drawn" if self.evaluations == 0 else ""
+        parts = sorted(((n, c) for c, n in self.rejected.items() if n), key=lambda nc: -nc[0])
+        what = "settled candidates" if "settling" in self.rejected else "best candidates"
+        return ", ".join(f"{c.replace('_', ' ')} {n}/{self.rejected_of}" for n, c in parts) + f" of its {what}"
 
 
 @dataclass
@@ -161,6 +178,8 @@ class KeyframeOptimizer:
         self.per_tool = {t: ToolBest() for t in space.tools}
         # every feasible candidate per tool: (score (n,), tool values (n, k), object states (n, d)) chunks
         self._archive: dict[str, list] = {t: [] for t in space.tools}
+        # per tool, its least-violating infeasible candidates: (violation (m,), {constraint: (m,)})
+        self._worst: dict[str, tuple] = {}
         self.history: list[float] = []
         self.evaluations = 0
         self._u = self._x = None
@@ -181,6 +200,7 @@ class KeyframeOptimizer:
         score, viol = self.score_fn(idx, tv, obj)
         score, viol = np.asarray(score, float), np.asarray(viol, float)
         feasible = viol <= 0
+        parts = getattr(self.score_fn, "last_parts", None)
         cost = np.where(feasible, -score, PENALTY + viol)
         self.evaluations += len(u)
         for i, t in enumerate(self.space.tools):
@@ -192,6 +212,9 @@ class KeyframeOptimizer:
             ok = sel[feasible[sel]]
             if len(ok):
                 self._archive[t].append((score[ok].copy(), tv[ok].copy(), obj[ok].copy()))
+            bad = sel[~feasible[sel]]
+            if parts is not None and len(bad):
+                self._keep_worst(t, viol[bad], {c: np.asarray(v, float)[bad] for c, v in parts.items()})
             j = sel[np.argmin(cost[sel])]
             better = (feasible[j] and (not best.feasible or score[j] > best.value)) or \
                      (not best.feasible and not feasible[j] and -cost[j] > best.value)
@@ -202,6 +225,25 @@ class KeyframeOptimizer:
                     first = sel[feasible[sel]].min()
                     best.first_feasible = self.evaluations - len(u) + int(first)
         return cost
+
+    def _keep_worst(self, tool: str, viol: np.ndarray, parts: dict) -> None:
+        """Keep the tool's :data:`EXPLAIN_BEST` least-violating infeasible candidates' constraint parts."""
+        if tool in self._worst:
+            v0, p0 = self._worst[tool]
+            viol = np.concatenate([v0, viol])
+            parts = {c: np.concatenate([p0[c], parts[c]]) for c in p0}
+        keep = np.argsort(viol, kind="stable")[:EXPLAIN_BEST]
+        self._worst[tool] = (viol[keep], {c: p[keep] for c, p in parts.items()})
+
+    def explain(self) -> None:
+        """Set every infeasible tool's :attr:`ToolBest.rejected`: how many of its least-violating
+        candidates each constraint rejected."""
+        for t, best in self.per_tool.items():
+            if best.feasible or t not in self._worst or (best.rejected and "settling" in best.rejected):
+                continue   # feasible, never drawn, or explained by its settling (settled_keyframe)
+            viol, parts = self._worst[t]
+            best.rejected = {c: int((p > 0).sum()) for c, p in parts.items()}
+            best.rejected_of = int(len(viol))
 
     def candidates(self, tool: str, n: int, spacing: float = 0.02) -> list[tuple[float, np.ndarray, np.ndarray]]:
         """Up to ``n`` of ``tool``'s feasible candidates, best score first, as (score, tool values, object
@@ -234,6 +276,7 @@ class KeyframeOptimizer:
         # Ties (e.g. NoRob, where every feasible configuration scores 0) go to the tool found feasible
         # first, which is as random as the search itself.
         tool, best = max(pool, key=lambda tb: (tb[1].value, -tb[1].first_feasible))
+        self.explain()
         i = self.space.tools.index(tool)
         return KeyframeResult(tool, i, best.tool_values, best.obj_state, best.value, best.feasible,
                               self.per_tool, self.history, self.evaluations)
@@ -278,3 +321,27 @@ class KeyframeOptimizer:
         self.es = cma.CMAEvolutionStrategy(x0, sigma, {"popsize": self.es.popsize, "bounds": [0.0, 1.0],
                                                        "seed": cma_seed(self.es.opts["seed"], 7), "verbose": -9})
         self._polish_u0 = u0
+
+
+def tool_lines(result: KeyframeResult, method: str) -> list[str]:
+    """The summary's lines on tool choice: every tool's best keyframe value (or what rejected its
+    candidates), then the chosen tool and why: the highest unified metric among the feasible tools
+    (MEE, PCC), or the first feasible one (NoRob: every feasible keyframe scores 0)."""
+    cells = []
+    for t, b in result.per_tool.items():
+        cells.append(f"{t}: {b.value:.4g}" if b.feasible else f"{t}: infeasible ({b.reason() or 'no feasible candidate'})")
+    lines = ["tools       " + ", ".join(cells)]
+    others = sorted(((b.value, t) for t, b in result.per_tool.items() if b.feasible and t != result.tool), reverse=True)
+    metric = {"mee": "Q̊_mee", "pcc": "Q̊_pcc"}.get(method)
+    if not result.feasible:
+        why = "no tool has a feasible keyframe"
+    elif method == "vlm":
+        why = "the VLM's choice, planned as NoRob"
+    elif metric is None:
+        why = "NoRob: any feasible keyframe will do; the first tool found feasible"
+    elif others:
+        why = f"the highest {metric} of the feasible tools; next {others[0][1]} {others[0][0]:.4g}"
+    else:
+        why = f"the only tool with a feasible keyframe ({metric})"
+    lines.append(f"chosen      {result.tool}  (keyframe robustness {result.value:.4g}: {why})")
+    return lines

@@ -32,6 +32,10 @@ METHODS = ("mee", "pcc", "norob")
 ALL_METHODS = (*METHODS, "vlm")
 #: Violation (in the constraint's metres) of a candidate whose tool overlaps a fixture.
 TOOL_OVERLAP_PENALTY = 0.01
+#: The constraints a keyframe candidate can violate, as :attr:`KeyframeObjective.last_parts` names them:
+#: the object too close to the tool, the object in a fixture, the tool in a fixture, out of the robot's
+#: reach, the object's offset outside the labels' support, the object away from its anchor.
+CONSTRAINTS = ("collision", "fixtures", "tool_overlap", "reach", "support", "anchor")
 
 
 @dataclass
@@ -42,7 +46,9 @@ class Anchor:
 
 
 class KeyframeObjective:
-    """``objective(tool_idx, tool_values, obj_states) -> (score (P,), violation (P,))`` for a task."""
+    """``objective(tool_idx, tool_values, obj_states) -> (score (P,), violation (P,))`` for a task. The
+    violation is the sum of the constraints' (:data:`CONSTRAINTS`); each call leaves them apart in
+    :attr:`last_parts` ({constraint: (P,)}), so that an infeasible keyframe can say what rejected it."""
 
     def __init__(self, spec, tools: list[str], method: str, space, obj_body, tool_bodies: dict,
                  fixtures=(), models: dict | None = None, reach: dict[str, Callable] | None = None,
@@ -82,10 +88,13 @@ class KeyframeObjective:
         n = len(idx)
         score = np.zeros(n)
         viol = np.zeros(n)
+        parts = {c: np.zeros(n) for c in CONSTRAINTS}
+        self.last_parts = parts
         link_poses = self.space.link_poses(obj_states)
         if self.fixtures is not None:
             checker, pose0 = self.fixtures
-            viol += np.maximum(0.0, -self.contact_tolerance - checker.distance(link_poses, pose0))
+            parts["fixtures"] = np.maximum(0.0, -self.contact_tolerance - checker.distance(link_poses, pose0))
+            viol += parts["fixtures"]
         for i, tool in enumerate(self.tools):
             sel = np.flatnonzero(idx == i)
             if len(sel) == 0:
@@ -93,21 +102,26 @@ class KeyframeObjective:
             tv = tool_values[sel]
             pose = self.spec.tool_space.pose(tv if tv.shape[1] else np.zeros((len(sel), 0)))
             d = self.checkers[i].distance(link_poses[sel], pose)
-            viol[sel] += np.maximum(0.0, margin - d)
+            parts["collision"][sel] = np.maximum(0.0, margin - d)
+            viol[sel] += parts["collision"][sel]
             if self.tool_fixtures is not None:
                 checkers, pose0 = self.tool_fixtures
                 tool_links = self.tool_bodies[tool].fk(pose)
-                viol[sel] += TOOL_OVERLAP_PENALTY * checkers[i].collides(tool_links, pose0)
+                parts["tool_overlap"][sel] = TOOL_OVERLAP_PENALTY * checkers[i].collides(tool_links, pose0)
+                viol[sel] += parts["tool_overlap"][sel]
             if tool in self.reach:
-                viol[sel] += np.asarray(self.reach[tool](tv, obj_states[sel]), float)
+                parts["reach"][sel] = np.asarray(self.reach[tool](tv, obj_states[sel]), float)
+                viol[sel] += parts["reach"][sel]
             if self.support:
-                viol[sel] += self._outside_support(pose @ self.work[tool], obj_states[sel])
+                parts["support"][sel] = self._outside_support(pose @ self.work[tool], obj_states[sel])
+                viol[sel] += parts["support"][sel]
             if self.method != "norob":
                 score[sel] = self.models[tool](tv, obj_states[sel]).unified
         if self.anchor is not None:
             root = self.space.root_poses(obj_states)[:, :3, 3]
             off = np.abs(root[:, list(self.anchor.axes)] - self.anchor.position[list(self.anchor.axes)])
-            viol += np.maximum(0.0, off - self.anchor.tolerance).sum(axis=1)
+            parts["anchor"] = np.maximum(0.0, off - self.anchor.tolerance).sum(axis=1)
+            viol += parts["anchor"]
         return score, viol
 
     def _outside_support(self, work_poses: np.ndarray, obj_states: np.ndarray) -> np.ndarray:

@@ -411,9 +411,12 @@ class Planner:
         if not key.feasible:
             from .insertion import PlanningError
 
-            raise PlanningError(f"{self.spec.name}: no feasible keyframe for any of {', '.join(self.tools)} "
-                                "(collision, reach or support constraints, or none came to rest when settled); try more "
-                                "iterations or other tools")
+            why = "; ".join(f"{t}: {b.reason() or 'infeasible'}" for t, b in key.per_tool.items())
+            err = PlanningError(f"{self.spec.name}: no feasible keyframe for any of {', '.join(self.tools)} ({why}); "
+                                "try more iterations or other tools")
+            err.rejected = {t: {"rejected": b.rejected, "of": b.rejected_of, "reason": b.reason()}
+                            for t, b in key.per_tool.items()}
+            raise err
         if key.tool != self.tools[0]:
             env.reset(seed=self.seed, options={"tool": key.tool})
             if self.place_object is not None:

@@ -51,11 +51,13 @@ def settle_keyframes(opt: KeyframeOptimizer, objective, cfg: KeyframeSettle) -> 
         best.unsettled_value = best.value if best.feasible else None
         settler = _settler(task, tool, cfg.settle)
         rested = []
-        for _, tv, state in opt.candidates(tool, cfg.candidates, cfg.spacing):
+        tried = opt.candidates(tool, cfg.candidates, cfg.spacing)
+        for _, tv, state in tried:
             rest, ok = settler.drop(tv, state)
             if ok:
                 rested.append((tv, rest))
         best.settled = 0
+        rejected = {"settling": len(tried) - len(rested)}
         if rested:
             tv = np.stack([r[0] for r in rested])
             states = np.stack([r[1] for r in rested])
@@ -67,6 +69,10 @@ def settle_keyframes(opt: KeyframeOptimizer, objective, cfg: KeyframeSettle) -> 
                 best.value, best.tool_values, best.obj_state = float(score[j]), tv[j].copy(), states[j].copy()
                 best.feasible = True
                 continue
+            # came to rest, but where a constraint rejects them
+            for c, v in (getattr(objective, "last_parts", None) or {}).items():
+                rejected[c] = int((np.asarray(v) > 0).sum())
         if best.feasible:   # no candidate came to rest as a feasible keyframe
             best.feasible, best.value = False, -np.inf
+            best.rejected, best.rejected_of = rejected, len(tried)
     return opt.result()

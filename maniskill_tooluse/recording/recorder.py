@@ -63,7 +63,10 @@ Scalar names (:data:`SCALAR_NAMES`)
 Event kinds (:data:`EVENT_KINDS`; ``data`` is any JSON-serialisable mapping, numpy values are converted)
     ``run_started``        {task, stage ("plan"|"execution"|"evaluation"|"labelling"), tool?, seed?,
                             escape_distance? (m, used by the replay analysis)}
-    ``tool_selected``      {tool: chosen name, values: {tool: robustness value}, feasible?: {tool: bool}}
+    ``tool_selected``      {tool: chosen name, values: {tool: robustness value}, feasible?: {tool: bool},
+                            rejected?: {infeasible tool: what rejected its best keyframe candidates}}
+    ``keyframe_infeasible`` {rejected: {tool: {rejected: {constraint: count}, of, reason}}}: no tool had a
+                            feasible keyframe (level ERROR; the run stops)
     ``keyframe``           {tool, s_tool: [...], robustness: value, ...}
     ``plan_ready``         {n_waypoints?, duration_s?, cost?, ...}
     ``execution_started``  {}
@@ -115,7 +118,8 @@ LINE_RADIUS_M = 0.003
 
 EVENT_KINDS = {
     "run_started": "a run begins: task, stage, tool?, seed?, escape_distance?",
-    "tool_selected": "tool chosen: tool, values {tool: robustness}, feasible? {tool: bool}",
+    "tool_selected": "tool chosen: tool, values {tool: robustness}, feasible? {tool: bool}, rejected? {tool: reason}",
+    "keyframe_infeasible": "no tool had a feasible keyframe: rejected {tool: {rejected, of, reason}}",
     "keyframe": "a keyframe (tool pose) was chosen: tool, s_tool, robustness",
     "plan_ready": "the manipulation plan is ready: n_waypoints?, duration_s?, cost?",
     "execution_started": "execution of the plan begins",
