@@ -968,12 +968,32 @@ def _impulse_cell(c: dict | None) -> str:
         return "—"
     if "fall_fraction" not in c:
         return c.get("error", "—")
+    from .threshold import half_fall_interval
+
     kind, thr = c["threshold_kind"], c["threshold_N"]
     if kind == "held":
         return f"fewer than half fall up to {c['levels'][-1]:g} N"
     if kind == "at_or_below_first":
         return f"**≤ {thr:g} N** (half fall at the first level)"
-    return f"**{thr:.1f} N**"
+    lo, hi = half_fall_interval(c["levels"], c["falls"])
+    return f"**{thr:.1f} N** [{lo:.1f}, {hi:.1f}]"
+
+
+def _impulse_pairs(result: dict) -> list[str]:
+    """``a − b = d N [low, high]`` for every pair of hooks with impulse curves, in the task's tool order."""
+    from .threshold import paired_half_fall_difference
+
+    curves = {h: e["impulse"] for h, e in result["hooks"].items()
+              if e.get("impulse") and "falls" in e["impulse"]}
+    hooks = [h for h in load_task("ScissorsHanging").tools if h in curves]
+    out = []
+    for i, a in enumerate(hooks):
+        for b in hooks[i + 1:]:
+            if np.shape(curves[a]["falls"]) != np.shape(curves[b]["falls"]):
+                continue
+            d = paired_half_fall_difference(curves[a]["levels"], curves[a]["falls"], curves[b]["falls"])
+            out.append(f"{a} − {b} = {d['difference']:+.1f} N [{d['low']:+.1f}, {d['high']:+.1f}]")
+    return out
 
 
 def write_threshold_report(result: dict, out_dir: Path, *, args: dict, machine: dict | None = None,
@@ -1015,7 +1035,7 @@ def write_threshold_report(result: dict, out_dir: Path, *, args: dict, machine: 
         rows.append([h, PAPER_THRESHOLDS_N.get(h, "—"), ramp, imp, key["method"],
                      key["seed"] if key["seed"] is not None else "—", _fmt_value(key["value"])])
     lines.append(_table(["Hook", "Paper", "Ours, ramp: fall force (weakest direction)",
-                         "Ours, impulse: force at which half the episodes fall", "keyframe method", "keyframe seed",
+                         "Ours, impulse: force at which half the episodes fall [95 % bootstrap interval]", "keyframe method", "keyframe seed",
                          "keyframe value"], rows))
     if "ramp" in protocols:
         lines += ["", "Ramp: fall force per direction (N; \"held\" = no fall up to the cap):", ""]
@@ -1119,6 +1139,10 @@ def write_threshold_report(result: dict, out_dir: Path, *, args: dict, machine: 
                                       for h, e in result["hooks"].items() if e.get("impulse") and "fall_fraction" in e["impulse"]})
         if line:
             diffs.append(line)
+        pairs = _impulse_pairs(result)
+        if pairs:
+            diffs.append("Impulse, paired differences of the half-fall level (both hooks face the same push "
+                         "sequences; 95 % paired-bootstrap intervals over episodes): " + "; ".join(pairs) + ".")
     lines += [f"- {d}" for d in diffs]
     if notes:
         lines += ["", notes.strip()]

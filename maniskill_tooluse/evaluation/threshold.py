@@ -127,6 +127,54 @@ def half_fall_level(levels, fractions) -> tuple[float | None, str]:
     return float(levels[i - 1] + (0.5 - a) / (b - a) * (levels[i] - levels[i - 1])), "interpolated"
 
 
+#: Bootstrap resamples of the impulse protocol's episodes (intervals of the half-fall level).
+BOOTSTRAP = 2000
+
+
+def _boot_levels(levels, falls: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Half-fall levels of bootstrap resamples ``idx`` (B, E) of the episodes of ``falls`` (levels × E);
+    a resample in which fewer than half fall at every level counts as one step above the last level."""
+    top = float(levels[-1]) * 1.5
+    frac = falls[:, idx].mean(axis=2).T          # (B, levels)
+    out = np.empty(len(idx))
+    for b, f in enumerate(frac):
+        thr, kind = half_fall_level(levels, f)
+        out[b] = top if kind == "held" else thr
+    return out
+
+
+def half_fall_interval(levels, falls, *, boot: int = BOOTSTRAP, seed: int = 0, level: float = 0.95) -> tuple[float, float]:
+    """A percentile-bootstrap interval of the half-fall level: episodes resampled with replacement,
+    each episode's outcomes at every level kept together (they share one push sequence)."""
+    falls = np.asarray(falls, float)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, falls.shape[1], (boot, falls.shape[1]))
+    t = _boot_levels(np.asarray(levels, float), falls, idx)
+    a = (1 - level) / 2
+    return float(np.quantile(t, a)), float(np.quantile(t, 1 - a))
+
+
+def paired_half_fall_difference(levels, falls_a, falls_b, *, boot: int = BOOTSTRAP, seed: int = 0,
+                                level: float = 0.95) -> dict:
+    """Hook a's half-fall level minus hook b's, with a paired percentile-bootstrap interval: both hooks
+    face episode e's push sequence, so one resample of the episode indices serves both. Returns
+    {difference, low, high, share_above} (share of resamples in which a's level is the higher)."""
+    fa, fb = np.asarray(falls_a, float), np.asarray(falls_b, float)
+    if fa.shape != fb.shape:
+        raise ValueError(f"the two hooks' impulse runs differ in shape: {fa.shape} and {fb.shape}")
+    lv = np.asarray(levels, float)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, fa.shape[1], (boot, fa.shape[1]))
+    d = _boot_levels(lv, fa, idx) - _boot_levels(lv, fb, idx)
+    ta = half_fall_level(lv, fa.mean(axis=1))
+    tb = half_fall_level(lv, fb.mean(axis=1))
+    top = float(lv[-1]) * 1.5
+    point = (top if ta[1] == "held" else ta[0]) - (top if tb[1] == "held" else tb[0])
+    a = (1 - level) / 2
+    return {"difference": float(point), "low": float(np.quantile(d, a)), "high": float(np.quantile(d, 1 - a)),
+            "share_above": float(np.mean(d > 0))}
+
+
 def sphere_directions(seed: int, episode: int, n: int) -> np.ndarray:
     """(n, 3) unit vectors uniform on the sphere from ``default_rng([seed, episode])``."""
     v = np.random.default_rng([int(seed), int(episode)]).normal(size=(n, 3))

@@ -95,6 +95,33 @@ def test_half_fall_level_interpolates_the_first_crossing():
     assert half_fall_level(levels, [0.0, 0.1, 0.2, 0.45]) == (None, "held")
 
 
+def test_half_fall_intervals_and_paired_differences_on_constructed_curves():
+    """Episodes that all fall from the same level leave nothing to resample: the interval is the point
+    (interpolated halfway between the last level where none fall and the first where all do).
+    A hook whose every episode falls one level later is higher in every resample; two copies of one
+    hook differ by exactly 0. A mixed curve's interval contains its point estimate and widens with
+    fewer episodes."""
+    from maniskill_tooluse.evaluation.threshold import half_fall_interval, half_fall_level, paired_half_fall_difference
+
+    levels = [1.0, 2.0, 4.0, 8.0]
+    a = np.array([[0] * 20, [0] * 20, [1] * 20, [1] * 20], float)        # every episode falls from 4 N
+    b = np.array([[0] * 20, [0] * 20, [0] * 20, [1] * 20], float)        # ... from 8 N
+    assert half_fall_interval(levels, a) == pytest.approx((3.0, 3.0))       # halfway from 2 N to 4 N
+    d = paired_half_fall_difference(levels, b, a)                             # 6 N (4 -> 8) minus 3 N
+    assert (d["difference"], d["low"], d["high"], d["share_above"]) == pytest.approx((3.0, 3.0, 3.0, 1.0))
+    same = paired_half_fall_difference(levels, a, a)
+    assert (same["difference"], same["low"], same["high"], same["share_above"]) == pytest.approx((0, 0, 0, 0))
+    rng = np.random.default_rng(3)
+    p = np.array([0.0, 0.2, 0.6, 1.0])
+    wide = (rng.random((4, 20)) < p[:, None]).astype(float)
+    point = half_fall_level(levels, wide.mean(axis=1))[0]
+    lo, hi = half_fall_interval(levels, wide)
+    assert lo <= point <= hi and hi - lo > 0
+    many = (rng.random((4, 500)) < p[:, None]).astype(float)
+    lo2, hi2 = half_fall_interval(levels, many)
+    assert hi2 - lo2 < hi - lo
+
+
 def test_impulse_directions_are_uniform_seeded_and_shared():
     from maniskill_tooluse.evaluation.threshold import sphere_directions
 
