@@ -242,12 +242,25 @@ def _add(a, added: dict) -> None:
         print(f"{a.name}: {summary}")
     listed = add_to_task_tools(tfile, a.name)
     added["tool"] = True
+    _forget_cached(a.name)
     if a.force and not (a.label and a.train):
         stale = [p for p in _outputs(a) if p.exists()]
         if stale:
             print(f"{a.name}: labels or networks of the tool this replaced remain ({', '.join(map(str, stale))}); "
                   "relabel and retrain with --force --label --train", file=sys.stderr)
     print(f"{tfile.name}: {'added' if listed else 'already lists'} {a.name}  ({time.perf_counter() - t0:.1f} s)")
+
+
+def _forget_cached(name: str) -> None:
+    """This process read the task (its tool list) before the tool was added, and may hold the body or
+    networks of a tool it replaced (--force): forget them, so that --label and --train see this tool."""
+    from ..metric import query
+    from ..tasks.spec import load_task
+    from . import registry
+
+    load_task.cache_clear()
+    registry._load.cache_clear()
+    query._cached.cache_clear()
 
 
 def _copy_mesh(src: Path, dst: Path) -> None:
