@@ -86,3 +86,48 @@ def problem_r3(tool: Body | None = None) -> EscapeProblem:
     spec = cup_spec()
     spec = dataclasses.replace(spec, object_space=dataclasses.replace(spec.object_space, base="r3"))
     return EscapeProblem(spec, ball(), tool if tool is not None else cup(), fixtures=[])
+
+
+def cup_mesh() -> tuple[np.ndarray, np.ndarray]:
+    """The same cup as one watertight, outward-wound triangle mesh (vertices, triangles): the union of
+    the 3 x 3 x 2 grid cells between the walls' planes, less the inner upper cell (the hollow)."""
+    a, w = INNER / 2, WALL
+    xs = np.array([-a - w, -a, a, a + w])
+    zs = np.array([0.0, FLOOR, HEIGHT])
+    filled = np.ones((3, 3, 2), bool)
+    filled[1, 1, 1] = False
+    pad = np.pad(filled, 1)
+    verts, index, faces = [], {}, []
+
+    def vid(ijk):
+        if ijk not in index:
+            index[ijk] = len(verts)
+            verts.append((xs[ijk[0]], xs[ijk[1]], zs[ijk[2]]))
+        return index[ijk]
+    for i, j, k in zip(*np.nonzero(filled)):
+        for axis in range(3):
+            for s in (-1, 1):
+                n = [i + 1, j + 1, k + 1]
+                n[axis] += s
+                if pad[tuple(n)]:
+                    continue                      # a filled neighbour: no face between them
+                c = [int(i), int(j), int(k)]
+                c[axis] += s > 0
+                a1, a2 = [(1, 2), (0, 2), (0, 1)][axis]
+                quad = []
+                for d1, d2 in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                    p = list(c)
+                    p[a1] += d1
+                    p[a2] += d2
+                    quad.append(vid(tuple(p)))
+                if (axis == 1) == (s > 0):        # wind every face outward
+                    quad = quad[::-1]
+                faces += [(quad[0], quad[1], quad[2]), (quad[0], quad[2], quad[3])]
+    return np.array(verts), np.array(faces)
+
+
+def write_cup_obj(path) -> None:
+    v, f = cup_mesh()
+    with open(path, "w") as fh:
+        fh.write("".join(f"v {float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in v))
+        fh.write("".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in f))

@@ -187,3 +187,45 @@ def test_out_of_budget_rows_are_saved_counted_by_the_summary_and_left_out_of_tra
     assert "| out of budget |" in write_summary(tmp_path).read_text()
     _, x, caged, value, _ = load_arrays("TapePulling", "umbrella", "mee", tmp_path)
     assert len(x) == 5 and np.isfinite(value).all()
+
+
+@pytest.fixture(scope="module")
+def mesh_cup(tmp_path_factory):
+    """The cup of boxes given as a mesh file and added through ``tooluse-add-tool`` (to a private copy
+    of configs/), then loaded as any tool is: its convex pieces are CoACD's, checked against the mesh."""
+    import os
+    import shutil
+
+    from cup_cases import write_cup_obj
+    from maniskill_tooluse.config import REPO_ROOT
+    from maniskill_tooluse.geometry.cli import main as add_tool
+    from maniskill_tooluse.geometry.registry import load_tool
+
+    tmp = tmp_path_factory.mktemp("mesh_cup")
+    shutil.copytree(REPO_ROOT / "configs", tmp / "configs")
+    old = {k: os.environ.get(k) for k in ("TOOLUSE_CONFIG_DIR", "TOOLUSE_CACHE_DIR")}
+    os.environ.update(TOOLUSE_CONFIG_DIR=str(tmp / "configs"), TOOLUSE_CACHE_DIR=str(tmp / "cache"))
+    try:
+        write_cup_obj(tmp / "cup.obj")
+        assert add_tool(["--task", "ScissorsHanging", "--name", "mesh_cup", "--mesh", str(tmp / "cup.obj")]) == 0
+        body = load_tool("mesh_cup")
+    finally:
+        for k, v in old.items():
+            os.environ.pop(k, None) if v is None else os.environ.__setitem__(k, v)
+    return body
+
+
+@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("obj", ["ball", "cube"])
+def test_the_cup_added_from_a_mesh_is_labelled_as_the_cup_of_boxes(task, obj, mesh_cup):
+    """The same cup through ``tooluse-add-tool``: its pieces lie within 1 mm of the mesh (so its rim
+    within 1 mm of 5 cm: up to 1 mJ, 2.3 %, more for a 1 N object), and the labels with every task's
+    budgets are the lift over the rim, within 2 % for the ball (6 % for the cube, as above) above the
+    analytic 44 mJ, less the 1 mm the pieces may stand short of the rim."""
+    top = max(float(np.max(p.vertices[:, 2])) for _, p in mesh_cup.pieces)
+    assert abs(top - HEIGHT) <= 1e-3
+    cfg = load_label_config(task)
+    lab = label_mee(problem(obj, mesh_cup), start(obj), cfg.search, np.random.default_rng(0))
+    assert not lab.caged and not lab.budget_out
+    expected = EXPECTED + (top - HEIGHT)     # the pieces' rim, where the mesh's is within the tolerance
+    within(lab.value, expected, rel=0.02 if obj == "ball" else 0.06)
