@@ -188,9 +188,9 @@ def _add(a, added: dict) -> None:
         raise ValueError(f"--mesh {mesh.name}: unsupported type; allowed: {', '.join(MESH_SUFFIXES)}")
     tfile = task_file(a.task)
     out = check_name(a.name, a.task, a.force)
+    load_mesh(mesh, a.scale, allow_open=a.allow_open)   # every check before anything is decomposed or written
     if not a.force:
         _no_stale_outputs(a)
-    load_mesh(mesh, a.scale, allow_open=a.allow_open)   # every check before anything is decomposed or written
 
     # The mesh moves into the project (configs/tools/meshes/), so the tool's config holds a relative path.
     meshes = out.parent / "meshes"
@@ -276,7 +276,7 @@ def _copy_mesh(src: Path, dst: Path) -> None:
 
 def _outputs(a) -> list[Path]:
     """The labels and networks --label and --train would write for this tool."""
-    from ..metric.train import model_path
+    from ..metric.paths import model_path   # not metric.train: no torch before the mesh is checked
     from ..robustness.dataset import dataset_path
     from ..tasks.spec import load_task
 

@@ -18,6 +18,7 @@ from torch import nn
 
 from ..config import REPO_ROOT, config_dir, load_yaml
 from ..datasets.files import OutputLock, atomic_write
+from .paths import model_path, models_dir  # noqa: F401  (re-exported: the networks' paths)
 from ..geometry.registry import load_object, load_tool
 from ..robustness.cspace import ObjectCSpace
 from ..robustness.dataset import dataset_path, read_dataset
@@ -102,14 +103,6 @@ def value_mask(metric: str, caged: np.ndarray, value: np.ndarray) -> np.ndarray:
     return defined & (~caged if metric == "mee" else caged)
 
 
-def models_dir() -> Path:
-    """``$TOOLUSE_MODELS_DIR`` if set, else the repository's ``models/``."""
-    return Path(os.environ.get("TOOLUSE_MODELS_DIR", REPO_ROOT / "models"))
-
-
-def model_path(task: str, tool: str, metric: str, root=None) -> Path:
-    root = Path(root) if root is not None else models_dir()
-    return root / task / tool / f"{metric}.pt"
 
 
 def load_arrays(task: str, tool: str, metric: str, data_root=None, features: dict | None = None):
