@@ -15,8 +15,9 @@ def test_test_file_basenames_are_unique():
 
 def test_stages_import_only_earlier_stages():
     # Data flows one way: geometry -> robots -> tasks -> robustness -> metric -> planning -> execution -> evaluation
-    # (recording is used by all and uses none of them; datasets/, locks and atomic writes, is used by all).
-    order = ["config", "datasets", "geometry", "robots", "tasks", "robustness", "metric", "planning", "execution",
+    # (recording is used by all and uses none of them; datasets/, locks and atomic writes, and engines/, where jobs
+    # run, are used by all).
+    order = ["config", "datasets", "engines", "geometry", "robots", "tasks", "robustness", "metric", "planning", "execution",
              "evaluation"]
     bad = []
     for i, stage in enumerate(order[:-1]):

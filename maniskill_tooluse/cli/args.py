@@ -346,3 +346,20 @@ def only_with(ap: Parser, argv, flags: tuple[str, ...], mode: str, allowed: tupl
                 if name not in allowed and name not in flags and name != "--no-progress":
                     return f"{name} does not apply to {mode}"
         return None
+
+
+def add_engine(ap: Parser, argv, what: str = "items") -> None:
+    """``--engine local|ray`` (default local), and with ``ray``: ``--address`` (the cluster; default a Ray
+    instance on this machine with ``--workers`` CPUs) and ``--chunk`` (``what`` per Ray task)."""
+    ap.add_argument("--engine", choices=("local", "ray"), default="local",
+                    help="where the work runs: local processes (default) or a Ray cluster (pip install -e '.[ray]')")
+    ap.add_argument("--address", help="with --engine ray: the cluster's head, HOST:PORT (what `ray start --head` "
+                                      "prints) or auto (default: a Ray instance on this machine with --workers CPUs)")
+    ap.add_argument("--chunk", type=count(maximum=100_000), help=f"with --engine ray: {what} per Ray task (default 4)")
+
+    @ap.check
+    def _engine(a):
+        for flag in ("--address", "--chunk"):
+            if ap.given(argv, flag) and a.engine != "ray":
+                return f"{flag} applies to --engine ray"
+        return None

@@ -6,6 +6,10 @@
     tooluse-label --task TapePulling --tool mug_tree --metric mee --at 0.55,0,0.3 --tool-at 0.55,0,0
     tooluse-label --summary                                # data/labels/README.md from the datasets
     tooluse-label --task ScissorsHanging --tool coat_hook --routes   # the pair's route library (MEE labels search with it)
+    tooluse-label --all --n 1000 --resume --engine ray --address 10.0.0.5:6379   # rows as Ray tasks on a cluster
+
+With ``--engine ray`` the rows are Ray tasks of ``--chunk`` rows each (README, "Labelling on a cluster");
+the driver writes the dataset exactly as the local engine does, and the rows are the same.
 """
 from __future__ import annotations
 
@@ -14,8 +18,8 @@ import sys
 
 import numpy as np
 
-from ..cli.args import (Parser, add_workers, count, exclusive, existing_file, only_with, output_dir, real, reals,
-                        requires, seed, task_name)
+from ..cli.args import (Parser, add_engine, add_workers, count, exclusive, existing_file, only_with, output_dir, real,
+                        reals, requires, seed, task_name)
 from ..config import USER_ERRORS, user_error
 
 METRICS = ("mee", "pcc")   # as in .labels (not imported here: it imports the search, ~1 s before any check)
@@ -105,7 +109,9 @@ def parser(argv=None) -> Parser:
     ap.add_argument("--save-every", type=real(0.1, 3600, unit="s"), default=5.0,
                     help="seconds between saves (default 5)")
     ap.add_argument("--no-progress", action="store_true")
+    add_engine(ap, argv, "rows")
     exclusive(ap, argv, "--resume", "--overwrite")
+    exclusive(ap, argv, "--address", "--workers")   # --workers: the CPUs of the Ray instance started without one
     exclusive(ap, argv, "--summary", "--routes", "--at", "--all")
     requires(ap, argv, "--tool-at", "--at")
     requires(ap, argv, "--force-workers", "--workers")
@@ -161,19 +167,23 @@ def main(argv=None) -> int:
                     for m in ([args.metric] if args.metric else METRICS)]
         else:
             jobs = [(args.task, args.tool, args.metric)]
-        for task, tool, metric in jobs:
-            if args.all and metric == "mee" and load_label_config(task, args.label_config).routes is not None:
-                from .routes import build_routes   # the labels search with the pair's routes: build them first
+        from ..engines import make_engine
 
-                build_routes(task, tool, seed=args.seed, resume=True, root=args.out, label_config=args.label_config,
-                             progress=not args.no_progress)
-            # --all continues what is there unless told to replace it
-            job = LabelJob(task, tool, metric, args.n, seed=args.seed, workers=args.workers,
-                           resume=args.resume or (args.all and not args.overwrite), overwrite=args.overwrite,
-                           out=args.out, routes_root=args.out, label_config=args.label_config,
-                           save_every=args.save_every, progress=not args.no_progress)
-            path = job.run()
-            print(f"{path}: {len(job.rows)} rows")
+        # one engine for every job (a cluster is connected to, and its nodes checked, once)
+        with make_engine(args.engine, workers=args.workers, address=args.address, chunk=args.chunk) as engine:
+            for task, tool, metric in jobs:
+                if args.all and metric == "mee" and load_label_config(task, args.label_config).routes is not None:
+                    from .routes import build_routes   # the labels search with the pair's routes: build them first
+
+                    build_routes(task, tool, seed=args.seed, resume=True, root=args.out, label_config=args.label_config,
+                                 progress=not args.no_progress)
+                # --all continues what is there unless told to replace it
+                job = LabelJob(task, tool, metric, args.n, seed=args.seed, workers=args.workers,
+                               resume=args.resume or (args.all and not args.overwrite), overwrite=args.overwrite,
+                               out=args.out, routes_root=args.out, label_config=args.label_config,
+                               save_every=args.save_every, progress=not args.no_progress, engine=engine)
+                path = job.run()
+                print(f"{path}: {len(job.rows)} rows")
         return 0
     except KeyboardInterrupt:
         print("\ninterrupted: every finished label is saved; rerun with --resume to continue", file=sys.stderr)

@@ -13,12 +13,8 @@ from __future__ import annotations
 
 import json
 import os
-import signal
-import subprocess
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +24,8 @@ import pyarrow.parquet as pq
 
 from ..config import REPO_ROOT, config_dir, load_yaml
 from ..datasets.files import OutputLock, atomic_write
+from ..engines import Work, WorkersLost
+from ..engines.version import code_version  # noqa: F401  (the provenance's code version; routes import it from here)
 from ..tasks.spec import load_task
 from .bottleneck import SearchParams
 from .labels import METRICS, label_mee, label_pcc
@@ -261,17 +259,6 @@ def dataset_path(task: str, tool: str, metric: str, root: str | os.PathLike | No
     return root / task / tool / f"{metric}.parquet"
 
 
-def code_version() -> str:
-    try:
-        rev = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
-                             text=True, timeout=5).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(REPO_ROOT), "status", "--porcelain", "--", "maniskill_tooluse", "configs"],
-                               capture_output=True, text=True, timeout=5).stdout.strip()
-        return (rev or "unknown") + ("+dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
 # --- one row ---------------------------------------------------------------------------------
 def column_names(spec, space) -> tuple[list[str], list[str]]:
     """Names of the tool-variable and object-state columns of a task's datasets."""
@@ -395,27 +382,21 @@ def label_row(problem: EscapeProblem, cfg: LabelConfig, metric: str, seed: int, 
     return row
 
 
-# --- worker processes ------------------------------------------------------------------------
-_WORKER: dict = {}
-
-
-def _init_worker(task: str, tool: str, metric: str, seed: int, label_cfg_path, routes_root=None):
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and saves
-    from ..workers import exit_with_parent
-
-    exit_with_parent()
+# --- the workers (of either engine) -----------------------------------------------------------
+def label_setup(task: str, tool: str, metric: str, seed: int, cfg: LabelConfig, routes: RouteLibrary | None) -> dict:
+    """A worker's state for labelling rows of (task, tool, metric, seed): the escape problem, the
+    settler and simulator escapes the configs ask for, and the route library (``routes``, the engine's
+    shared input: sent once per worker, not read from disk there)."""
     from ..geometry.registry import load_object, load_tool
 
     spec = load_task(task)
     problem = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
-    cfg = load_label_config(spec.name, label_cfg_path)
-    _WORKER.update(problem=problem, cfg=cfg, metric=metric, seed=seed, settler=settler_for(problem, cfg.settle),
-                   physics=physics_for(problem, cfg.physics) if metric == "mee" else None,
-                   routes=routes_for(spec.name, tool, cfg, metric, routes_root))
+    return dict(problem=problem, cfg=cfg, metric=metric, seed=seed, settler=settler_for(problem, cfg.settle),
+                physics=physics_for(problem, cfg.physics) if metric == "mee" else None, routes=routes)
 
 
-def _work(index: int) -> dict:
-    w = _WORKER
+def label_index(w: dict, index: int) -> dict:
+    """Row ``index`` (:func:`label_row`) with a worker's state."""
     return label_row(w["problem"], w["cfg"], w["metric"], w["seed"], index, w["settler"], w["physics"], w["routes"])
 
 
@@ -487,9 +468,11 @@ class LabelJob:
     def __init__(self, task: str, tool: str, metric: str, n: int, *, seed: int = 0, workers: int = 2,
                  resume: bool = False, overwrite: bool = False, out: str | os.PathLike | None = None,
                  label_config: str | os.PathLike | None = None, save_every: float = 5.0, progress: bool = True,
-                 routes_root: str | os.PathLike | None = None):
+                 routes_root: str | os.PathLike | None = None, engine=None):
         """``routes_root``: where the pair's route library is (default: the shipped ``data/labels``,
-        whatever ``out`` is)."""
+        whatever ``out`` is). ``engine``: where the rows are labelled (:mod:`maniskill_tooluse.engines`;
+        default a pool of ``workers`` local processes); the rows, the file and its provenance are the
+        same whichever engine labels them."""
         spec = load_task(task)
         self.task, self.tool = spec.name, spec.check_tool(tool)
         if metric not in METRICS:
@@ -501,6 +484,11 @@ class LabelJob:
         if not (np.isfinite(save_every) and save_every > 0):
             raise ValueError(f"--save-every must be a positive number of seconds, got {save_every}")
         self.metric, self.n, self.seed, self.workers = metric, n, seed, workers
+        if engine is None:
+            from ..engines.local import LocalEngine
+
+            engine = LocalEngine(workers)
+        self.engine = engine
         self.label_config = label_config
         self.cfg = load_label_config(self.task, label_config)
         self.routes_root = routes_root
@@ -578,12 +566,12 @@ class LabelJob:
             try:
                 while remaining:
                     try:
-                        self._run_pool(self._todo(), remaining, bar)
-                    except BrokenProcessPool:
+                        self._run_engine(self._todo(), remaining, bar)
+                    except WorkersLost as e:
                         restarts += 1
                         self.save()
                         if restarts > 5:
-                            raise RuntimeError(f"workers keep dying; {len(self.rows)} rows saved in {self.path}; "
+                            raise RuntimeError(f"workers keep dying ({e}); {len(self.rows)} rows saved in {self.path}; "
                                                "fix the cause and rerun with --resume") from None
                         bar.write(f"a worker died; {len(self.rows)} rows saved; restarting the workers", file=sys.stderr)
                     remaining = self._remaining()
@@ -597,37 +585,25 @@ class LabelJob:
         finally:
             self.lock.release()
 
-    def _run_pool(self, todo, remaining: int, bar) -> None:
-        import multiprocessing as mp
+    def work(self) -> Work:
+        """What each worker of the engine does: :func:`label_setup` once (the route library is its shared
+        input), then :func:`label_index` per row."""
+        return Work(label_setup, label_index, (self.task, self.tool, self.metric, self.seed, self.cfg), self.routes,
+                    name="label")
 
-        ctx = mp.get_context("spawn")
+    def _run_engine(self, todo, remaining: int, bar) -> None:
+        """Label ``todo`` on the engine; each row is kept as it comes back, saved every ``save_every``
+        seconds (and by :meth:`run` at the end, on a lost worker and on Ctrl-C)."""
         last = time.monotonic()
-        # never more processes than rows left to label
-        with ProcessPoolExecutor(min(self.workers, remaining), mp_context=ctx, initializer=_init_worker,
-                                 initargs=(self.task, self.tool, self.metric, self.seed, self.label_config,
-                                           self.routes_root)) as ex:
-            pending = {}
-            it = iter(todo)
-            try:
-                for _ in range(self.workers * 2):
-                    i = next(it, None)
-                    if i is not None:
-                        pending[ex.submit(_work, i)] = i
-                while pending:
-                    done, _ = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
-                    for f in done:
-                        i = pending.pop(f)
-                        self.rows[i] = f.result()
-                        bar.update(1)
-                        j = next(it, None)
-                        if j is not None:
-                            pending[ex.submit(_work, j)] = j
-                    if time.monotonic() - last > self.save_every:
-                        self.save()
-                        last = time.monotonic()
-            except BaseException:
-                for f in pending:
-                    f.cancel()
-                for p in list(getattr(ex, "_processes", {}).values()):
-                    p.terminate()
-                raise
+
+        def on_result(i: int, row: dict) -> None:
+            self.rows[i] = row
+            bar.update(1)
+
+        def on_tick() -> None:
+            nonlocal last
+            if time.monotonic() - last > self.save_every:
+                self.save()
+                last = time.monotonic()
+
+        self.engine.map(self.work(), todo, on_result, on_tick, remaining=remaining)
