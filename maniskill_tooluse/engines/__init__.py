@@ -22,7 +22,7 @@ Nothing here imports a pipeline stage: the stages import the engines.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 ENGINES = ("local", "ray")
@@ -47,7 +47,8 @@ class Work:
     scene); ``run(state, item)`` returns one item's result. Both are module-level functions (they are
     sent by reference). ``shared`` is the large input every worker needs (a route library, the plans of
     a study): the local pool sends it to each process once, Ray puts it in the object store once.
-    ``num_cpus``: CPUs one item keeps busy (a plan with a pool of rollout processes keeps several)."""
+    ``num_cpus``: CPUs one item keeps busy (a plan with a pool of rollout processes keeps several); ``name``
+    names the Ray tasks (``ray::<name>_chunk`` in ``ps``)."""
 
     setup: Callable
     run: Callable
@@ -55,7 +56,7 @@ class Work:
     shared: Any = None
     num_cpus: int = 1
     name: str = "work"
-    options: dict = field(default_factory=dict)
+    chunk: int | None = None   # items per Ray task for this work (None: the engine's); plans of minutes take 1
 
 
 def make_engine(name: str = "local", *, workers: int = 2, address: str | None = None, chunk: int | None = None,

@@ -244,7 +244,8 @@ class RayEngine:
                                              retry_exceptions=False, name=f"{work.name}_chunk", **self._task_env())
         window = 2 * max(1, int(self.cpus // work.num_cpus))
         it = iter(items)
-        chunks = iter(lambda: list(itertools.islice(it, self.chunk)), [])
+        size = work.chunk or self.chunk
+        chunks = iter(lambda: list(itertools.islice(it, size)), [])
         pending: dict = {}
 
         def submit():

@@ -30,6 +30,10 @@ tool-selection frequencies of ``--methods``.
 docs/vlm.md), its confidences are the paper's Table I, and each plan seed plans the chosen tool as NoRob
 does. Without an endpoint it says how to configure one and exits 2, before any work.
 
+``--engine ray`` spreads the plans and their episodes over a Ray cluster (``--address``; default a Ray instance
+on this machine), ``--chunk`` episodes per task, with the results of the local run; tool selection and the
+recorded episodes run in this process (README, "Labelling on a cluster").
+
 One study writes ``<out>/<task>/`` at a time (a second is refused, naming the first's pid). A study in which
 a method produced no result, or a summary holds NaN, leaves the previous report alone and writes
 ``FAILED.md`` beside it (what failed, the command), exit code 1; the next study that succeeds removes it.
@@ -42,8 +46,8 @@ import shlex
 import sys
 import time
 
-from ..cli.args import (SEED_MAX, Parser, add_workers, count, existing_file, output_dir, real, seed, seed_list,
-                        task_name)
+from ..cli.args import (SEED_MAX, Parser, add_engine, add_workers, count, existing_file, output_dir, real, seed,
+                        seed_list, task_name)
 from ..config import USER_ERRORS, user_error
 from .parts import Parts as _Partial  # noqa: F401  (the earlier name, kept for callers)
 
@@ -172,6 +176,7 @@ def parser(argv=None) -> Parser:
                     help="record this many episodes per method (default 2); with --threshold: > 0 records every ramp push")
     ap.add_argument("--notes", type=existing_file, help="a markdown file appended to 'Where we differ from the paper'")
     ap.add_argument("--no-progress", action="store_true")
+    add_engine(ap, argv, "episodes")
 
     @ap.check
     def _derived_seeds(a):
@@ -237,11 +242,19 @@ def main(argv=None) -> int:
                 "sweep": args.sweep, "sweep_episodes": args.sweep_episodes if args.sweep else None,
                 "beta_ablation": args.beta_ablation}
         if threshold:
+            if args.engine != "local":
+                raise ValueError("--engine ray spreads the disturbed-episode studies (TapePulling, FishScooping); the "
+                                 "ScissorsHanging threshold test runs on the local engine")
             _check_vlm(methods if runs else [])
             return _threshold(spec, methods if runs else [], runs, args, opts, machine, t0, out_dir, notes, progress)
         _check_models(spec.name, methods + (["mee"] if args.per_tool else []), list(spec.tools))
         _check_vlm(methods)
-        return _study(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress)
+        from ..cli.args import cores
+        from ..engines import make_engine
+
+        # a Ray instance started for the study has this machine's cores; a plan keeps --workers of them
+        with make_engine(args.engine, workers=cores(), address=args.address, chunk=args.chunk) as engine:
+            return _study(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress, engine)
     except KeyboardInterrupt:
         print("\ninterrupted (finished parts are kept: run the same command again to resume)", file=sys.stderr)
         return 130
@@ -328,14 +341,14 @@ def _print_method(name: str, r) -> None:
             print(f"{'':12s} plan seed {p.seed} failed: {p.error}", file=sys.stderr)
 
 
-def _study(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress) -> int:
+def _study(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress, engine=None) -> int:
     from ..datasets.files import OutputLock
 
     with OutputLock(out_dir / "README.md", "report"):   # one study writes a report folder at a time
-        return _study_locked(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress)
+        return _study_locked(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress, engine)
 
 
-def _study_locked(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress) -> int:
+def _study_locked(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_dir, notes, progress, engine=None) -> int:
     from ..datasets.files import clear_failure_note
     from ..recording.recorder import Recorder
     from .disturbance import configured_protocol
@@ -374,12 +387,14 @@ def _study_locked(spec, methods, runs, plan_seeds, args, opts, machine, t0, out_
             (results["mee"].shown.seed if ablation and not plan_seeds and results["mee"].shown else None),
             plan_seeds=plan_seeds, durations=args.durations[:1] if ablation else args.durations,
             sweep=[] if ablation else sweep, sweep_episodes=args.sweep_episodes, parts=parts, progress=progress,
-            recorder_for=None if ablation else recorder_for, selection=selections.get(m))
+            recorder_for=None if ablation else recorder_for, selection=selections.get(m), engine=engine,
+            recorded=args.record)
         _print_method(LABEL.get(m, m), results[m])
     per_tool = None
     if args.per_tool:
         per_tool = run_per_tool(spec.name, episodes=args.episodes, seed=args.seed, budget_scale=args.budget_scale,
-                                workers=args.workers, durations=args.durations, parts=parts, progress=progress)
+                                workers=args.workers, durations=args.durations, parts=parts, progress=progress,
+                                engine=engine)
     wall = {"total": time.perf_counter() - t0}
     problems = study_failures(results, per_tool)
     if problems:

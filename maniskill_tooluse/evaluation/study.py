@@ -312,6 +312,31 @@ def reading_list(primary, durations=None) -> list[Reading]:
     return out
 
 
+def eval_name(prefix: str, reading: Reading, episodes: int, seed: int) -> str:
+    """The part of ``episodes`` episodes at ``reading`` of the plan ``prefix``, disturbance seed ``seed``."""
+    return f"eval-{prefix}-{reading.key}-n{episodes}-d{seed}"
+
+
+def reference_part(d: DisturbedEpisodes) -> dict:
+    """The reference execution's part: its tracked positions and facts, with an undisturbed repeat that must
+    not deviate (the determinism check)."""
+    t0 = time.perf_counter()
+    ref = d.reference()
+    check = d.run(None)
+    return {"positions": ref.positions, "seconds": time.perf_counter() - t0, "info": {
+        "undisturbed_repeat_max_deviation_m": float(check.deviation.max()), "tracked": d.tracked,
+        "control_samples": int(len(ref.times)), "reference_escaped": bool(ref.escaped),
+        "reference_final_com": [float(x) for x in ref.final_com],
+        "reference_success": bool(ref.info["evaluation"].get("success", False))}}
+
+
+def reading_part(reading: Reading, results: list, seconds: float, paths: bool = True) -> dict:
+    """A reading's part from its episodes' results (in episode order): summary, rows and, for the readings
+    (not the sweep's grid points), the object's paths for the figures."""
+    return {"reading": reading.to_json(), "summary": summarize(results), "episodes": _episode_rows(results),
+            "seconds": seconds, "paths": [r.positions.astype(np.float32) for r in results] if paths else []}
+
+
 def evaluate_plan_run(pr: PlanRun, plan, *, readings: list, episodes: int, seed: int, sweep=(),
                       sweep_episodes: int = 0, parts=None, prefix: str | None = None, progress: bool = False,
                       recorder_for=None, desc: str = "episodes") -> PlanRun:
@@ -333,25 +358,14 @@ def evaluate_plan_run(pr: PlanRun, plan, *, readings: list, episodes: int, seed:
         return compute() if parts is None else parts.get(name, compute)
 
     def reference():
-        d = episodes_()
-        t0 = time.perf_counter()
-        ref = d.reference()
-        check = d.run(None)     # an undisturbed repeat: must not deviate (determinism check)
-        return {"positions": ref.positions, "seconds": time.perf_counter() - t0, "info": {
-            "undisturbed_repeat_max_deviation_m": float(check.deviation.max()), "tracked": d.tracked,
-            "control_samples": int(len(ref.times)), "reference_escaped": bool(ref.escaped),
-            "reference_final_com": [float(x) for x in ref.final_com],
-            "reference_success": bool(ref.info["evaluation"].get("success", False))}}
+        return reference_part(episodes_())
 
     def run(reading, n, rec=None, paths=True):
         def compute():
             t0 = time.perf_counter()
             res = episodes_().run_many(n, reading=reading, progress=progress, desc=f"{desc} ({reading.label})",
                                        recorder_for=rec)
-            # the object's paths (for the figures) of the readings, not of the sweep's grid points
-            return {"reading": reading.to_json(), "summary": summarize(res), "episodes": _episode_rows(res),
-                    "seconds": time.perf_counter() - t0,
-                    "paths": [r.positions.astype(np.float32) for r in res] if paths else []}
+            return reading_part(reading, res, time.perf_counter() - t0, paths)
         return compute
 
     try:
@@ -365,7 +379,7 @@ def evaluate_plan_run(pr: PlanRun, plan, *, readings: list, episodes: int, seed:
             rec = None
             if i == 0 and recorder_for is not None:
                 rec = lambda e: recorder_for(pr.method, e)   # noqa: E731
-            v = get(f"eval-{prefix}-{reading.key}-n{episodes}-d{seed}", run(reading, episodes, rec))
+            v = get(eval_name(prefix, reading, episodes, seed), run(reading, episodes, rec))
             if i == 0:
                 pr.paths = v.get("paths", [])
                 pr.seconds["per_episode"] = (float(np.mean([e["wall_seconds"] for e in v["episodes"]]))
@@ -374,12 +388,12 @@ def evaluate_plan_run(pr: PlanRun, plan, *, readings: list, episodes: int, seed:
         pr.seconds["episodes"] = float(sum(r["seconds"] for r in pr.readings.values()))
         for point in sweep:
             same = pr.readings.get(point.key)
-            if same is not None and len(same["episodes"]) >= sweep_episodes:
+            if same is not None and len(same["episodes"]) >= sweep_episodes:   # (spread.sweep_parts: the same rule)
                 rows = same["episodes"][:sweep_episodes]
                 pr.sweep[point.key] = {"reading": point.to_json(), "summary": summarize_rows(rows), "episodes": rows,
                                        "seconds": 0.0, "from_reading": point.key}
                 continue
-            v = get(f"eval-{prefix}-{point.key}-n{sweep_episodes}-d{seed}", run(point, sweep_episodes, paths=False))
+            v = get(eval_name(prefix, point, sweep_episodes, seed), run(point, sweep_episodes, paths=False))
             pr.sweep[point.key] = {k: v[k] for k in ("reading", "summary", "episodes", "seconds")}
         if sweep:
             pr.seconds["sweep"] = float(sum(r["seconds"] for r in pr.sweep.values()))
@@ -389,6 +403,30 @@ def evaluate_plan_run(pr: PlanRun, plan, *, readings: list, episodes: int, seed:
     return pr
 
 
+def plan_tag(beta: float | None, tools: list | None) -> str:
+    """What a plan's part names add after the method: ``-beta0`` (β' overridden), ``-<tool>+<tool>`` (the
+    candidates, when not the task's)."""
+    return ("" if beta is None else f"-beta{beta:g}") + ("" if tools is None else "-" + "+".join(tools))
+
+
+def plan_part(task: str, method: str, seed: int, kwargs: dict, catch_all: bool = True) -> dict:
+    """A plan's part: {plan, seconds}, or {error, traceback} when planning failed (a deterministic
+    :class:`~maniskill_tooluse.planning.insertion.PlanningError`, or with ``catch_all`` any crash: one plan's
+    crash must not lose the other plans' hours). ``kwargs``: :func:`make_plan`'s."""
+    from ..planning.insertion import PlanningError
+
+    t0 = time.perf_counter()
+    try:
+        plan = make_plan(task, method, seed, **kwargs)
+    except PlanningError as e:
+        return {"error": str(e), "traceback": None}
+    except Exception as e:   # noqa: BLE001 — see the docstring
+        if not catch_all:
+            raise
+        return {"error": f"planning crashed: {type(e).__name__}: {e}", "traceback": tb.format_exc()}
+    return {"plan": plan, "seconds": time.perf_counter() - t0}
+
+
 def plan_and_evaluate(task: str, method: str, seed: int, *, episodes: int, dseed: int, readings: list,
                       sweep=(), sweep_episodes: int = 0, budget_scale: float = 1.0, workers: int = 1,
                       beta: float | None = None, tools: list | None = None, parts=None, progress: bool = False,
@@ -396,22 +434,13 @@ def plan_and_evaluate(task: str, method: str, seed: int, *, episodes: int, dseed
     """Plan ``method`` with plan seed ``seed`` (saved as a part) and evaluate it; failures are kept in the
     PlanRun (a planning failure is deterministic and saved too). ``tools``: the candidates (default the
     task's), part of the parts' names when given (the VLM's choice may change with its model)."""
-    from ..planning.insertion import PlanningError
-
     pr = PlanRun(method, int(seed))
-    tag = ("" if beta is None else f"-beta{beta:g}") + ("" if tools is None else "-" + "+".join(tools))
+    tag = plan_tag(beta, tools)
     kw = {} if tools is None else {"tools": list(tools)}
 
     def compute():
-        t0 = time.perf_counter()
-        try:
-            plan = make_plan(task, method, seed, budget_scale=budget_scale, workers=workers, progress=progress, beta=beta,
-                             **kw)
-        except PlanningError as e:
-            return {"error": str(e), "traceback": None}
-        except Exception as e:   # noqa: BLE001 — one plan's crash must not lose the other plans' hours
-            return {"error": f"planning crashed: {type(e).__name__}: {e}", "traceback": tb.format_exc()}
-        return {"plan": plan, "seconds": time.perf_counter() - t0}
+        return plan_part(task, method, seed, dict(budget_scale=budget_scale, workers=workers, progress=progress,
+                                                  beta=beta, **kw))
 
     got = compute() if parts is None else parts.get(f"plan-{method}{tag}-s{seed}", compute)
     if "plan" not in got:
@@ -432,12 +461,15 @@ def run_method(task: str, method: str, *, runs: int, episodes: int, seed: int = 
                workers: int = 1, plan_seed: int | None = None, plan_seeds: list | None = None,
                pulses: list | None = None, durations: list | None = None, primary=None, sweep=(),
                sweep_episodes: int = 0, beta: float | None = None, parts=None, progress: bool = False,
-               recorder_for=None, selection: dict | None = None) -> MethodRun:
+               recorder_for=None, selection: dict | None = None, engine=None, recorded: int | None = None) -> MethodRun:
     """Steps 1–3 of the module docstring for one method. ``primary``: the primary reading (default the
     task's configured duration at magnitude 1); ``durations`` (or its earlier name ``pulses``): further
     durations at magnitude 1, the first of them the primary when ``primary`` is None. ``selection``: a tool
     selection already made (``vlm``: :func:`~maniskill_tooluse.planning.vlm.vlm_selection`'s), used
-    instead of making one."""
+    instead of making one. ``engine``: a Ray engine (:mod:`maniskill_tooluse.engines`) spreads the plans
+    and their episodes over its workers first (:mod:`.spread`), with the same results; ``recorded``: how
+    many of the first plan's primary episodes ``recorder_for`` records (those run here, in the driver;
+    None: that reading is not spread). Tool selection runs here either way."""
     from tqdm import tqdm
 
     from .disturbance import configured_protocol
@@ -474,6 +506,16 @@ def run_method(task: str, method: str, *, runs: int, episodes: int, seed: int = 
             run.error = f"no feasible keyframe in any of the {runs} runs: nothing to plan"
             return run
         seeds = [int(s)]
+    if engine is not None and engine.name != "local":
+        from .spread import PlanJob, spread
+
+        tag, kw = plan_tag(beta, tools), ({} if tools is None else {"tools": list(tools)})
+        jobs = [PlanJob(f"plan-{method}{tag}-s{s}", f"{method}{tag}-s{s}", task, method, s,
+                        dict(budget_scale=budget_scale, workers=workers, progress=False, beta=beta, **kw), True,
+                        readings, episodes, seed, list(sweep), sweep_episodes,
+                        recorded=_recorded(recorder_for, recorded) if s == seeds[0] else 0) for s in seeds]
+        parts = spread(engine, jobs, parts, progress=progress, recorder_for=recorder_for,
+                       desc=LABEL.get(method, method))
     for s in tqdm(seeds, desc=f"{LABEL.get(method, method)} plans", disable=not progress or len(seeds) < 2, leave=False):
         pr = plan_and_evaluate(task, method, s, episodes=episodes, dseed=seed, readings=readings, sweep=sweep,
                                sweep_episodes=sweep_episodes, budget_scale=budget_scale, workers=workers, beta=beta,
@@ -505,31 +547,44 @@ def evaluate_plan(run: MethodRun, plan, *, episodes: int, seed: int, pulses: lis
     return run
 
 
+def _recorded(recorder_for, recorded: int | None) -> int | None:
+    """Episodes of the primary reading the driver records itself: none without a recorder, all of them
+    (None: the reading is not spread) when the count is not known."""
+    if recorder_for is None:
+        return 0
+    return recorded
+
+
+def per_tool_kwargs(tool: str, budget_scale: float, workers: int, progress: bool) -> dict:
+    """:func:`make_plan`'s arguments of the per-tool study's plan of ``tool`` (that tool only, reach off)."""
+    return dict(budget_scale=budget_scale, workers=workers, progress=progress, tools=[tool], use_reach=False)
+
+
 def run_per_tool(task: str, *, episodes: int, seed: int = 0, budget_scale: float = 1.0, workers: int = 1,
                  method: str = "mee", durations: list | None = None, pulses: list | None = None, parts=None,
-                 progress: bool = False) -> dict:
-    """The Fig. 5 study: a ``method`` plan per tool (reach constraint off) and its episodes."""
-    from ..planning.insertion import PlanningError
-
+                 progress: bool = False, engine=None) -> dict:
+    """The Fig. 5 study: a ``method`` plan per tool (reach constraint off) and its episodes. ``engine``: see
+    :func:`run_method`."""
     from .disturbance import configured_protocol
 
     spec = load_task(task)
     ds = list(durations or pulses or [])
     primary = Reading(ds.pop(0), 1.0) if ds else configured_protocol(spec).reading
     readings = reading_list(primary, ds)
+    if engine is not None and engine.name != "local":
+        from .spread import PlanJob, spread
+
+        jobs = [PlanJob(f"plan-pertool-{method}-{tool}-s{seed}", f"pertool-{method}-{tool}-s{seed}", spec.name, method,
+                        seed, per_tool_kwargs(tool, budget_scale, workers, False), False, readings, episodes, seed)
+                for tool in spec.tools]
+        parts = spread(engine, jobs, parts, progress=progress, desc="per tool")
     out = {}
     for tool in spec.tools:
         run = MethodRun(method)
         pr = PlanRun(method, seed)
 
         def compute():
-            t0 = time.perf_counter()
-            try:
-                plan = make_plan(spec.name, method, seed, budget_scale=budget_scale, workers=workers, progress=progress,
-                                 tools=[tool], use_reach=False)
-            except PlanningError as e:
-                return {"error": str(e), "traceback": None}
-            return {"plan": plan, "seconds": time.perf_counter() - t0}
+            return plan_part(spec.name, method, seed, per_tool_kwargs(tool, budget_scale, workers, progress), catch_all=False)
 
         got = compute() if parts is None else parts.get(f"plan-pertool-{method}-{tool}-s{seed}", compute)
         if "plan" not in got:
