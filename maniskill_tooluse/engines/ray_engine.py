@@ -33,6 +33,8 @@ from . import INSTALL_RAY, EngineError, Work, WorkersLost
 from .version import identity, mismatch
 
 DEFAULT_CHUNK = 4
+#: Seconds an address may take to answer (``$TOOLUSE_RAY_CONNECT_TIMEOUT`` changes it).
+CONNECT_TIMEOUT = 20.0
 
 
 class CodeMismatch(Exception):
@@ -112,7 +114,7 @@ class RayEngine:
     name = "ray"
 
     def __init__(self, address: str | None = None, workers: int = 2, chunk: int | None = None, *,
-                 connect_timeout: float = 20.0, probe_timeout: float = 300.0, max_retries: int = 3,
+                 connect_timeout: float | None = None, probe_timeout: float = 300.0, max_retries: int = 3,
                  runtime_env: dict | None = None, temp_dir: str | None = None,
                  object_store_memory: int | None = 256 * 2**20):
         if workers < 1:
@@ -120,6 +122,12 @@ class RayEngine:
         if chunk is not None and chunk < 1:
             raise ValueError(f"--chunk must be at least 1, got {chunk}")
         self.address, self.workers, self.chunk = address, workers, chunk or DEFAULT_CHUNK
+        if connect_timeout is None:
+            text = os.environ.get("TOOLUSE_RAY_CONNECT_TIMEOUT", "")
+            try:
+                connect_timeout = float(text) if text.strip() else CONNECT_TIMEOUT
+            except ValueError:
+                raise EngineError(f"$TOOLUSE_RAY_CONNECT_TIMEOUT must be a number of seconds, got {text!r}") from None
         self.connect_timeout, self.probe_timeout, self.max_retries = connect_timeout, probe_timeout, max_retries
         self.runtime_env, self.temp_dir, self.object_store_memory = runtime_env, temp_dir, object_store_memory
         self.ray = None
@@ -169,11 +177,16 @@ class RayEngine:
                                       "`ray start --head` or give --address HOST:PORT") from None
             else:
                 self._reachable(address)
+                quiet = logging.getLogger("ray")
+                level = quiet.level
+                quiet.setLevel(logging.ERROR)   # "SIGTERM handler is not set ... not the main thread": harmless here
                 try:
                     _bounded(lambda: ray.init(address=address, **common), self.connect_timeout,
                              f"--address {address}: the Ray cluster there")
                 except ConnectionError as e:
                     raise EngineError(f"--address {address}: no Ray cluster there ({' '.join(str(e).split())})") from None
+                finally:
+                    quiet.setLevel(level)
             self._owns = True
         self.ray = ray
         try:
