@@ -7,7 +7,9 @@ collision-free) and the search's samples; search budgets are counted in evaluati
 run interrupted (Ctrl-C, a killed worker, a crash) and resumed with ``--resume`` yields exactly the rows
 of an uninterrupted run. Rows are saved atomically (write a temporary file, then rename) every few
 seconds, on interrupt and at the end, in ``data/labels/<task>/<tool>/<metric>.parquet`` with the
-provenance (config, seed, budget, code version) in the Parquet metadata.
+provenance (config, seed, budget, code version) in the Parquet metadata. Rows are labelled on an engine
+(:mod:`maniskill_tooluse.engines`: local processes, or Ray with ``--engine ray``) and handed back to the
+job, which alone writes the file, so the file and its rows are the same on either.
 """
 from __future__ import annotations
 

@@ -263,3 +263,48 @@ def test_a_small_study_on_ray_equals_the_local_study(ray_address, tmp_path):
             np.testing.assert_array_equal(x, y)
     for where in ("local", "ray"):                  # the recorded episode, written by the driver
         assert (tmp_path / where / "logs" / "eval-norob-e000.rrd").is_file()
+
+
+def test_all_pairs_of_a_task_share_one_connection(ray_address, tiny_labels, tmp_path, monkeypatch):
+    """``--all`` on Ray: every pair's dataset, its nodes checked once for all of them."""
+    from maniskill_tooluse.engines import ray_engine
+
+    checks = []
+    orig = ray_engine.RayEngine._check_nodes
+    monkeypatch.setattr(ray_engine.RayEngine, "_check_nodes", lambda self: checks.append(1) or orig(self))
+    assert label_main(["--all", "--task", TASK, "--metric", "pcc", "--n", "4", "--out", str(tmp_path), "--label-config",
+                       str(tiny_labels), "--no-progress", "--engine", "ray"]) == 0
+    assert checks == [1]
+    for tool in ("cloth_hanger", "umbrella", "mug_tree"):
+        assert read_dataset(tmp_path / TASK / tool / "pcc.parquet")[0].column("index").to_pylist() == [0, 1, 2, 3]
+
+
+@pytest.mark.slow
+def test_the_per_tool_study_and_the_eval_command_on_ray_equal_the_local_run(ray_address, tmp_path):
+    """The Fig. 5 study (an MEE plan per tool, reach off) spread over Ray, and ``tooluse-eval --engine ray``
+    end to end (its results.json), against the local run."""
+    import json
+
+    from maniskill_tooluse.evaluation import study
+    from maniskill_tooluse.evaluation.cli import main as eval_main
+    from maniskill_tooluse.evaluation.parts import Parts
+
+    def per_tool(where, engine=None):
+        parts = Parts(tmp_path / where, {"task": "TapePulling", "budget_scale": 0.01}, quiet=True)
+        out = study.run_per_tool("TapePulling", episodes=2, seed=0, budget_scale=0.01, workers=1, parts=parts,
+                                 engine=engine)
+        return {t: _untimed(r.to_json()) for t, r in out.items()}
+
+    local = per_tool("local")
+    with make_engine("ray", chunk=2) as engine:
+        assert per_tool("ray", engine) == local
+
+    def results(where, *extra):
+        argv = ["--task", "TapePulling", "--methods", "norob", "--runs", "1", "--plans", "2", "--episodes", "2",
+                "--budget-scale", "0.01", "--workers", "1", "--out", str(tmp_path / where), "--logs-dir",
+                str(tmp_path / where / "logs"), "--record", "1", "--no-progress", *extra]
+        assert eval_main(argv) == 0
+        res = json.loads((tmp_path / where / "TapePulling" / "results.json").read_text())
+        return _untimed(res["methods"])
+
+    assert results("eval-ray", "--engine", "ray", "--chunk", "1") == results("eval-local")
