@@ -1,5 +1,6 @@
 """Repository conventions that a green suite should keep."""
 import ast
+import re
 from collections import Counter
 from pathlib import Path
 
@@ -38,3 +39,28 @@ def test_the_argument_layer_imports_no_stage_before_it_has_parsed():
     tree = ast.parse((ROOT / "maniskill_tooluse" / "cli" / "args.py").read_text())
     top = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))]
     assert top and not [n.module for n in top if isinstance(n, ast.ImportFrom) and (n.level or n.module == "maniskill_tooluse")]
+
+
+def _table_cells(markdown: str):
+    for line in markdown.splitlines():
+        if line.startswith("|") and not set(line) <= set("|-: "):
+            # a cell boundary is a pipe not escaped with a backslash
+            yield from (c.strip() for c in re.split(r"(?<!\\)\|", line.strip())[1:-1])
+
+
+def test_readme_reads_in_five_minutes():
+    # Issue 22: the README is an overview (about 250 lines at most), its tables one short fact per cell;
+    # the detail and the history live in docs/ and bench/.
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 250
+    long_cells = [c[:60] for c in _table_cells(text) if len(c) > 300]
+    assert not long_cells, long_cells
+    for section in ("## The two commands", "## Glossary", "## Layout", "## Known limitations", "## Results"):
+        assert section in text
+
+
+def test_readme_layout_names_every_package_folder():
+    text = (ROOT / "README.md").read_text()
+    folders = sorted(p.name for p in (ROOT / "maniskill_tooluse").iterdir()
+                     if p.is_dir() and (p / "__init__.py").exists())
+    assert [f for f in folders if f"`maniskill_tooluse/{f}/`" not in text] == []

@@ -48,22 +48,7 @@ from ..tasks.reach import ReachChecker
 from ..tasks.spec import load_task
 from .base import ExecutionResult, Executor, StepCallback
 from .envelope import EnvelopeReport, check_envelope
-
-CODES = {
-    0: "ok", 1: "the controller has an uncleared error", 2: "the controller has an uncleared warning",
-    3: "reply timeout", 8: "network error", 9: "not ready to move", 10: "invalid result",
-    -1: "not connected", -2: "not ready (not enabled, or an error not cleared)", -3: "API exception",
-    -6: "Cartesian limit", -7: "joint limit", -8: "out of range", -9: "emergency stop",
-    41: "suction timeout (no pick confirmed)", 100: "wait timeout",
-}
-MOTION_METHODS = ("set_servo_angle_j", "set_servo_cartesian", "set_servo_angle", "set_position",
-                  "set_position_aa", "move_circle", "move_gohome", "vc_set_joint_velocity",
-                  "vc_set_cartesian_velocity", "set_joint_torque")
-"""The SDK's commands that move the arm (the fake checks that none follows a fault)."""
-STOP_STATE = 4
-READY_STATES = (1, 2)
-"""``get_state``: 1 in motion, 2 sleeping (ready, idle), 3 paused, 4 stopped."""
-
+from .xarm_sdk import CODES, MOTION_METHODS, READY_STATES, STOP_STATE, pose_to_sdk  # noqa: F401  (re-exported)
 
 class RigError(RuntimeError):
     """The rig cannot be used: the controller is unreachable, a bring-up step failed, or the
@@ -162,17 +147,6 @@ class WallClock:
         d = t - time.monotonic()
         if d > 0:
             time.sleep(d)
-
-
-def _rpy(r: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (rad) of a rotation matrix, R = Rz(yaw) Ry(pitch) Rx(roll) (the xArm's RPY)."""
-    return np.array([math.atan2(r[2, 1], r[2, 2]), -math.asin(max(-1.0, min(1.0, r[2, 0]))),
-                     math.atan2(r[1, 0], r[0, 0])])
-
-
-def pose_to_sdk(t: np.ndarray) -> list[float]:
-    """A base-frame 4x4 pose as the SDK's ``[x, y, z (mm), roll, pitch, yaw (rad)]``."""
-    return [*(t[:3, 3] * 1e3).tolist(), *_rpy(t[:3, :3]).tolist()]
 
 
 class XArmExecutor(Executor):

@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .xarm_sdk import MOTION_METHODS, pose_to_sdk
+
 FAULT_KINDS = ("error", "warning", "disconnect", "suction_timeout", "not_ready", "refuse", "stall", "sigint",
                "envelope")
 HAS_ERROR, NOT_READY, NOT_CONNECTED, OUT_OF_RANGE, SUCTION_TIMEOUT = 1, 9, -1, -8, 41
@@ -166,8 +168,6 @@ class FakeXArmAPI:
         return self._is_radian
 
     def motion_calls(self) -> list[Call]:
-        from .xarm import MOTION_METHODS
-
         return [c for c in self.calls if c.name in MOTION_METHODS]
 
     def _rad(self, x, is_radian):
@@ -437,8 +437,6 @@ class FakeXArmAPI:
     def get_forward_kinematics(self, angles, input_is_radian=None, return_is_radian=None):
         if not self._connected or self.kinematics is None:
             return NOT_CONNECTED if not self._connected else -4, []
-        from .xarm import pose_to_sdk
-
         pose = pose_to_sdk(self.kinematics.fk(self._rad(angles, input_is_radian)))
         rpy = self._out(pose[3:], return_is_radian)
         return 0, pose[:3] + list(map(float, rpy))
