@@ -11,7 +11,7 @@ gates nothing; results of a run here are in ``bench/engines.md``).
    the overhead of step 1 and its seconds per label (``data/labels/README.md``): a task of at least ~20 × its
    overhead.
 
-    python bench/engines.py                          # both parts, 2 CPUs
+    python bench/engines.py                          # both parts, 2 CPUs (≈ 10 min at a load of 15–20 on 2 cores)
     python bench/engines.py --pairs TapePulling/umbrella/mee --rows 40 --repeats 1
 """
 from __future__ import annotations
@@ -28,9 +28,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("RAY_AUTH_MODE", "disabled")   # a bench writes no token into ~/.ray
 
-# pair/metric, rows per engine run, rows per Ray task
-PAIRS = {"TapePulling/umbrella/mee": (24, 2), "ScissorsHanging/coat_hook/mee": (400, 32),
-         "FishScooping/shovel/pcc": (160, 16)}
+# pair/metric: rows per engine run, rows per Ray task. The first two run by default: rows of ~0.6 s and of ~0.05 s
+# (data/labels/README.md, an idle machine). The coat hook's MEE rows are 0.01 s at the median but 2–3 s on its
+# held starts (a quarter of them): ~0.5 s on average, 400 rows took 13 min per run at a load of 20.
+PAIRS = {"TapePulling/umbrella/mee": (24, 2), "FishScooping/shovel/pcc": (160, 16),
+         "ScissorsHanging/coat_hook/mee": (400, 32)}
+DEFAULT_PAIRS = ["TapePulling/umbrella/mee", "FishScooping/shovel/pcc"]
 
 
 def overhead(engine_ray, items: int, cpus: int) -> list[tuple]:
@@ -50,11 +53,17 @@ def overhead(engine_ray, items: int, cpus: int) -> list[tuple]:
         tasks = engine_ray.tasks - tasks0
         rows.append((f"ray, chunk {chunk}", items / wall, tasks / wall, 1e3 * wall * cpus / tasks))
     local = LocalEngine(cpus)
-    got = {}
-    t0 = time.perf_counter()
-    local.map(probe.work(), range(items), got.__setitem__, remaining=items)
-    wall = time.perf_counter() - t0
-    rows.append(("local pool (incl. its start)", items / wall, items / wall, 1e3 * wall * cpus / items))
+    walls = []
+    for n in (items, 10 * items):             # a new pool each time: its start (processes, imports, setup) cancels
+        got = {}
+        t0 = time.perf_counter()
+        local.map(probe.work(), range(n), got.__setitem__, remaining=n)
+        walls.append(time.perf_counter() - t0)
+    rows.append((f"local pool, {items} items, its start included", items / walls[0], items / walls[0],
+                 1e3 * walls[0] * cpus / items))
+    per = (walls[1] - walls[0]) / (9 * items)
+    if per > 0:
+        rows.append((f"local pool, per item ({10 * items} against {items} items)", 1 / per, 1 / per, 1e3 * per * cpus))
     return rows
 
 
@@ -73,7 +82,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cpus", type=int, default=2, help="CPUs of the Ray instance and processes of the local pool")
     ap.add_argument("--items", type=int, default=4000, help="probe items of the overhead part")
-    ap.add_argument("--pairs", nargs="*", default=list(PAIRS), help="task/tool/metric of the labelling part")
+    ap.add_argument("--pairs", nargs="*", default=DEFAULT_PAIRS, help=f"task/tool/metric of the labelling part (known "
+                    f"sizes: {', '.join(PAIRS)})")
     ap.add_argument("--rows", type=int, help="rows per engine run (default: per pair)")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--skip-overhead", action="store_true")

@@ -1,6 +1,7 @@
 """Labelling and studies on Ray (issue 28): the rows and the study of the local engine, value for value; a
 worker killed mid-job loses and duplicates nothing; Ctrl-C on the driver leaves a resumable file; shared
-input travels once per worker; bad input is one line. One Ray instance (2 CPUs) serves every test."""
+input travels once per worker; bad input is one line. One Ray instance (2 CPUs) serves every test.
+The studies on Ray (acceptance 1's second half) take minutes and are marked slow: ``pytest -m slow tests/engines``."""
 import os
 import shutil
 import signal
@@ -13,7 +14,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from ray_helpers import tasks_named
+from ray_helpers import ray_address, tasks_named, tiny_labels  # noqa: F401  (fixtures)
 
 pytest.importorskip("ray")
 
@@ -246,6 +247,7 @@ def _study(tmp, engine=None, **kw):
     return _untimed(r.to_json()), figures
 
 
+@pytest.mark.slow   # 219 s here (2 cores at a load of 12–15): pytest -m slow tests/engines
 def test_a_small_study_on_ray_equals_the_local_study(ray_address, tmp_path):
     """Two NoRob plans at a tiny budget, two readings and a sweep point of their own, the first episode
     recorded: every plan, reference, episode row, summary and figure array equal, value for value."""
