@@ -70,9 +70,14 @@ def test_direct_plan_check_fails_a_still_tool_and_repeats_its_verdict():
     poses = np.repeat(p0[None], 41, axis=0)
     poses[:, 0, 3] += np.linspace(0.0, 0.10, 41)
     pull = TimedTrajectory(np.linspace(0.0, 2.0, 41), poses, "tool")
+    with PlanCheck("TapePulling", seed=0, control="direct") as first:
+        fresh = first("umbrella", start, pull)          # the pull in a check that ran nothing before
     with PlanCheck("TapePulling", seed=0, control="direct") as check:
         assert check("umbrella", start, still) == (False, "")
-        assert check("umbrella", start, pull) == check("umbrella", start, pull)
+        # after other executions in the same check (a still tool, then the pull itself) the verdict and
+        # its reason are the fresh check's: nothing of an earlier execution reaches a later one
+        assert check("umbrella", start, pull) == fresh
+        assert check("umbrella", start, pull) == fresh
 
 
 def test_unknown_check_control_is_a_clear_error():

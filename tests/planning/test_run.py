@@ -20,7 +20,13 @@ def test_scissors_run_succeeds_and_its_recording_tells_the_story(tmp_path, capsy
     assert kinds.index("suction_on") < kinds.index("suction_off") < kinds.index("success")
     report = analyse(rec)
     assert report["success"]["value"] is True
-    assert report["tool"]["chosen"] in ("coat_hook", "treble_hook", "slatwall_hook")
+    # The recording names the hook the run printed, and the printed keyframe search found it feasible.
+    chosen = next(line.split()[1] for line in out.splitlines() if line.startswith("chosen "))
+    tools_line = next(line for line in out.splitlines() if line.startswith("tools "))
+    assert report["tool"]["chosen"] == chosen
+    entries = {e.split(":")[0].strip(): e for e in tools_line[len("tools"):].split(",")}
+    assert set(entries) == {"coat_hook", "treble_hook", "slatwall_hook"}
+    assert "infeasible" not in entries[chosen]
     # Poses of the object were logged every step, and it ended up hanging (not escaped after release).
     assert any(path.startswith("world/object/") for path in rec.poses)
     assert report["escape"] is None or report["escape"].get("step") is None

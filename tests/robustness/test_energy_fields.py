@@ -44,11 +44,13 @@ def test_pulling_field_energy():
 def test_elastic_energy():
     body = two_link(k=0.5)
     field = EnergyField(EnergySpec(gravity=G, elastic=True), body)
-    lp = body.fk(make_pose((0, 0, 0.0)), [[0.2]])
-    z = body.world_coms(lp)[0, :, 2]
-    expected = G * (1 * z[0] + 2 * z[1]) + 0.5 * 0.5 * 0.2**2
-    assert 0.5 * 0.5 * 0.2**2 == pytest.approx(0.01)
-    assert field(lp, [[0.2]])[0] == pytest.approx(expected)
-    # Without `elastic` the same joint stores nothing.
+    q = 0.2
+    lp = body.fk(make_pose((0, 0, 0.0)), [[q]])
+    # By hand: the root's centre stays at z = 0; the child's centre, 0.1 m from the hinge along x, turns
+    # with the hinge about y and sinks to z = -0.1 sin q (as +90 deg sinks it by 0.1 m above); the
+    # spring stores 1/2 k q^2 = 1/2 * 0.5 N m/rad * (0.2 rad)^2 = 10 mJ.
+    gravity = G * 2 * (-0.1 * np.sin(q))
+    assert field(lp, [[q]])[0] == pytest.approx(gravity + 0.010)
+    # Without `elastic` the same joint stores nothing: only gravity is left.
     plain = EnergyField(EnergySpec(gravity=G), body)
-    assert plain(lp, [[0.2]])[0] == pytest.approx(G * (z[0] + 2 * z[1]))
+    assert plain(lp, [[q]])[0] == pytest.approx(gravity)
