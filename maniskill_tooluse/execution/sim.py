@@ -46,18 +46,13 @@ class SimExecutor(Executor):
     this task to use instead of making one (it is neither reset at connect nor closed at close; in robot
     mode it must use ``control_mode="pd_joint_pos"``). ``start_tolerance`` (m, rad): how far the
     trajectory's first pose may be from the commanded frame's present pose; ``ik_tolerance`` (m, rad):
-    the reach tolerance (default the env's); ``tracking_tolerance`` (m, rad) or None: stop when the
-    achieved pose strays farther from the commanded one; ``speed_margin``: fraction of the URDF joint
-    speed limits a path may use; ``feedforward``: lead the PD targets by the drive's lag (see
-    :meth:`_joint_targets`); ``env_kwargs``: extra ``gym.make`` arguments; ``retime``: where the path
+    the reach tolerance (default the env's); ``retime``: where the path
     would make a joint exceed its speed limit, slow that part down (same poses, stretched times; events
     keep their place along the path) instead of refusing it.
     """
 
     def __init__(self, task: str, tool: str | None = None, *, seed: int = 0, control: str | None = None,
-                 env=None, start_tolerance=(5e-3, 0.05), ik_tolerance=None, tracking_tolerance=None,
-                 speed_margin: float = 1.0, feedforward: bool = True, env_kwargs: dict | None = None,
-                 retime: bool = False):
+                 env=None, start_tolerance=(5e-3, 0.05), ik_tolerance=None, retime: bool = False):
         self.spec = load_task(task)
         if tool is None:
             tool = getattr(getattr(env, "unwrapped", None), "tool_name", None) or self.spec.default_tool
@@ -73,12 +68,8 @@ class SimExecutor(Executor):
         self.has_suction = self.robot.has_suction
         self.dt = 1.0 / float(self.spec.control_freq)
         self.start_tolerance = tuple(float(x) for x in start_tolerance)
-        self.tracking_tolerance = None if tracking_tolerance is None else tuple(float(x) for x in tracking_tolerance)
-        self.speed_margin = float(speed_margin)
-        self.feedforward = bool(feedforward)
         self.retime = bool(retime)
         self._given_env = env
-        self._env_kwargs = dict(env_kwargs or {})
         self._ik_tolerance = ik_tolerance
         self._env = None
         self._gym_env = None
@@ -121,7 +112,6 @@ class SimExecutor(Executor):
             kw = dict(tool=self.tool, tool_control=self.control, sim_backend="physx_cpu", render_backend="none")
             if self.control == "robot":
                 kw["control_mode"] = "pd_joint_pos"
-            kw.update(self._env_kwargs)
             self._gym_env = gym.make(self.spec.env_id, **kw)
             self._env = self._gym_env.unwrapped
             self._env.reset(seed=self.seed)
@@ -231,8 +221,8 @@ class SimExecutor(Executor):
     @property
     def arm(self) -> ArmPath:
         """Robot mode: the joint paths of the commanded frame (:class:`~maniskill_tooluse.planning.arm_path.ArmPath`)
-        with the grasp the env holds the tool by, under the URDF's joint-speed limits × ``speed_margin``."""
-        return ArmPath(self.reach, self._grasp, speed_margin=self.speed_margin, frame=self.frame)
+        with the grasp the env holds the tool by, under the URDF's joint-speed limits."""
+        return ArmPath(self.reach, self._grasp, frame=self.frame)
 
     def _followable(self, q, reason, times) -> bool:
         """Whether joints ``q`` (or None) with the executor's ``reason`` can be executed: moderate joint-speed
@@ -336,7 +326,7 @@ class SimExecutor(Executor):
     # Execution
     # ------------------------------------------------------------------------------------------ #
     def speed_ratio(self, q: np.ndarray, times: np.ndarray) -> np.ndarray:
-        """Joint speed over the limit (× ``speed_margin``) between samples of joint paths ``q`` (..., N, n)
+        """Joint speed over the limit between samples of joint paths ``q`` (..., N, n)
         at ``times`` (N,): the largest ratio over the joints, shape (..., N − 1); > 1 exceeds a limit."""
         return self.arm.speed_ratio(q, times)
 
@@ -364,7 +354,7 @@ class SimExecutor(Executor):
         (kd/kp)·q̇ (≈ 0.1 s for both arms: 1 cm at 10 cm/s) and, while accelerating, by kp⁻¹·M(q)·q̈ (M
         the arm's mass matrix from the Pinocchio model); the targets lead the plan by both, within the
         joint limits."""
-        if not self.feedforward or len(q_plan) < 3:
+        if len(q_plan) < 3:
             return q_plan
         kin = self.reach.kin
         ctrl = self._env.agent.controller
@@ -447,13 +437,6 @@ class SimExecutor(Executor):
             if not np.isfinite(state["pose"]).all() or not np.isfinite(state["object_pose"]).all():
                 reason, stopped = f"simulation diverged at sample {k} (t = {traj.times[k]:.2f} s)", True
                 break
-            if self.tracking_tolerance is not None:
-                dp, dr = _err(state["pose"], traj.poses[k])
-                if dp > self.tracking_tolerance[0] or dr > self.tracking_tolerance[1]:
-                    reason = (f"tracking: at sample {k} (t = {traj.times[k]:.2f} s) the {self.frame} is "
-                              f"{dp * 1e3:.1f} mm / {dr:.3f} rad from its commanded pose")
-                    stopped = True
-                    break
             if on_step is not None:
                 state.update(step=k, time=float(traj.times[k]), commanded=traj.poses[k])
                 r = on_step(k, state)

@@ -51,15 +51,15 @@ class ArmPath:
     ``reach``: a :class:`~maniskill_tooluse.tasks.reach.ReachChecker` (kinematics, reach tolerance, the
     robot's root pose, the commanded frame's tips); ``grasp``: index of the tip in use (a hand-held tool's
     grasp; 0 for a TCP); ``max_velocity`` (n,) rad/s: the joint-speed limits a path must keep (default:
-    the URDF's × ``speed_margin``); ``frame``: the commanded frame's name (in messages).
+    the URDF's); ``frame``: the commanded frame's name (in messages).
     """
 
-    def __init__(self, reach, grasp: int = 0, *, speed_margin: float = 1.0, max_velocity=None, frame: str = "tcp"):
+    def __init__(self, reach, grasp: int = 0, *, max_velocity=None, frame: str = "tcp"):
         self.reach = reach
         self.kin = reach.kin
         self.grasp = int(grasp)
         self.frame = frame
-        self.vmax = (self.kin.max_velocity * float(speed_margin) if max_velocity is None
+        self.vmax = (self.kin.max_velocity if max_velocity is None
                      else np.broadcast_to(np.asarray(max_velocity, dtype=float), (self.kin.n,)).copy())
 
     @property
