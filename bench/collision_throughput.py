@@ -38,7 +38,7 @@ def rate(fn, n_items: int, repeats: int = 5) -> float:
 
 
 def machine_label() -> str:
-    from maniskill_tooluse.evaluation.report import machine_info
+    from maniskill_tooluse.machine import machine_info
 
     m = machine_info()
     return f"{m['cpu'] or 'unknown CPU'}, {m['cores']} cores, {platform.python_implementation()} {m['python']}"

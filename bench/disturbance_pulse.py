@@ -22,7 +22,7 @@ def main():
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    from maniskill_tooluse.evaluation.report import machine_info
+    from maniskill_tooluse.machine import machine_info
     from maniskill_tooluse.evaluation.study import MethodRun, evaluate_plan
     from maniskill_tooluse.execution.sim import PlanCheck
     from maniskill_tooluse.planning.planner import Planner

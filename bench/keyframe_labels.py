@@ -31,7 +31,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from maniskill_tooluse.evaluation.report import machine_line  # noqa: E402
+from maniskill_tooluse.machine import machine_line  # noqa: E402
 from maniskill_tooluse.planning.planner import Planner  # noqa: E402
 from maniskill_tooluse.robustness.dataset import load_label_config  # noqa: E402
 from maniskill_tooluse.robustness.labels import label_mee  # noqa: E402

@@ -175,7 +175,7 @@ def main() -> None:
     ap.add_argument("--generators", type=int, default=1, help="independent relabels per row (default 1)")
     ap.add_argument("--held-only", action="store_true", help="only the test rows whose shipped label is held")
     a = ap.parse_args()
-    from maniskill_tooluse.evaluation.report import machine_line
+    from maniskill_tooluse.machine import machine_line
 
     print(f"# machine: {machine_line()}")
     pairs = a.pairs or (list(PAIRS) if a.metric == "mee" else [p for p in PAIRS if p.startswith("ScissorsHanging/")])

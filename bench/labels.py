@@ -45,7 +45,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from maniskill_tooluse.evaluation.report import machine_line  # noqa: E402
+from maniskill_tooluse.machine import machine_line  # noqa: E402
 from maniskill_tooluse.geometry.registry import load_object, load_tool  # noqa: E402
 from maniskill_tooluse.robustness.dataset import draw_start, label_start, load_label_config, routes_for  # noqa: E402
 from maniskill_tooluse.robustness.labels import label_mee  # noqa: E402

@@ -382,7 +382,7 @@ def main(argv=None) -> int:
     except SystemExit as e:
         return int(e.code or 0)
     try:
-        from .planning.insertion import PlanningError
+        from .planning.errors import PlanningError
     except ImportError:  # pragma: no cover
         PlanningError = RuntimeError
     from .execution.xarm import RigError

@@ -227,7 +227,7 @@ def main(argv=None) -> int:
             if args.no_ramp and args.no_impulse:
                 raise ValueError("--no-ramp and --no-impulse leave no threshold protocol to run")
         out_dir = args.out / spec.name
-        from .report import machine_info
+        from ..machine import machine_info
 
         machine = machine_info()
         t0 = time.perf_counter()

@@ -15,9 +15,6 @@ manipulation trajectories of MEE and PCC.
 from __future__ import annotations
 
 import json
-import os
-import platform
-import time
 from collections import Counter
 from pathlib import Path
 
@@ -25,6 +22,7 @@ import numpy as np
 
 from ..datasets.files import atomic_write, atomic_write_text
 from ..geometry.registry import load_object, load_tool
+from ..machine import machine_info
 from ..tasks.spec import load_task
 from .disturbance import Reading, duration_label, duration_short, duration_text
 from .study import LABEL, over_plans, paired, t_interval
@@ -63,40 +61,6 @@ PAPER_PER_TOOL_TEXT = {
 # ---------------------------------------------------------------------------------------------- #
 # Machine
 # ---------------------------------------------------------------------------------------------- #
-def machine_line() -> str:
-    """One line for a benchmark's output: CPU, cores and the load average (the machine is shared)."""
-    m = machine_info()
-    try:
-        load = "load %.2f %.2f %.2f" % os.getloadavg()
-    except OSError:
-        load = "load ?"
-    return f"{m['cpu'] or platform.machine()}, {m['cores']} cores, {load} (shared machine)"
-
-
-def machine_info() -> dict:
-    """CPU, cores, OS and package versions of this run."""
-    from importlib import metadata
-
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    versions = {}
-    for pkg in ("numpy", "torch", "sapien", "mani-skill", "cma", "maniskill-tooluse"):
-        try:
-            versions[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            versions[pkg] = None
-    load = os.getloadavg() if hasattr(os, "getloadavg") else None
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
-            "versions": versions, "load_average_at_start": None if load is None else [round(x, 2) for x in load],
-            "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
-
-
 # ---------------------------------------------------------------------------------------------- #
 # Figures
 # ---------------------------------------------------------------------------------------------- #

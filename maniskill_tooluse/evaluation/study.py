@@ -396,7 +396,7 @@ def plan_and_evaluate(task: str, method: str, seed: int, *, episodes: int, dseed
     """Plan ``method`` with plan seed ``seed`` (saved as a part) and evaluate it; failures are kept in the
     PlanRun (a planning failure is deterministic and saved too). ``tools``: the candidates (default the
     task's), part of the parts' names when given (the VLM's choice may change with its model)."""
-    from ..planning.insertion import PlanningError
+    from ..planning.errors import PlanningError
 
     pr = PlanRun(method, int(seed))
     tag = ("" if beta is None else f"-beta{beta:g}") + ("" if tools is None else "-" + "+".join(tools))
@@ -509,7 +509,7 @@ def run_per_tool(task: str, *, episodes: int, seed: int = 0, budget_scale: float
                  method: str = "mee", durations: list | None = None, pulses: list | None = None, parts=None,
                  progress: bool = False) -> dict:
     """The Fig. 5 study: a ``method`` plan per tool (reach constraint off) and its episodes."""
-    from ..planning.insertion import PlanningError
+    from ..planning.errors import PlanningError
 
     from .disturbance import configured_protocol
 

@@ -21,10 +21,7 @@ from ..robustness.collision import CollisionChecker
 from ..robustness.dataset import load_label_config
 from ..robustness.problem import EscapeProblem
 from .vpsto import VPSTO
-
-
-class PlanningError(RuntimeError):
-    """No plan could be made (a user-facing error: the message says why)."""
+from .errors import PlanningError
 
 
 def rpy_of(pose: np.ndarray) -> np.ndarray:

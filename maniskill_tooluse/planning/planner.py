@@ -409,7 +409,7 @@ class Planner:
         key = self.keyframe(env)
         t2 = time.perf_counter()
         if not key.feasible:
-            from .insertion import PlanningError
+            from .errors import PlanningError
 
             raise PlanningError(f"{self.spec.name}: no feasible keyframe for any of {', '.join(self.tools)} "
                                 "(collision, reach or support constraints, or none came to rest when settled); try more "
