@@ -98,7 +98,7 @@ def main(argv=None) -> int:
 
     import ray
 
-    from maniskill_tooluse.evaluation.report import machine_line
+    from maniskill_tooluse.machine import machine_line
 
     print(f"bench/engines.py, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}: {machine_line()}; Ray "
           f"{ray.__version__}, Python {platform.python_version()}")

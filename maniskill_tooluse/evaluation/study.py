@@ -411,9 +411,9 @@ def plan_tag(beta: float | None, tools: list | None) -> str:
 
 def plan_part(task: str, method: str, seed: int, kwargs: dict, catch_all: bool = True) -> dict:
     """A plan's part: {plan, seconds}, or {error, traceback} when planning failed (a deterministic
-    :class:`~maniskill_tooluse.planning.insertion.PlanningError`, or with ``catch_all`` any crash: one plan's
+    :class:`~maniskill_tooluse.planning.errors.PlanningError`, or with ``catch_all`` any crash: one plan's
     crash must not lose the other plans' hours). ``kwargs``: :func:`make_plan`'s."""
-    from ..planning.insertion import PlanningError
+    from ..planning.errors import PlanningError
 
     t0 = time.perf_counter()
     try:
