@@ -38,8 +38,15 @@ def ray_address(tmp_path_factory):
     import logging
 
     temp = tmp_path_factory.mktemp("ray")
-    ray.init(num_cpus=2, include_dashboard=False, _temp_dir=str(temp), log_to_driver=False,
-             object_store_memory=128 * 2**20, logging_level=logging.WARNING)
+    for attempt in range(3):
+        try:
+            ray.init(num_cpus=2, include_dashboard=False, _temp_dir=str(temp), log_to_driver=False,
+                     object_store_memory=128 * 2**20, logging_level=logging.WARNING)
+            break
+        except Exception as e:   # noqa: BLE001 — Ray gives its raylet 30 s to register, too little on a loaded machine
+            ray.shutdown()
+            if "timed out during startup" not in str(e) or attempt == 2:
+                raise
     address = ray.get_runtime_context().gcs_address
     try:
         yield address
