@@ -409,7 +409,7 @@ class Planner:
         key = self.keyframe(env)
         t2 = time.perf_counter()
         if not key.feasible:
-            from .insertion import PlanningError
+            from .errors import PlanningError
 
             why = "; ".join(f"{t}: {b.reason() or 'infeasible'}" for t, b in key.per_tool.items())
             err = PlanningError(f"{self.spec.name}: no feasible keyframe for any of {', '.join(self.tools)} ({why}); "

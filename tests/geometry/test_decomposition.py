@@ -174,7 +174,7 @@ def test_add_tool_copies_the_mesh_into_the_project_with_a_relative_path(tmp_conf
     the same name again is refused without --force, replaced with it."""
     import shutil
 
-    from maniskill_tooluse.geometry.cli import main
+    from maniskill_tooluse.cli.add_tool import main
     from maniskill_tooluse.geometry.registry import load_body_file
 
     src = write_obj(tmp_path / "my cup.obj", *cup_mesh())
@@ -198,7 +198,7 @@ def test_add_tool_copies_the_mesh_into_the_project_with_a_relative_path(tmp_conf
 
 
 def test_add_tool_refuses_a_cup_drawn_in_millimetres_and_one_with_a_cavity(tmp_configs, capsys, tmp_path):
-    from maniskill_tooluse.geometry.cli import main
+    from maniskill_tooluse.cli.add_tool import main
 
     mm = write_obj(tmp_path / "cup_mm.obj", *cup_mesh(scale=1000.0))
     assert main(["--task", "ScissorsHanging", "--name", "mm_cup", "--mesh", str(mm)]) == 2

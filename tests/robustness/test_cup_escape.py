@@ -198,7 +198,7 @@ def mesh_cup(tmp_path_factory):
 
     from cup_cases import write_cup_obj
     from maniskill_tooluse.config import REPO_ROOT
-    from maniskill_tooluse.geometry.cli import main as add_tool
+    from maniskill_tooluse.cli.add_tool import main as add_tool
     from maniskill_tooluse.geometry.registry import load_tool
 
     tmp = tmp_path_factory.mktemp("mesh_cup")

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import yaml
 
-from ..cli.args import Parser, add_workers, count, existing_file, output_dir, real, reals, requires, seed, task_name
+from .args import Parser, add_workers, count, existing_file, output_dir, real, reals, requires, seed, task_name
 from ..config import USER_ERRORS, config_dir, task_config_path, task_names, user_error
 from ..datasets.files import OutputLock, atomic_write_text
 
@@ -180,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _add(a, added: dict) -> None:
-    from .meshfile import MESH_SUFFIXES, load_mesh   # trimesh and scipy: after the arguments are checked
+    from ..geometry.meshfile import MESH_SUFFIXES, load_mesh   # trimesh and scipy: after the arguments are checked
 
     t0 = time.perf_counter()
     mesh = a.mesh.expanduser().resolve()
@@ -214,7 +214,7 @@ def _add(a, added: dict) -> None:
     text = (f"# User tool from {mesh.name}, added by tooluse-add-tool for {a.task} (the mesh copied to "
             f"meshes/{dst.name}).\n" + yaml.safe_dump(doc, sort_keys=False))
 
-    from .registry import load_body_file
+    from ..geometry.registry import load_body_file
 
     try:
         _copy_mesh(mesh, tmp)
@@ -256,7 +256,7 @@ def _forget_cached(name: str) -> None:
     networks of a tool it replaced (--force): forget them, so that --label and --train see this tool."""
     from ..metric import query
     from ..tasks.spec import load_task
-    from . import registry
+    from ..geometry import registry
 
     load_task.cache_clear()
     registry._load.cache_clear()
