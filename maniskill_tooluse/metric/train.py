@@ -18,9 +18,11 @@ from torch import nn
 
 from ..config import REPO_ROOT, config_dir, load_yaml
 from ..datasets.files import OutputLock, atomic_write
+from .paths import model_path, models_dir  # noqa: F401  (re-exported: the networks' paths)
 from ..geometry.registry import load_object, load_tool
 from ..robustness.cspace import ObjectCSpace
 from ..robustness.dataset import dataset_path, read_dataset
+from ..robustness.labels import budget_out_of
 from ..tasks.spec import load_task
 from .features import FeatureMap
 from .model import RobustnessMLP, clamp_value
@@ -101,14 +103,6 @@ def value_mask(metric: str, caged: np.ndarray, value: np.ndarray) -> np.ndarray:
     return defined & (~caged if metric == "mee" else caged)
 
 
-def models_dir() -> Path:
-    """``$TOOLUSE_MODELS_DIR`` if set, else the repository's ``models/``."""
-    return Path(os.environ.get("TOOLUSE_MODELS_DIR", REPO_ROOT / "models"))
-
-
-def model_path(task: str, tool: str, metric: str, root=None) -> Path:
-    root = Path(root) if root is not None else models_dir()
-    return root / task / tool / f"{metric}.pt"
 
 
 def load_arrays(task: str, tool: str, metric: str, data_root=None, features: dict | None = None):
@@ -131,6 +125,9 @@ def load_arrays(task: str, tool: str, metric: str, data_root=None, features: dic
     x = fm(tv, ov)
     caged = np.asarray(cols["caged"], bool)
     value = np.asarray(cols["value"], float)
+    # rows whose search ran out of budget carry no label (robustness/labels.py): neither status nor value
+    keep = ~budget_out_of(table)
+    x, caged, value = x[keep], caged[keep], value[keep]
     meta = dict(meta, path=str(path.relative_to(REPO_ROOT)) if path.is_relative_to(REPO_ROOT) else str(path))
     meta.pop("configs", None)
     return fm, x, caged, value, meta

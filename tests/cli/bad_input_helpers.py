@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[2]
 MODULES = {
     "tooluse-label": "maniskill_tooluse.robustness.cli",
     "tooluse-train": "maniskill_tooluse.metric.cli",
-    "tooluse-add-tool": "maniskill_tooluse.geometry.cli",
+    "tooluse-add-tool": "maniskill_tooluse.cli.add_tool",
     "tooluse-replay": "maniskill_tooluse.recording.cli",
     "tooluse-demo": "maniskill_tooluse.tasks.demo",
     "tooluse-run": "maniskill_tooluse.run",

@@ -104,7 +104,7 @@ def test_export_obj_roundtrip(tmp_path):
 
 
 def test_cli_adds_tool_to_task(tmp_configs, capsys):
-    from maniskill_tooluse.geometry.cli import main
+    from maniskill_tooluse.cli.add_tool import main
 
     mesh = tmp_configs.parent / "hook.obj"
     write_l_obj(mesh)
