@@ -183,7 +183,7 @@ def _coacd(v: np.ndarray, f: np.ndarray, threshold: float, max_vertices: int, ti
         env = dict(os.environ)
         root = str(Path(__file__).resolve().parents[2])  # so the child imports this same package
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        proc = subprocess.run([sys.executable, "-m", "maniskill_tooluse.geometry.meshfile", str(src), str(dst)],
+        proc = subprocess.run([sys.executable, "-m", "maniskill_tooluse.geometry.coacd_child", str(src), str(dst)],
                               capture_output=True, text=True, timeout=timeout, env=env)
         if proc.returncode != 0 or not dst.exists():
             tail = (proc.stderr or proc.stdout)[-2000:]
@@ -375,6 +375,3 @@ def _child_main(src: str, dst: str) -> None:
     offsets = np.cumsum([0] + [len(x) for x in verts])
     np.savez(dst, vertices=np.concatenate(verts) if verts else np.zeros((0, 3)), offsets=offsets)
 
-
-if __name__ == "__main__":
-    _child_main(sys.argv[1], sys.argv[2])

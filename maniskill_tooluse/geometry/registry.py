@@ -72,13 +72,7 @@ def register_builder(name: str) -> Callable[[Builder], Builder]:
 
 
 def builder_names() -> list[str]:
-    _ensure_builtin_builders()
     return sorted(_BUILDERS)
-
-
-def _ensure_builtin_builders() -> None:
-    # Imported lazily: the builder modules import this one for the decorator.
-    from . import builders, meshfile  # noqa: F401
 
 
 def pose_from_node(node: ConfigNode) -> np.ndarray:
@@ -129,7 +123,6 @@ def _load(kind: str, name: str, _config_dir: str) -> Body:
 
 
 def _build(kind: str, name: str, c: ConfigNode) -> Body:
-    _ensure_builtin_builders()
     bname = c.req("builder", str, choices=sorted(_BUILDERS))
     mass = c.req("mass", float, min=0)
     if mass <= 0:
