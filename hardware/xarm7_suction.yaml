@@ -50,3 +50,16 @@ tolerances:
   start: 0.5 deg                     # first joints vs measured: farther -> a slow approach move first
   approach_speed: 0.25               # of limits.joint_speed
   tracking: {joint: 3 deg, position: 1 cm}   # measured vs commanded: farther -> stop
+# The in-hand camera (maniskill_tooluse/perception, calibration/README.md). With controller.kind sim_fake
+# the synthetic camera (configs/perception/synthetic_camera.yaml) stands in for the device.
+camera:
+  kind: realsense                    # realsense (pyrealsense2, imported only when used) or folder (replayed images)
+  serial: any                        # MEASURE: the camera's serial number (rs-enumerate-devices), or any
+  width: 848                         # px, the colour stream
+  height: 480
+  fps: 30 Hz
+  mount: {p: [65 mm, 0 mm, 20 mm], rpy: [0 deg, 0 deg, 0 deg]}   # MEASURE roughly (the bracket's drawing): flange -> camera; the hand-eye calibration measures it
+  look: {p: [0 mm, -220 mm, 400 mm], rpy: [180 deg, 0 deg, 0 deg]}  # the TCP pose (world) from which the scissors on the table are looked at
+  board: {p: [-80 mm, 240 mm, 0 mm], rpy: [0 deg, 0 deg, 0 deg]}    # where the ChArUco board lies for the capture (world, roughly)
+  keep_out:                          # the camera's moves (capture, look) keep the wrist, camera and TCP out of these (world): the hooks
+    - {x: [150 mm, 300 mm], y: [-100 mm, 100 mm], z: [280 mm, 520 mm]}

@@ -14,12 +14,20 @@ The rig is checked against the robot description when it is loaded: TCP offset e
 description's, joint ranges inside the URDF's, speed caps under the URDF's, the workspace box above the
 table. ``sim_fake`` rigs (``hardware/sim_rig.yaml``) run the backend against the simulator instead of a
 controller (:mod:`.xarm_fake`).
+
+The optional ``camera`` section describes the in-hand camera (:class:`CameraMount`): its device, where it
+sits on the flange roughly (the hand-eye calibration measures it: ``calibration/<rig>/hand_eye.yaml``),
+the TCP pose from which the object on the table is looked at, and where the ChArUco board lies for the
+calibration capture. With a ``sim_fake`` controller the synthetic camera
+(``configs/perception/synthetic_camera.yaml``) stands in for the device, as the simulator stands in for
+the arm.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -28,6 +36,8 @@ from ..geometry.transforms import euler_to_quat, invert, make_pose
 from ..robots.description import RobotDescription, load_robot
 
 CONTROLLER_KINDS = ("xarm", "sim_fake")
+CAMERA_KINDS = ("realsense", "folder")
+"""The in-hand camera's device: an Intel RealSense (``pyrealsense2``), or a folder of images replayed."""
 CONTROL_MODES = {"servo_joint": 1}
 """Control mode name -> the SDK's ``set_mode`` value (1: servo motion, ``set_servo_angle_j`` per period)."""
 SUCTION_HARDWARE = (1, 2)
@@ -42,6 +52,7 @@ DIMENSIONS = {
     "angular_acceleration": ("rad/s^2", "deg/s^2"),
     "time": ("s", "ms"),
     "mass": ("kg", "g"),
+    "frequency": ("Hz",),
 }
 
 
@@ -131,6 +142,32 @@ class Limits:
 
 
 @dataclass(frozen=True, eq=False)
+class CameraMount:
+    """The rig's in-hand camera (the ``camera`` section). Poses 4x4, metres."""
+
+    kind: str
+    """:data:`CAMERA_KINDS`."""
+    serial: str
+    """The RealSense's serial number, or ``any`` (the first one found)."""
+    folder: str
+    """kind ``folder``: the images replayed (one per ``read``)."""
+    width: int
+    height: int
+    fps: float
+    mount: np.ndarray
+    """Flange -> camera (OpenCV optical frame: z along the view, x right, y down in the image) as drawn;
+    the calibration's starting point and the capture's planning model, not the measured value."""
+    look: np.ndarray
+    """World TCP pose from which the object lying on the table is looked at (``--pose-source camera``)."""
+    board: np.ndarray
+    """World pose of the ChArUco board lying on the table for the capture (roughly: the capture plans
+    its views around it; the calibration does not need it)."""
+    keep_out: np.ndarray
+    """(K, 3, 2) world boxes the capture's and the look's joint moves keep the wrist, the camera and the
+    TCP out of (the hooks on the wall): the envelope's box is the TCP's only."""
+
+
+@dataclass(frozen=True, eq=False)
 class Rig:
     """A rig (see the module docstring). Poses 4x4; lengths m, angles rad, times s."""
 
@@ -168,6 +205,8 @@ class Rig:
     tracking_joint: float
     tracking_position: float
     """rad, m: the measured joints / TCP may lag the commanded ones by this much before a stop."""
+    camera: CameraMount | None = None
+    """The in-hand camera (None: the rig has none; ``--pose-source camera`` is refused)."""
 
     @property
     def mode(self) -> int:
@@ -304,10 +343,40 @@ def load_rig(rig: str) -> Rig:
     tp = _quantity(tr, "position", "length", minimum=0.0, strict_min=True)
     tr.done()
     tol.done()
+    camera = _camera(c.node("camera", optional=True))
     c.done()
     return Rig(name=path.stem, file=str(path), robot=robot, task=task, controller_kind=kind, address=address,
                connect_timeout=timeout, base_in_world=base, tcp_offset=tcp_offset, payload_mass=mass,
                payload_cog=cog, suction_hardware=hw, suction_timeout=suction_timeout, workspace=box,
                workspace_margin=margin, table_height=table, joint_ranges=np.array(ranges), limits=limits,
                collision_sensitivity=sens, self_collision_detection=selfcol, control_mode=mode, period=period,
-               start_tolerance=start, approach_speed=approach, tracking_joint=tj, tracking_position=tp)
+               start_tolerance=start, approach_speed=approach, tracking_joint=tj, tracking_position=tp,
+               camera=camera)
+
+
+def _camera(node: ConfigNode | None) -> CameraMount | None:
+    if node is None:
+        return None
+    kind = node.req("kind", str, choices=CAMERA_KINDS)
+    serial = str(node.opt("serial", "any", Any))
+    folder = node.opt("folder", "", str)
+    if kind == "folder" and not folder:
+        raise node.error("folder", "is missing (kind folder replays the images of this folder)")
+    width = node.req("width", int, min=16, max=8192)
+    height = node.req("height", int, min=16, max=8192)
+    fps = _quantity(node, "fps", "frequency", minimum=0.1, maximum=1000.0)
+    mount = _pose(node.node("mount"))
+    look = _pose(node.node("look"))
+    board = _pose(node.node("board"))
+    boxes = []
+    for k, b in enumerate(node.nodes("keep_out") if "keep_out" in node else []):
+        box = [_quantities(b, axis, "length", 2) for axis in "xyz"]
+        b.done()
+        if any(lo >= hi for lo, hi in box):
+            raise node.error(f"keep_out[{k}]", "each range must have its lower bound below the upper one")
+        boxes.append(box)
+    node.done()
+    if look[2, 2] > -0.5:
+        raise node.error("look", "the TCP must point down at the table (its z axis within 60 deg of the world's -z)")
+    return CameraMount(kind=kind, serial=serial, folder=folder, width=width, height=height, fps=fps, mount=mount,
+                       look=look, board=board, keep_out=np.array(boxes, dtype=float).reshape(-1, 3, 2))
