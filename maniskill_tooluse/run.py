@@ -217,6 +217,12 @@ def _placer(spec, args, ex):
     reset seed's placement, the simulator backend's), and a description of it."""
     if args.backend != "xarm":
         return None, "sim"
+    # --- issue 26: the in-hand camera (perception/pose_source.py): look, estimate, plan from the estimate ---
+    if args.pose_source == "camera":
+        from .perception.pose_source import camera_placer
+
+        return camera_placer(spec, ex, dry_run=args.dry_run, seed=args.seed)
+    # --- end issue 26 ---
     if args.pose_source == "sim":
         fake = ex.api if hasattr(ex.api, "sim_truth") else None
         if fake is None:
@@ -320,9 +326,10 @@ def main(argv=None) -> int:
     ap.add_argument("--dry-run", action="store_true",
                     help="xarm backend: plan, check every sample against the rig file, run the plan on the "
                          "sim-backed fake with the rig's envelope, print the envelope report; no motion is sent")
-    ap.add_argument("--pose-source", choices=("sim", "pose"),
+    ap.add_argument("--pose-source", choices=("sim", "pose", "camera"),
                     help="xarm backend: where the object's pose comes from: the simulated scene (sim rigs, dry "
-                         "runs; the default there) or --object-pose (the default on a real rig)")
+                         "runs; the default there), --object-pose (the default on a real rig) or the in-hand "
+                         "camera (calibration/<rig>/, perception/pose_source.py)")
     ap.add_argument("--object-pose", help="X,Y,YAW of the object on the table (m, m, rad or e.g. 15deg)")
     ap.add_argument("--run-id")
     ap.add_argument("--logs-dir", default="logs")
@@ -357,8 +364,14 @@ def main(argv=None) -> int:
                 raise ValueError("--control direct is for --backend sim")
             if args.pose_source is None:
                 args.pose_source = "pose" if args.object_pose or not (rig.is_fake or args.dry_run) else "sim"
-            if args.pose_source == "sim" and args.object_pose:
+            if args.pose_source in ("sim", "camera") and args.object_pose:
                 raise ValueError("--object-pose is read with --pose-source pose (the default when it is given)")
+            # --- issue 26: the camera pose source needs the rig's calibration; refuse before bring-up ---
+            if args.pose_source == "camera":
+                from .perception.pose_source import check_calibration
+
+                check_calibration(rig)
+            # --- end issue 26 ---
         elif args.rig or args.dry_run or args.pose_source or args.object_pose:
             raise ValueError("--rig, --dry-run, --pose-source and --object-pose are for --backend xarm")
         if args.budget_scale <= 0:

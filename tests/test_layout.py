@@ -14,10 +14,11 @@ def test_test_file_basenames_are_unique():
 
 
 def test_stages_import_only_earlier_stages():
-    # Data flows one way: geometry -> robots -> tasks -> robustness -> metric -> planning -> execution -> evaluation
+    # Data flows one way: geometry -> robots -> tasks -> robustness -> metric -> planning -> execution ->
+    # perception (it drives the rig to look) -> evaluation
     # (recording is used by all and uses none of them; datasets/, locks and atomic writes, is used by all).
     order = ["config", "datasets", "geometry", "robots", "tasks", "robustness", "metric", "planning", "execution",
-             "evaluation"]
+             "perception", "evaluation"]
     bad = []
     for i, stage in enumerate(order[:-1]):
         later = order[i + 1:]

@@ -4,6 +4,7 @@
     tooluse-eval --task TapePulling --plan-seeds 0-7 --sweep --beta-ablation   # 8 plans per method, the grid
     tooluse-eval --task TapePulling --per-tool          # also the per-tool study of Fig. 5 (MEE, reach off)
     tooluse-eval --task ScissorsHanging --threshold     # the force at which hung scissors fall, per hook
+    tooluse-eval --task ScissorsHanging --real-world    # Table III in simulation, the camera in the loop (real_world.py)
 
 TapePulling / FishScooping: for each method, ``--runs`` keyframe optimizations (tool-selection
 frequencies), then full plans, one per plan seed (``--plan-seeds 0-7`` or ``--plans 8``; without
@@ -117,6 +118,12 @@ def _models_exist(task: str, method: str, tools: list[str]) -> bool:
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    # --- issue 26: the real-world experiment in simulation, perception in the loop (evaluation/real_world.py) ---
+    if "--real-world" in argv:
+        from .real_world import main as real_world_main
+
+        return real_world_main([a for a in argv if a != "--real-world"])
+    # --- end issue 26 ---
     ap = argparse.ArgumentParser(prog="tooluse-eval", description=__doc__.split("\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--task", required=True)

@@ -322,7 +322,9 @@ def run_capture(ex, camera, plan: ViewPlan, out_dir: str | Path, board=None, *, 
     reason; a move that stops on the rig ends the capture (MoveError)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    index = {"rig": ex.rig.file, "camera": getattr(camera, "name", "camera"),
+    from .intrinsics import rel
+
+    index = {"rig": rel(ex.rig.file), "camera": getattr(camera, "name", "camera"),
              "frame": "flange_in_base: the flange in the robot's base frame (forward kinematics of the measured joints)",
              "views": [], "skipped": [], "provenance": prov or {}}
     # the most upright view is the hub: a move the checks refuse goes through it instead

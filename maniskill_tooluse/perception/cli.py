@@ -61,7 +61,7 @@ def _parser() -> Parser:
     h.add_argument("--camera", type=existing_file, help="the camera.yaml to use (default calibration/<rig>/camera.yaml)")
     h.add_argument("--out", help="the hand_eye.yaml to write (default calibration/<rig>/hand_eye.yaml)")
     h.add_argument("--method", default="auto", choices=("auto", "tsai", "park", "horaud", "andreff", "daniilidis", "refined"),
-                   help="the result to keep (auto: the lowest reprojection error)")
+                   help="the result to keep (auto: the lowest leave-one-out reprojection error)")
     board_opts(h)
     h.add_argument("--min-views", type=count(minimum=3, maximum=1000), default=8, help="views with the board needed (default 8)")
     h.add_argument("--seed", type=seed, default=0, help="seed of the bootstrap")
@@ -146,7 +146,7 @@ def _connect(rig, seed_: int):
 def _capture(args, command) -> int:
     from .capture import plan_views, run_capture
     from .camera import image_files
-    from .intrinsics import board_provenance, provenance
+    from .intrinsics import board_provenance, provenance, rel
     from .rig_camera import CAPTURE_DIR, calibration_dir, open_camera
 
     rig = _rig(args.rig)
@@ -170,7 +170,7 @@ def _capture(args, command) -> int:
             plan = plan_views(ex, intr, board, args.views, seed=args.seed)
             print(f"views       {plan.wanted} wanted, {len(plan.views)} planned of {plan.candidates} candidates around the board (rejected: "
                   + ", ".join(f"{k} {v}" for k, v in plan.rejected.items()) + ")")
-            prov = provenance(command, rig=rig.file, camera=camera.name, board=board_provenance(board), seed=args.seed)
+            prov = provenance(command, rig=rel(rig.file), camera=camera.name, board=board_provenance(board), seed=args.seed)
             index = run_capture(ex, camera, plan, out, board, prov=prov, log=lambda s: print(f"capture     {s}"))
     finally:
         ex.close()
@@ -182,7 +182,7 @@ def _capture(args, command) -> int:
 # --- camera -----------------------------------------------------------------------------------------
 def _camera(args, command) -> int:
     from .camera import image_files
-    from .intrinsics import board_provenance, calibrate_intrinsics, load_images, provenance, write_camera_yaml
+    from .intrinsics import board_provenance, calibrate_intrinsics, load_images, provenance, rel, write_camera_yaml
     from .rig_camera import CAMERA_FILE, CAPTURE_DIR, calibration_dir
 
     if bool(args.rig) == bool(args.images):
@@ -200,7 +200,7 @@ def _camera(args, command) -> int:
     board = _board_of(args)
     images = load_images(files)
     res = calibrate_intrinsics(images, board, min_views=args.min_views, where=str(folder))
-    prov = provenance(command, images=str(folder), board=board_provenance(board), **({"rig": rig.file} if rig else {}))
+    prov = provenance(command, images=rel(folder), board=board_provenance(board), **({"rig": rel(rig.file)} if rig else {}))
     write_camera_yaml(res, out, prov)
     i, s = res.intrinsics, res.std
     print(f"intrinsics  fx {i.K[0, 0]:.2f} ± {s['fx']:.2f}, fy {i.K[1, 1]:.2f} ± {s['fy']:.2f}, cx {i.K[0, 2]:.2f} ± "
@@ -219,8 +219,8 @@ def _hand_eye(args, command) -> int:
     import numpy as np
 
     from .capture import load_capture
-    from .hand_eye import REFINED, calibrate_hand_eye, views_from_capture, write_hand_eye_yaml
-    from .intrinsics import board_provenance, load_intrinsics, provenance
+    from .hand_eye import calibrate_hand_eye, views_from_capture, write_hand_eye_yaml
+    from .intrinsics import board_provenance, load_intrinsics, provenance, rel
     from .rig_camera import CAMERA_FILE, CAPTURE_DIR, HAND_EYE_FILE, calibration_dir
 
     if not args.rig and not (args.capture and args.camera and args.out):
@@ -239,21 +239,22 @@ def _hand_eye(args, command) -> int:
     intr = load_intrinsics(cam)
     views, rejected = views_from_capture(capture, intr, board)
     res = calibrate_hand_eye(views, intr, rejected=rejected, method=args.method, min_views=args.min_views, seed=args.seed)
-    prov = provenance(command, capture=str(folder), camera=str(cam), board=board_provenance(board),
-                      **({"rig": rig.file} if rig else {}))
+    prov = provenance(command, capture=rel(folder), camera=rel(cam), board=board_provenance(board),
+                      **({"rig": rel(rig.file)} if rig else {}))
     write_hand_eye_yaml(res, out, prov)
     dis = res.disagreement()
     print(f"views       {len(res.views)} with the board" + (f", {len(res.rejected)} rejected" if res.rejected else ""))
-    print(f"{'method':12s}{'x mm':>9s}{'y mm':>9s}{'z mm':>9s}{'from chosen':>19s}{'reprojection':>14s}{'board spread':>22s}")
+    print(f"{'method':12s}{'x mm':>9s}{'y mm':>9s}{'z mm':>9s}{'from chosen':>19s}{'reprojection':>14s}{'held out':>11s}"
+          f"{'board spread':>22s}")
     for n, m in res.methods.items():
         p = m.X[:3, 3] * 1e3
         mark = " *" if n == res.chosen else ""
         print(f"{n:12s}{p[0]:9.3f}{p[1]:9.3f}{p[2]:9.3f}{dis[n][0] * 1e3:9.3f} mm {np.degrees(dis[n][1]):6.3f}°"
-              f"{m.reprojection_px:11.3f} px{m.spread_mm:9.3f} mm {m.spread_deg:6.3f}°{mark}")
+              f"{m.reprojection_px:11.3f} px{m.holdout_px:8.3f} px{m.spread_mm:9.3f} mm {m.spread_deg:6.3f}°{mark}")
     mp, mr = res.max_disagreement()
     u = res.uncertainty
     print(f"disagree    the five methods differ by up to {mp * 1e3:.3f} mm and {np.degrees(mr):.3f}°")
-    print(f"chosen      {res.chosen}" + (" (refined from the best method: the lowest reprojection error)" if res.chosen == REFINED else "")
+    print(f"chosen      {res.chosen} (the lowest leave-one-out reprojection error)"
           + f"; one standard deviation per axis {np.round(u['position'] * 1e3, 3).tolist()} mm, "
           f"{np.round(np.degrees(u['rotation']), 4).tolist()}°")
     for n, r in res.rejected:
@@ -267,7 +268,7 @@ def _check(args, command) -> int:
     import numpy as np
 
     from ..geometry.transforms import invert
-    from .capture import move_to, plan_views
+    from .capture import SimMoveCheck, move_to, plan_views
     from .hand_eye import angle_between, board_pose, load_hand_eye
     from .intrinsics import load_intrinsics
     from .pose_source import calibration_files
@@ -284,10 +285,11 @@ def _check(args, command) -> int:
     worst = 0.0
     try:
         camera = open_camera(rig, ex, board=board, seed=args.seed)
+        check = SimMoveCheck(rig)
         with camera:
-            plan = plan_views(ex, intr, board, args.views, seed=args.seed)
+            plan = plan_views(ex, intr, board, args.views, seed=args.seed, spare=0)
             for k, v in enumerate(plan.views):
-                move_to(ex, v.joints)
+                move_to(ex, v.joints, sim_check=check)
                 frame = camera.read()
                 det = board.detect(frame.image)
                 if det.count < 8:
@@ -303,6 +305,7 @@ def _check(args, command) -> int:
                 print(f"view {k}      board {dp * 1e3:.2f} mm and {np.degrees(angle_between(C, pred)):.3f}° from where the "
                       f"calibration puts it; its corners {rms:.2f} px RMS from their prediction")
     finally:
+        check.close()
         ex.close()
     print(f"check       worst {worst:.2f} px" + ("  (over 2 px: calibrate again, or the board moved since the capture)"
                                                   if worst > 2 else ""))

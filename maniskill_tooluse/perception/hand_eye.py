@@ -12,8 +12,8 @@ The board does not move, so every view predicts the same board pose in the base 
 method: the spread of the B_i (position mm, rotation deg, RMS about their mean) and the reprojection
 error (px RMS) of every corner predicted through the mean board pose, ``X⁻¹ · F_i⁻¹ · B̄``. Then a
 refinement (``refined``) starts from the best method and moves X and B together to minimize that
-reprojection error over all views (scipy's least squares). The chosen result is the one with the
-lowest reprojection error; its uncertainty is the spread of the chosen estimator over views resampled
+reprojection error over all views (scipy's least squares). The chosen result is the one that best
+predicts views it was not made from (leave-one-out reprojection error); its uncertainty is the spread of the chosen estimator over views resampled
 with replacement (a bootstrap), one standard deviation per axis.
 
 Frames: X maps camera points to flange points (OpenCV's ``cam2gripper``); metres, radians.
@@ -128,6 +128,8 @@ class MethodResult:
     spread_mm: float
     spread_deg: float
     reprojection_px: float
+    holdout_px: float = float("nan")
+    """Leave-one-out: each view's corners predicted from the calibration of the other views (px RMS)."""
 
 
 @dataclass
@@ -222,10 +224,26 @@ def _estimate(method: str, views, intr) -> np.ndarray:
     return refine(best.X, best.board_in_base, views, intr)
 
 
+def holdout_error(method: str, views: list[BoardView], intr: Intrinsics) -> float:
+    """RMS (px) over the views of each one's corners predicted by ``method`` calibrated on the others."""
+    sq, n = 0.0, 0
+    for i in range(len(views)):
+        rest = views[:i] + views[i + 1:]
+        try:
+            X = _estimate(method, rest, intr)
+        except cv2.error:
+            return float("inf")
+        B = mean_pose(np.stack([v.flange_in_base @ X @ v.board_in_camera for v in rest]))
+        e = reprojection_error(X, B, [views[i]], intr)
+        sq += e * e * views[i].detection.count
+        n += views[i].detection.count
+    return float(np.sqrt(sq / max(n, 1)))
+
+
 def calibrate_hand_eye(views: list[BoardView], intr: Intrinsics, *, rejected=(), min_views: int = 8,
                        method: str = "auto", bootstrap: int = 50, seed: int = 0) -> HandEyeResult:
     """Hand-eye from board views (see the module docstring). ``method``: ``auto`` (the lowest
-    reprojection error among the five and the refinement) or one of them."""
+    leave-one-out reprojection error among the five and the refinement) or one of them."""
     if len(views) < min_views:
         raise CalibrationError(f"too few views with the board for the hand-eye: {len(views)}, at least {min_views} "
                                "needed" + (f" ({len(rejected)} rejected: {rejected[0][0]}: {rejected[0][1]}, …)" if rejected else ""))
@@ -243,7 +261,11 @@ def calibrate_hand_eye(views: list[BoardView], intr: Intrinsics, *, rejected=(),
         raise CalibrationError("every cv2.calibrateHandEye method failed on these views")
     best = min(results.values(), key=lambda r: r.reprojection_px)
     results[REFINED] = _residuals(REFINED, refine(best.X, best.board_in_base, views, intr), views, intr)
-    chosen = min(results, key=lambda n: results[n].reprojection_px) if method == "auto" else method
+    for name, r in results.items():
+        r.holdout_px = holdout_error(name, views, intr)
+    # chosen by how well it predicts views it was not made from: the refinement fits every corner, and
+    # with a flange that reports its pose a little off it can fit that error too
+    chosen = min(results, key=lambda n: results[n].holdout_px) if method == "auto" else method
     out = HandEyeResult(results, chosen, list(views), list(rejected))
     if bootstrap > 0:
         rng = np.random.default_rng(seed)
@@ -295,7 +317,7 @@ def views_from_capture(capture: dict, intr: Intrinsics, board, min_corners: int 
 
 # --- the file ---------------------------------------------------------------------------------------
 def _pose_dict(T: np.ndarray) -> dict:
-    return {"p": [f"{x * 1e3:.4f} mm" for x in T[:3, 3]], "q_wxyz": [round(float(x), 9) for x in matrix_to_quat(T[:3, :3])]}
+    return {"p": [f"{x * 1e3:.5f} mm" for x in T[:3, 3]], "q_wxyz": [round(float(x), 10) for x in matrix_to_quat(T[:3, :3])]}
 
 
 def write_hand_eye_yaml(result: HandEyeResult, path: str | Path, prov: dict) -> Path:
@@ -303,6 +325,7 @@ def write_hand_eye_yaml(result: HandEyeResult, path: str | Path, prov: dict) -> 
     methods = {}
     for n, m in result.methods.items():
         methods[n] = {"flange_to_camera": _pose_dict(m.X), "reprojection_px": round(m.reprojection_px, 4),
+                      "holdout_reprojection_px": round(m.holdout_px, 4),
                       "board_spread": {"position": f"{m.spread_mm:.4f} mm", "rotation": f"{m.spread_deg:.4f} deg"},
                       "from_chosen": {"position": f"{dis[n][0] * 1e3:.4f} mm", "rotation": f"{np.degrees(dis[n][1]):.4f} deg"}}
     u = result.uncertainty

@@ -77,15 +77,22 @@ def check_sizes(images: list[tuple[str, np.ndarray]]) -> tuple[int, int]:
     return size
 
 
+def other_pattern_hint(board: Board, images) -> str:
+    """'; the images show it with the legacy pattern: pass --legacy' when the board's other pattern
+    (OpenCV's before 4.6, or the current one) finds clearly more corners in the first images, else ''."""
+    other = Board(board.config, legacy=not board.legacy)
+    sample = images[:5]
+    if sum(other.detect(im).count for _, im in sample) > max(8, 2 * sum(board.detect(im).count for _, im in sample)):
+        flag = "--legacy" if not board.legacy else "no --legacy"
+        return f"; the images show it with the {'legacy' if not board.legacy else 'current'} pattern: pass {flag}"
+    return ""
+
+
 def no_board_message(board: Board, images, where: str) -> str:
     c = board.config
     msg = (f"no ChArUco board found in any of the {len(images)} images of {where} (the board of {c.file}: "
-           f"{c.squares[0]}x{c.squares[1]} squares of {c.square_length * 1e3:g} mm, {c.dictionary}")
-    other = Board(c, legacy=not board.legacy)
-    if any(other.detect(im).count >= 4 for _, im in images[:5]):
-        flag = "--legacy" if not board.legacy else "no --legacy"
-        return msg + f"); the images show it with the {'legacy' if not board.legacy else 'current'} pattern: pass {flag}"
-    return msg + "; is it the board that was printed, in view and in focus?)"
+           f"{c.squares[0]}x{c.squares[1]} squares of {c.square_length * 1e3:g} mm, {c.dictionary})")
+    return msg + (other_pattern_hint(board, images) or "; is it the board that was printed, in view and in focus?")
 
 
 def detect_views(images, board: Board, min_corners: int) -> tuple[list[ViewReport], dict]:
@@ -130,8 +137,9 @@ def calibrate_intrinsics(images: list[tuple[str, np.ndarray]], board: Board, *, 
                     key = v.rejected.split(" (")[0]
                     reasons[key] = reasons.get(key, 0) + 1
             why = "; ".join(f"{k}: {c}" for k, c in reasons.items()) or "none rejected"
+            hint = other_pattern_hint(board, images) or "; capture more views with the whole board in sight"
             raise CalibrationError(f"too few views: {len(names)} usable of {len(images)} in {where}, at least "
-                                   f"{min_views} needed ({why}); capture more views with the whole board in sight")
+                                   f"{min_views} needed ({why}){hint}")
         rms, K, dist, rvecs, tvecs, std_in, _, per_view = fit(names)
         per_view = np.asarray(per_view).reshape(-1)
         med = float(np.median(per_view))
@@ -163,6 +171,14 @@ def git_commit() -> str:
         return "unknown"
 
 
+def rel(p) -> str:
+    """``p`` relative to the repository when it lies inside it (files written there stay portable)."""
+    try:
+        return str(Path(p).resolve().relative_to(REPO_ROOT))
+    except ValueError:
+        return str(p)
+
+
 def provenance(command: str, **extra) -> dict:
     return {"command": command, "created": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
             "git_commit": git_commit(), "opencv": cv2.__version__, **extra}
@@ -170,7 +186,7 @@ def provenance(command: str, **extra) -> dict:
 
 def board_provenance(board: Board) -> dict:
     c = board.config
-    return {"file": c.file, "squares": list(c.squares), "square_length": f"{c.square_length * 1e3:g} mm",
+    return {"file": rel(c.file), "squares": list(c.squares), "square_length": f"{c.square_length * 1e3:g} mm",
             "marker_length": f"{c.marker_length * 1e3:g} mm", "dictionary": c.dictionary,
             "legacy_pattern": board.legacy}
 

@@ -258,48 +258,17 @@ class SilhouetteRenderer:
         return small.astype(np.float32) / 255.0
 
 
-def estimate_pose(image: np.ndarray, intr: Intrinsics, camera_in_world: np.ndarray, model: TableObjectModel,
-                  table_z: float = 0.0, *, threshold: float = 5.0, min_iou: float = 0.75, margin_px: int = 20,
-                  mask: np.ndarray | None = None) -> PoseEstimate:
-    """The pose of ``model`` lying on the table (height ``table_z``) in ``image`` seen by a camera with
-    intrinsics ``intr`` at ``camera_in_world`` (see the module docstring). ``mask``: a foreground mask to
-    use instead of the segmentation (tests). ObjectNotFound when it is not seen."""
-    t0 = time.perf_counter()
-    if (image.shape[1], image.shape[0]) != intr.size:
-        raise ValueError(f"the image is {image.shape[1]}x{image.shape[0]} px, the camera calibration is for "
-                         f"{intr.width}x{intr.height} px")
-    fg = foreground_mask(image, threshold) if mask is None else (mask > 0).astype(np.uint8) * 255
-    depth = float(camera_in_world[2, 3] - table_z)
-    if depth <= 0.02:
-        raise ObjectNotFound(f"the camera is {depth * 1e3:.0f} mm above the table: no view of the table")
-    f = 0.5 * (intr.fx + intr.fy)
-    side0 = next(iter(model.sides))
-    expected = model.moments[side0][2] * (f / depth) ** 2
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
-    areas = stats[1:, cv2.CC_STAT_AREA] if n > 1 else np.zeros(0, int)
-    notes = []
-    if len(areas) == 0 or areas.max() < 0.25 * expected:
-        biggest = int(areas.max()) if len(areas) else 0
-        raise ObjectNotFound(f"no {model.name} in the view: the largest thing on the table covers {biggest} px, the "
-                             f"{model.name} would cover about {expected:.0f} px from {depth * 1e2:.0f} cm")
-    cand = [i for i in range(len(areas)) if areas[i] >= 0.25 * expected]
-    pick = min(cand, key=lambda i: abs(np.log(areas[i] / expected)))
-    others = [i for i in cand if i != pick]
-    if others:
-        notes.append(f"{len(others)} other object(s) in view ignored")
-    blob = (labels == pick + 1)
-    area = int(areas[pick])
-    x, y, w, h = stats[pick + 1, :4]
-    H, W = fg.shape
-    if x <= 1 or y <= 1 or x + w >= W - 1 or y + h >= H - 1:
-        notes.append("touches the image border (partly out of view?)")
+def _fit_blob(model, intr, camera_in_world, table_z, blob, box, margin_px) -> dict:
+    """Fit ``model``'s silhouette to one blob (steps 2 and 3 of the module docstring): the best hypothesis
+    and all of them (side, parameters x mm, y mm, yaw deg, cost, iou)."""
+    x, y, w, h = box
+    H, W = blob.shape
     x0, y0 = max(0, x - margin_px), max(0, y - margin_px)
     x1, y1 = min(W, x + w + margin_px), min(H, y + h + margin_px)
     roi = (int(x0), int(y0), int(x1 - x0), int(y1 - y0))
     obs = blob[y0:y1, x0:x1].astype(np.float32)
     obs_soft = cv2.GaussianBlur(obs, (0, 0), 0.7)
     render = SilhouetteRenderer(model, intr, camera_in_world, roi)
-
     ys, xs = np.nonzero(blob)
     step = max(1, len(xs) // 4000)
     pix = np.column_stack([xs[::step], ys[::step]]).astype(np.float64)
@@ -323,27 +292,66 @@ def estimate_pose(image: np.ndarray, intr: Intrinsics, camera_in_world: np.ndarr
         c_m, a_m, _ = model.moments[side]
         for flip in (0.0, np.pi):
             yaw = wrap(theta - a_m + flip)
-            R = _rz(yaw)[:2, :2]
-            xy = cw - R @ c_m
+            xy = cw - _rz(yaw)[:2, :2] @ c_m
             p = np.array([xy[0] * 1e3, xy[1] * 1e3, np.degrees(yaw)])
             guesses.append((cost(p, side), side, p))
     guesses.sort(key=lambda g: g[0])
     hyps = []
-    for c0, side, p in guesses[:3]:
+    for _, side, p in guesses[:3]:
         sim = np.vstack([p, p + [3.0, 0, 0], p + [0, 3.0, 0], p + [0, 0, 3.0]])   # 3 mm, 3 mm, 3 deg
         res = minimize(cost, p, args=(side,), method="Nelder-Mead",
                        options={"initial_simplex": sim, "xatol": 0.01, "fatol": 1e-9, "maxiter": 400})
         hyps.append({"side": side, "params": res.x, "cost": float(res.fun), "iou": iou(res.x, side)})
     hyps.sort(key=lambda hh: -hh["iou"])
-    best = hyps[0]
+    return {"best": hyps[0], "hypotheses": hyps}
+
+
+def estimate_pose(image: np.ndarray, intr: Intrinsics, camera_in_world: np.ndarray, model: TableObjectModel,
+                  table_z: float = 0.0, *, threshold: float = 5.0, min_iou: float = 0.75, margin_px: int = 20,
+                  mask: np.ndarray | None = None, max_blobs: int = 3) -> PoseEstimate:
+    """The pose of ``model`` lying on the table (height ``table_z``) in ``image`` seen by a camera with
+    intrinsics ``intr`` at ``camera_in_world`` (see the module docstring). ``mask``: a foreground mask to
+    use instead of the segmentation (tests). ObjectNotFound when it is not seen."""
+    t0 = time.perf_counter()
+    if (image.shape[1], image.shape[0]) != intr.size:
+        raise ValueError(f"the image is {image.shape[1]}x{image.shape[0]} px, the camera calibration is for "
+                         f"{intr.width}x{intr.height} px")
+    fg = foreground_mask(image, threshold) if mask is None else (mask > 0).astype(np.uint8) * 255
+    depth = float(camera_in_world[2, 3] - table_z)
+    if depth <= 0.02:
+        raise ObjectNotFound(f"the camera is {depth * 1e3:.0f} mm above the table: no view of the table")
+    f = 0.5 * (intr.fx + intr.fy)
+    side0 = next(iter(model.sides))
+    expected = model.moments[side0][2] * (f / depth) ** 2
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
+    areas = stats[1:, cv2.CC_STAT_AREA] if n > 1 else np.zeros(0, int)
+    notes = []
+    if len(areas) == 0 or areas.max() < 0.25 * expected:
+        biggest = int(areas.max()) if len(areas) else 0
+        raise ObjectNotFound(f"no {model.name} in the view: the largest thing on the table covers {biggest} px, the "
+                             f"{model.name} would cover about {expected:.0f} px from {depth * 1e2:.0f} cm")
+    cand = sorted((i for i in range(len(areas)) if areas[i] >= 0.25 * expected),
+                  key=lambda i: abs(np.log(areas[i] / expected)))[:max_blobs]
+    fits = [_fit_blob(model, intr, camera_in_world, table_z, labels == i + 1, stats[i + 1, :4], margin_px) for i in cand]
+    k = int(np.argmax([f["best"]["iou"] for f in fits]))
+    fit, pick = fits[k], cand[k]
+    others = [i for i in range(len(areas)) if i != pick and areas[i] >= 0.25 * expected]
+    if others:
+        notes.append(f"{len(others)} other object(s) in view ignored")
+    x, y, w, h = stats[pick + 1, :4]
+    H, W = fg.shape
+    if x <= 1 or y <= 1 or x + w >= W - 1 or y + h >= H - 1:
+        notes.append("touches the image border (partly out of view?)")
+    area = int(areas[pick])
+    best, hyps = fit["best"], fit["hypotheses"]
     observable = [s for s in model.sides if model.equivalent_sides[s] == s]
     side_obs = len(observable) > 1
     other = [hh["iou"] for hh in hyps if hh["side"] != best["side"]]
     margin = best["iou"] - max(other) if (side_obs and other) else 0.0
     if best["iou"] < min_iou:
-        raise ObjectNotFound(f"something on the table in view does not match the {model.name}'s silhouette "
-                             f"(overlap {best['iou']:.2f} < {min_iou:.2f}; {area} px): another object, or the "
-                             f"{model.name} partly out of view or opened")
+        raise ObjectNotFound(f"nothing in view matches the {model.name} model's silhouette (best overlap "
+                             f"{best['iou']:.2f} < {min_iou:.2f}, {len(cand)} object(s) of its size tried): another "
+                             f"object, the {model.name} partly out of view, or opened")
     px, py, pyaw = best["params"]
     xw, yw, yaw = px * 1e-3, py * 1e-3, wrap(np.radians(pyaw))
     return PoseEstimate(xw, yw, yaw, best["side"], model.root_pose(xw, yw, yaw, best["side"], table_z), best["iou"],

@@ -70,10 +70,16 @@ def look_joints(ex) -> np.ndarray:
 def look(ex, camera, intrinsics, hand_eye, model=None, *, move: bool = True, **kw) -> CameraLook:
     """Move to the look pose (``move``), take a frame and estimate the object's pose; ``hand_eye``: the
     camera in the flange (4x4)."""
-    from .capture import move_to
+    from .capture import SimMoveCheck, move_to
 
     if move:
-        move_to(ex, look_joints(ex))
+        # on a real rig the move runs in the simulator first; a sim-backed rig is the simulator already
+        check = None if ex.rig.is_fake else SimMoveCheck(ex.rig)
+        try:
+            move_to(ex, look_joints(ex), sim_check=check)
+        finally:
+            if check is not None:
+                check.close()
     model = model or scissors_model()
     frame = camera.read()
     q = ex.measured_joints()
