@@ -142,8 +142,10 @@ class _KeyframeCache:
 
 
 def one_run(spec, rig, method: str, scene_seed: int, delta: np.ndarray, intr, X_true: np.ndarray, *,
-            keyframes: _KeyframeCache, budget_scale: float, workers: int, replans: int = 2) -> dict:
-    """One run (see the module docstring); returns its record (poses, errors, plan, outcome)."""
+            keyframes: _KeyframeCache, budget_scale: float, workers: int, replans: int = 2,
+            true_pose: bool = False) -> dict:
+    """One run (see the module docstring); returns its record (poses, errors, plan, outcome).
+    ``true_pose``: the control — the camera still looks, but the planner gets the simulator's pose."""
     from ..execution.xarm import XArmExecutor
     from ..geometry.transforms import make_pose
     from ..perception.object_pose import ObjectNotFound
@@ -167,6 +169,12 @@ def one_run(spec, rig, method: str, scene_seed: int, delta: np.ndarray, intr, X_
             return rec
         est, truth = seen.estimate, seen.truth
         err_p, err_yaw = seen.error()
+        if true_pose:
+            from ..perception.object_pose import PoseEstimate
+
+            yaw_t = float(np.arctan2(truth[1, 0], truth[0, 0]))
+            est = PoseEstimate(float(truth[0, 3]), float(truth[1, 3]), yaw_t, "a_up", truth, 1.0, False, 0.0)
+            err_p, err_yaw = 0.0, 0.0
         rec.update(truth={"x": float(truth[0, 3]), "y": float(truth[1, 3]), "yaw": float(np.arctan2(truth[1, 0], truth[0, 0]))},
                    estimate={"x": est.x, "y": est.y, "yaw": est.yaw, "confidence": est.confidence},
                    pose_error_mm=err_p * 1e3, yaw_error_deg=float(np.degrees(err_yaw)))
@@ -203,11 +211,10 @@ def one_run(spec, rig, method: str, scene_seed: int, delta: np.ndarray, intr, X_
             rec.update(success=False, failure="no joint path", reason=why, seconds=time.perf_counter() - t0)
             return rec
         ev = result.info.get("evaluation", {})
-        picked = any(n == "suction_on" for _, _, n in result.info.get("events", [])) and not (
-            result.stopped and "suction" in (result.reason or ""))
         ok = bool(result.success)
-        failure = "" if ok else ("pick failed" if not picked else "stopped" if result.stopped else
-                                 "not on the hook" if not ev.get("on_hook") else "not hanging")
+        lifted = result.object_poses is not None and float(np.max(result.object_poses[:, 2, 3])) > 0.05
+        failure = "" if ok else ("stopped" if result.stopped else "not picked up" if not lifted else
+                                 "missed or fell off the hook" if not ev.get("on_hook") else "on the hook, not hanging still")
         rec.update(success=ok, failure=failure, reason=result.reason or "", stopped=bool(result.stopped),
                    evaluation={k: (float(v) if isinstance(v, (int, float, np.floating)) else v) for k, v in ev.items()},
                    seconds=time.perf_counter() - t0)
@@ -303,6 +310,13 @@ def run_study(args, command: str) -> int:
                                budget_scale=args.budget_scale, workers=args.workers)
 
             rec = parts.get(name, compute)
+            if lvl is None and not rec["success"] and rec.get("pose_error_mm") is not None:
+                # the control: the same scene and plan seeds with the simulator's true pose — does the run
+                # fail because of the estimate, or would it fail anyway?
+                ctrl = parts.get(f"{name}-true-pose", lambda m=m, s=s, delta=delta: one_run(
+                    spec, rig, m, s, delta, intr, truth.mount, keyframes=keyframes, budget_scale=args.budget_scale,
+                    workers=args.workers, true_pose=True))
+                rec = dict(rec, with_true_pose={"success": ctrl["success"], "failure": ctrl["failure"]})
             rec = dict(rec, level=label, level_rotation_deg=None if lvl is None else math.degrees(lvl[0]),
                        level_shift_mm=None if lvl is None else lvl[1] * 1e3)
             runs.append(rec)

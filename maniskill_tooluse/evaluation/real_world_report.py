@@ -124,9 +124,13 @@ def write_report(out_dir: Path, runs: list[dict], opts: dict, machine: dict, wal
         L.append("Failed runs:\n")
         for r in fail_rows:
             pe = r.get("pose_error_mm")
+            ctrl = r.get("with_true_pose")
             L.append(f"- {LABEL.get(r['method'], r['method'])} seed {r['seed']}: {r['failure']}"
                      + (f" (pose off by {pe:.2f} mm, {r['yaw_error_deg']:.2f}°)" if pe is not None else "")
-                     + (f": {r['reason']}" if r.get("reason") else ""))
+                     + (f": {r['reason']}" if r.get("reason") else "")
+                     + ("" if ctrl is None else "; with the simulator's true pose instead of the estimate it "
+                        + ("succeeds: the estimate made it fail" if ctrl["success"] else
+                           f"fails too ({ctrl['failure']}): the plan, not the perception")))
         L.append("")
     if opts["sweep_runs"]:
         L.append("## Success against the pose error\n")
