@@ -98,9 +98,12 @@ def camera_placer(spec, ex, *, dry_run: bool = False, seed: int = 0):
     from .hand_eye import load_hand_eye
     from .intrinsics import load_intrinsics
 
+    from ..execution.rig import load_rig
+
     rig = ex.rig
     check_calibration(rig)
-    if dry_run and not rig.is_fake:
+    # a dry run of a real rig runs on a sim-backed copy of it (ex.rig): the file says what the rig is
+    if dry_run and load_rig(rig.file).controller_kind == "xarm":
         raise ValueError("--pose-source camera moves the arm to its look pose, which a dry run never does; give the "
                          "pose with --object-pose X,Y,YAW for a dry run")
     cam_file, he_file = calibration_files(rig)

@@ -81,3 +81,41 @@ def test_tooluse_run_picks_the_scissors_where_the_camera_saw_them(tmp_path, caps
     m = re.search(r"off the simulator's truth by ([0-9.]+) mm, ([0-9.]+) deg", out)
     assert m and float(m.group(1)) < 2.0 and float(m.group(2)) < 1.0, out
     assert "success     True" in out
+
+
+@pytest.mark.slow
+def test_check_and_pose_on_the_sim_backed_rig(capsys):
+    """``tooluse-calibrate check`` predicts new views of the board from the committed calibration (the
+    synthetic board lies where the capture saw it) and ``pose`` finds the seed's scissors where the
+    simulator has them."""
+    import re
+
+    from maniskill_tooluse.perception.cli import main as calibrate
+
+    assert calibrate(["check", "--rig", "sim_rig", "--views", "2"]) == 0
+    out = capsys.readouterr().out
+    worst = float(re.search(r"check       worst ([0-9.]+) px", out).group(1))
+    assert worst < 0.5, out
+    assert calibrate(["pose", "--rig", "sim_rig", "--seed", "4"]) == 0
+    out = capsys.readouterr().out
+    m = re.search(r"off by ([0-9.]+) mm, ([0-9.]+) deg", out)
+    assert m and float(m.group(1)) < 2.0 and float(m.group(2)) < 1.0, out
+
+
+def test_a_dry_run_of_a_real_rig_does_not_look(tmp_path, monkeypatch, capsys):
+    """A dry run moves nothing, so a real rig's camera cannot be brought to its look pose: refused in one
+    line (the dry run's sim-backed copy of the rig must not stand in for the real camera)."""
+    from maniskill_tooluse.execution import xarm
+    from maniskill_tooluse.perception.pose_source import camera_placer
+
+    cal = tmp_path / "xarm7_suction"
+    cal.mkdir()
+    for f in ("camera.yaml", "hand_eye.yaml"):
+        (cal / f).write_text("x: 1\n")
+    monkeypatch.setenv("TOOLUSE_CALIBRATION_DIR", str(tmp_path))
+    import dataclasses
+
+    rig = dataclasses.replace(load_rig("xarm7_suction"), controller_kind="sim_fake")
+    ex = xarm.XArmExecutor(rig)
+    with pytest.raises(ValueError, match="which a dry run never does"):
+        camera_placer(None, ex, dry_run=True)
