@@ -31,6 +31,14 @@ def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, c - h), min(1.0, c + h)
 
 
+def _failure(r: dict) -> str:
+    """A failure's class; a stop with what stopped it (``stopped (tracking)``: the arm was blocked)."""
+    f = r.get("failure", "")
+    if f == "stopped" and r.get("reason"):
+        return f"stopped ({r['reason'].split(':')[0].strip()})"
+    return f
+
+
 def plot(runs: list[dict], path: Path) -> Path | None:
     import matplotlib
 
@@ -111,7 +119,7 @@ def write_report(out_dir: Path, runs: list[dict], opts: dict, machine: dict, wal
         pe = [r["pose_error_mm"] for r in base if r.get("pose_error_mm") is not None]
         ye = [r["yaw_error_deg"] for r in base if r.get("yaw_error_deg") is not None]
         tools = Counter(r.get("tool", "none") for r in base)
-        fails = Counter(r["failure"] for r in base if not r["success"])
+        fails = Counter(_failure(r) for r in base if not r["success"])
         L.append(f"| {LABEL.get(m, m)} | {PAPER.get(m, float('nan')):.2f} | **{_rate(base)}** | "
                  + (f"{np.median(pe):.2f} / {max(pe):.2f} mm, {np.median(ye):.2f} / {max(ye):.2f}°" if pe else "–")
                  + " | " + ", ".join(f"{t} {c}" for t, c in tools.most_common()) + " | "
@@ -136,9 +144,10 @@ def write_report(out_dir: Path, runs: list[dict], opts: dict, machine: dict, wal
         L.append("## Success against the pose error\n")
         L.append(f"The first {opts['sweep_runs']} scenes of each method again, with the hand-eye off by a fixed rotation "
                  "about a random axis and a shift along a random direction (each level), beside the runs above:\n")
-        head = "| hand-eye error | pose error: mean position / yaw | " + " | ".join(f"{LABEL.get(m, m)} success" for m in methods) + " |"
+        head = ("| hand-eye error | pose error: mean position / yaw | " + " | ".join(f"{LABEL.get(m, m)} success" for m in methods)
+                + " | failures (all methods) |")
         L.append(head)
-        L.append("|" + "---|" * (2 + len(methods)))
+        L.append("|" + "---|" * (3 + len(methods)))
         levels = ["base"] + sorted({r["level"] for r in runs if r["level"] != "base"}, key=lambda s: int(s[1:]))
         for lv in levels:
             rr = [r for r in runs if r["level"] == lv]
@@ -151,8 +160,10 @@ def write_report(out_dir: Path, runs: list[dict], opts: dict, machine: dict, wal
                 what = f"{rr[0]['level_rotation_deg']:g}° and {rr[0]['level_shift_mm']:g} mm"
             pe = [r["pose_error_mm"] for r in rr if r.get("pose_error_mm") is not None]
             ye = [r["yaw_error_deg"] for r in rr if r.get("yaw_error_deg") is not None]
+            fails = Counter(_failure(r) for r in rr if not r["success"])
             L.append(f"| {what} | " + (f"{np.mean(pe):.2f} mm / {np.mean(ye):.2f}°" if pe else "–") + " | "
-                     + " | ".join(_rate([r for r in rr if r["method"] == m]) for m in methods) + " |")
+                     + " | ".join(_rate([r for r in rr if r["method"] == m]) for m in methods) + " | "
+                     + (", ".join(f"{f} {c}" for f, c in fails.most_common()) or "none") + " |")
         L.append("")
     if png is not None:
         L.append(f"![success against the pose error]({png.name})\n")
@@ -174,7 +185,8 @@ def write_report(out_dir: Path, runs: list[dict], opts: dict, machine: dict, wal
              "reuses its scene's.")
     L.append("- **Execute:** the whole plan on the fake: approach, suction on (the simulated cup grabs what its lip "
              "touches), carry, release, settle. **Success** is the simulator's verdict (released, on the hook, ring A "
-             "slow, centre of mass ≥ 15 cm above the table).")
+             "slow, centre of mass ≥ 15 cm above the table). A stop by the backend (`stopped (tracking)`: the arm "
+             "held back, e.g. the scissors carried off-centre running into the hook or the wall) is a failure.")
     L.append("")
     L.append("## The calibration used\n")
     L.append(f"- `{opts['camera']}`: fx {K[0, 0]:.2f}, fy {K[1, 1]:.2f} px ({cal['fx_error_percent']:+.3f} %, "

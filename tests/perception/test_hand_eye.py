@@ -36,8 +36,15 @@ def calibrated():
     return cfg, res, views, calibrate_hand_eye(views, res.intrinsics, bootstrap=20)
 
 
-def test_the_chosen_hand_eye_is_within_a_millimetre_and_a_fifth_of_a_degree(calibrated):
-    cfg, _, _, he = calibrated
+def test_the_chosen_hand_eye_is_within_a_millimetre_and_a_fifth_of_a_degree(calibrated, capsys):
+    cfg, res, _, he = calibrated
+    with capsys.disabled():   # the numbers of acceptance 1 in the log (pytest -s)
+        print(f"\nintrinsics fx {100 * (res.intrinsics.K[0, 0] / cfg.K[0, 0] - 1):+.3f} %, fy "
+              f"{100 * (res.intrinsics.K[1, 1] / cfg.K[1, 1] - 1):+.3f} %")
+        for n, m in he.methods.items():
+            print(f"{n:11s} {1e3 * np.linalg.norm(m.X[:3, 3] - cfg.mount[:3, 3]):.3f} mm "
+                  f"{np.degrees(angle_between(m.X, cfg.mount)):.4f} deg  reprojection {m.reprojection_px:.3f} px, "
+                  f"held out {m.holdout_px:.3f} px" + ("  (chosen)" if n == he.chosen else ""))
     dp = np.linalg.norm(he.X[:3, 3] - cfg.mount[:3, 3])
     dr = np.degrees(angle_between(he.X, cfg.mount))
     assert dp < 1e-3 and dr < 0.2, (he.chosen, dp, dr)
@@ -91,15 +98,3 @@ def test_views_turning_about_one_axis_only_are_refused(calibrated):
     with pytest.raises(CalibrationError, match="too few views with the board for the hand-eye: 2"):
         calibrate_hand_eye(views[:2], calibrated[1].intrinsics)
 
-
-def test_report_numbers(calibrated, capsys):
-    """Not an assertion: the numbers of acceptance 1 in the test log (pytest -s)."""
-    cfg, res, _, he = calibrated
-    with capsys.disabled():
-        print(f"\nintrinsics fx {100 * (res.intrinsics.K[0, 0] / cfg.K[0, 0] - 1):+.3f} %, fy "
-              f"{100 * (res.intrinsics.K[1, 1] / cfg.K[1, 1] - 1):+.3f} %")
-        for n, m in he.methods.items():
-            print(f"{n:11s} {1e3 * np.linalg.norm(m.X[:3, 3] - cfg.mount[:3, 3]):.3f} mm "
-                  f"{np.degrees(angle_between(m.X, cfg.mount)):.4f} deg  reprojection {m.reprojection_px:.3f} px, "
-                  f"held out {m.holdout_px:.3f} px"
-                  + ("  (chosen)" if n == he.chosen else ""))
