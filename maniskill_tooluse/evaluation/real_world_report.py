@@ -15,10 +15,28 @@ COLOURS = {"mee": "tab:blue", "pcc": "tab:orange", "norob": "tab:gray"}
 BINS_MM = [0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 64.0]
 
 
-def _rate(rows) -> str:
+def _rate(rows, ci: bool = False) -> str:
     n = len(rows)
     k = sum(bool(r["success"]) for r in rows)
-    return f"{k / n:.2f} ({k}/{n})" if n else "–"
+    if not n:
+        return "–"
+    if not ci:
+        return f"{k / n:.2f} ({k}/{n})"
+    lo, hi = _wilson(k, n)
+    return f"{k / n:.2f} ({k}/{n}; 95 % CI {lo:.2f}–{hi:.2f})"
+
+
+def _fisher(k1: int, n1: int, k2: int, n2: int) -> float:
+    """Two-sided Fisher exact p-value of a 2x2 table (successes k of n in two groups): the sum of the
+    hypergeometric probabilities of all tables with the same margins no more likely than the observed one."""
+    K, N = k1 + k2, n1 + n2
+
+    def prob(a):
+        return math.comb(n1, a) * math.comb(n2, K - a) / math.comb(N, K)
+
+    p0 = prob(k1)
+    lo, hi = max(0, K - n2), min(n1, K)
+    return min(1.0, sum(prob(a) for a in range(lo, hi + 1) if prob(a) <= p0 * (1 + 1e-9)))
 
 
 def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -120,13 +138,23 @@ def write_report(out_dir: Path, runs: list[dict], opts: dict, machine: dict, wal
         ye = [r["yaw_error_deg"] for r in base if r.get("yaw_error_deg") is not None]
         tools = Counter(r.get("tool", "none") for r in base)
         fails = Counter(_failure(r) for r in base if not r["success"])
-        L.append(f"| {LABEL.get(m, m)} | {PAPER.get(m, float('nan')):.2f} | **{_rate(base)}** | "
+        L.append(f"| {LABEL.get(m, m)} | {PAPER.get(m, float('nan')):.2f} | **{_rate(base, ci=True)}** | "
                  + (f"{np.median(pe):.2f} / {max(pe):.2f} mm, {np.median(ye):.2f} / {max(ye):.2f}°" if pe else "–")
                  + " | " + ", ".join(f"{t} {c}" for t, c in tools.most_common()) + " | "
                  + (", ".join(f"{f} {c}" for f, c in fails.most_common()) or "none") + " |")
     L.append("")
     L.append(f"Each of ours is {opts['runs']} runs (scene seeds {opts['seed']}–{opts['seed'] + opts['runs'] - 1}); "
-             "the paper's table is 20 runs in total for both methods (its rates fit 10/12 and 4/8).\n")
+             "the paper's table is 20 runs in total for both methods (its rates fit 10/12 and 4/8). The intervals are "
+             "95 % Wilson score intervals of a binomial rate.\n")
+    if "mee" in methods and "pcc" in methods:
+        kk = {m: (sum(bool(r["success"]) for r in runs if r["method"] == m and r["level"] == "base"),
+                  sum(1 for r in runs if r["method"] == m and r["level"] == "base")) for m in ("mee", "pcc")}
+        if kk["mee"][1] and kk["pcc"][1]:
+            p = _fisher(*kk["mee"], *kk["pcc"])
+            diff = kk["mee"][0] / kk["mee"][1] - kk["pcc"][0] / kk["pcc"][1]
+            L.append(f"MEE − PCC: {diff:+.2f} (paper +0.33); two-sided Fisher exact p = {p:.3g} for the difference "
+                     f"in our runs" + (" (the paper's 10/12 against 4/8 gives p = "
+                                       f"{_fisher(10, 12, 4, 8):.2g}).\n"))
     fail_rows = [r for r in runs if r["level"] == "base" and not r["success"]]
     if fail_rows:
         L.append("Failed runs:\n")
@@ -201,7 +229,8 @@ def write_report(out_dir: Path, runs: list[dict], opts: dict, machine: dict, wal
              "and the estimate use is the simulator's), and the scissors are the task's model. The paper's failures "
              "came from \"errors in pose estimation and slight physical misalignments\"; here the pose error is the "
              "perception pipeline's own, and the sweep shows how much of it the plans tolerate.")
-    L.append("- 20 runs per method (the issue's protocol); the paper's 20 were split between the two methods.")
+    L.append(f"- {opts['runs']} runs per method (the issue's protocol: 20), the sweep {opts['sweep_runs']} scenes per "
+             "method and level; the paper's 20 were split between the two methods.")
     L.append("- Our hooks, scissors and metrics are this project's models (reports/ScissorsHanging/README.md: PCC "
              "selects as NoRob does, its networks having learned that almost no scissors start is partially caged).")
     L.append("")

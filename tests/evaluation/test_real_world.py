@@ -65,3 +65,16 @@ def test_a_tiny_study_writes_the_report(tmp_path, capsys):
     base, big = runs
     assert base["pose_error_mm"] < 2.0 and big["pose_error_mm"] > 5.0
     assert big["delta_rotation_deg"] == pytest.approx(2.0)
+
+
+def test_the_reports_intervals_and_test_match_their_textbook_values():
+    """Wilson's interval: 0 of 20 reaches z²/(n+z²) and 10 of 20 is 0.299–0.701; Fisher's exact test of the
+    tea-tasting table (3 of 4 against 1 of 4) is 34/70 two-sided, a table against itself 1."""
+    from maniskill_tooluse.evaluation.real_world_report import _fisher, _wilson
+
+    lo, hi = _wilson(0, 20)
+    assert lo == 0.0 and hi == pytest.approx(1.96 ** 2 / (20 + 1.96 ** 2))
+    assert _wilson(10, 20) == (pytest.approx(0.2993, abs=1e-4), pytest.approx(0.7007, abs=1e-4))
+    assert _fisher(3, 4, 1, 4) == pytest.approx(34 / 70)
+    assert _fisher(10, 20, 10, 20) == pytest.approx(1.0)
+    assert _fisher(0, 5, 5, 5) == pytest.approx(2 / 252)   # the two most extreme tables of C(10,5)
