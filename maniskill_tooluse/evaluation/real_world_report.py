@@ -156,6 +156,13 @@ def write_report(out_dir: Path, runs: list[dict], opts: dict, machine: dict, wal
                      f"in our runs" + (" (the paper's 10/12 against 4/8 gives p = "
                                        f"{_fisher(10, 12, 4, 8):.2g}).\n"))
     fail_rows = [r for r in runs if r["level"] == "base" and not r["success"]]
+    ctrl_rows = [r for r in fail_rows if r.get("with_true_pose") is not None]
+    if ctrl_rows:
+        same = sum(not r["with_true_pose"]["success"] for r in ctrl_rows)
+        L.append(f"Of the {len(fail_rows)} failed runs, {len(ctrl_rows)} were repeated with the simulator's true pose "
+                 f"instead of the estimate: {same} fail{'s' if same == 1 else ''} again (the plan, not the perception), "
+                 f"{len(ctrl_rows) - same} succeed{'s' if len(ctrl_rows) - same == 1 else ''} (the estimate made "
+                 f"{'it' if len(ctrl_rows) - same == 1 else 'them'} fail).\n")
     if fail_rows:
         L.append("Failed runs:\n")
         for r in fail_rows:
@@ -170,8 +177,11 @@ def write_report(out_dir: Path, runs: list[dict], opts: dict, machine: dict, wal
         L.append("")
     if opts["sweep_runs"]:
         L.append("## Success against the pose error\n")
-        L.append(f"The first {opts['sweep_runs']} scenes of each method again, with the hand-eye off by a fixed rotation "
-                 "about a random axis and a shift along a random direction (each level), beside the runs above:\n")
+        first = "The first scene" if opts["sweep_runs"] == 1 else f"The first {opts['sweep_runs']} scenes"
+        L.append(f"{first} of each method again, with the hand-eye off by a fixed rotation "
+                 "about a random axis and a shift along a random direction (each level), beside the runs above"
+                 + (" (one scene per level: where a run still succeeds, not a rate)" if opts["sweep_runs"] < 5 else "")
+                 + ":\n")
         head = ("| hand-eye error | pose error: mean position / yaw | " + " | ".join(f"{LABEL.get(m, m)} success" for m in methods)
                 + " | failures (all methods) |")
         L.append(head)
