@@ -244,6 +244,12 @@ def _placer(spec, args, ex):
     reset seed's placement, the simulator backend's), and a description of it."""
     if args.backend != "xarm":
         return None, "sim"
+    # --- issue 26: the in-hand camera (perception/pose_source.py): look, estimate, plan from the estimate ---
+    if args.pose_source == "camera":
+        from .perception.pose_source import camera_placer
+
+        return camera_placer(spec, ex, dry_run=args.dry_run, seed=args.seed)
+    # --- end issue 26 ---
     if args.pose_source == "sim":
         fake = ex.api if hasattr(ex.api, "sim_truth") else None
         if fake is None:
@@ -350,9 +356,10 @@ def parser(argv=None) -> Parser:
     ap.add_argument("--dry-run", action="store_true",
                     help="xarm backend: plan, check every sample against the rig file, run the plan on the "
                          "sim-backed fake with the rig's envelope, print the envelope report; no motion is sent")
-    ap.add_argument("--pose-source", choices=("sim", "pose"),
+    ap.add_argument("--pose-source", choices=("sim", "pose", "camera"),
                     help="xarm backend: where the object's pose comes from: the simulated scene (sim rigs, dry "
-                         "runs; the default there) or --object-pose (the default on a real rig)")
+                         "runs; the default there), --object-pose (the default on a real rig) or the in-hand "
+                         "camera (calibration/<rig>/, perception/pose_source.py)")
     ap.add_argument("--object-pose", type=object_pose,
                     help="X,Y,YAW of the object on the table (m, m, rad or e.g. 15deg)")
     ap.add_argument("--run-id", help="the recording's name (logs/<run-id>.rrd); refused if it already has one")
@@ -411,8 +418,14 @@ def main(argv=None) -> int:
                 raise ValueError("--control direct is for --backend sim")
             if args.pose_source is None:
                 args.pose_source = "pose" if args.object_pose is not None or not (rig.is_fake or args.dry_run) else "sim"
-            if args.pose_source == "sim" and args.object_pose is not None:
+            if args.pose_source in ("sim", "camera") and args.object_pose is not None:
                 raise ValueError("--object-pose is read with --pose-source pose (the default when it is given)")
+            # --- issue 26: the camera pose source needs the rig's calibration; refuse before bring-up ---
+            if args.pose_source == "camera":
+                from .perception.pose_source import check_calibration
+
+                check_calibration(rig)
+            # --- end issue 26 ---
         from .execution.sim import PlanCheck
         from .planning.planner import Planner
         from .recording.recorder import Recorder, check_run_id
