@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 import tracemalloc
+from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
@@ -18,14 +19,7 @@ import pytest
 from bad_input_helpers import ROOT, command_env, fingerprint, changed
 from maniskill_tooluse.cli.args import CEILINGS, ArgumentError, ceiling, count, cores
 
-TINY = """
-search: {resolution: 5 mm, k: 8, initial_uniform: 150, initial_local: 80, round_samples: 150, patience: 2,
-         min_rounds: 1, tol_rel: 0.01, max_evals: 40000, max_nodes: 8000, time_cap: 60 s}
-walk: {steps: 20, walkers: 4, candidates: 8, down: 0.1}
-pcc: {tol: 0.5 mm}
-sampling: {max_draws: 5000}
-tasks: {}
-"""
+TINY = (Path(__file__).resolve().parents[1] / "data" / "tiny_labels.yaml").read_text()
 #: Peak resident memory any one process of a command may reach (the labeller, a worker, the trainer):
 #: what numpy, numba, torch and the scene need, with room; 4 GB was the issue's failure.
 PEAK_BYTES = 1.5e9

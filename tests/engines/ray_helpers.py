@@ -14,14 +14,7 @@ import pytest
 # drivers these tests start (subprocesses inherit it) connect without one.
 os.environ["RAY_AUTH_MODE"] = "disabled"
 
-TINY = """
-search: {resolution: 5 mm, k: 8, initial_uniform: 150, initial_local: 80, round_samples: 150, patience: 2,
-         min_rounds: 1, tol_rel: 0.01, max_evals: 40000, max_nodes: 8000, time_cap: 60 s}
-walk: {steps: 20, walkers: 4, candidates: 8, down: 0.1}
-pcc: {tol: 0.5 mm}
-sampling: {max_draws: 5000}
-tasks: {}
-"""
+TINY = (Path(__file__).resolve().parents[1] / "data" / "tiny_labels.yaml").read_text()
 
 
 @pytest.fixture(scope="session")

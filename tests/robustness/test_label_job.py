@@ -13,14 +13,7 @@ import pytest
 from maniskill_tooluse.robustness.cli import main as label_main
 from maniskill_tooluse.robustness.dataset import LabelJob, read_dataset
 
-TINY = """
-search: {resolution: 5 mm, k: 8, initial_uniform: 150, initial_local: 80, round_samples: 150, patience: 2,
-         min_rounds: 1, tol_rel: 0.01, max_evals: 40000, max_nodes: 8000, time_cap: 60 s}
-walk: {steps: 20, walkers: 4, candidates: 8, down: 0.1}
-pcc: {tol: 0.5 mm}
-sampling: {max_draws: 5000}
-tasks: {}
-"""
+TINY = (Path(__file__).resolve().parents[1] / "data" / "tiny_labels.yaml").read_text()
 # N: enough rows that the interrupts land mid-run: with 200 (~3 s of labelling after the first save),
 # a test process starved by other jobs on the 2 cores once sent its SIGINT after every row was done.
 TASK, TOOL, N = "TapePulling", "umbrella", 400
