@@ -23,7 +23,6 @@ Writes ``<out>/ScissorsHanging/real_world.md``, ``real_world.json`` (every run) 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import re
 import shlex
@@ -152,7 +151,7 @@ def one_run(spec, rig, method: str, scene_seed: int, delta: np.ndarray, intr, X_
     from ..perception.pose_source import look
     from ..perception.rig_camera import synthetic_camera_for
     from ..planning.arm_path import limited_trajectory
-    from ..planning.insertion import PlanningError
+    from ..planning.errors import PlanningError
     from ..planning.planner import Planner
 
     t0 = time.perf_counter()
@@ -268,7 +267,7 @@ def run_study(args, command: str) -> int:
     from ..perception.pose_source import check_calibration, calibration_files
     from ..perception.synthetic import load_synthetic_camera
     from ..tasks.spec import load_task
-    from .report import machine_info
+    from ..machine import machine_info
 
     spec = load_task(args.task)
     if spec.name != "ScissorsHanging":
@@ -350,15 +349,3 @@ def _rel(p) -> str:
         return str(Path(p).resolve().relative_to(REPO_ROOT))
     except ValueError:
         return str(p)
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    return str(o)
-
-
-def dump_json(path: Path, data) -> None:
-    path.write_text(json.dumps(data, indent=1, default=_json_default))

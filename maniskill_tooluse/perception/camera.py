@@ -136,7 +136,7 @@ class FolderCamera(Camera):
         self._next = 0
 
     def _capture_times(self) -> dict:
-        from .capture import CAPTURE_FILE, load_capture_index
+        from .capture_index import CAPTURE_FILE, load_capture_index
 
         if not (self.folder / CAPTURE_FILE).is_file():
             return {}

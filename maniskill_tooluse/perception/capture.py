@@ -39,10 +39,10 @@ from ..geometry.transforms import invert, make_pose, matrix_to_quat
 from ..planning.arm_path import fit_to_limits
 from ..planning.timed_trajectory import TimedTrajectory
 from .camera import Intrinsics, image_files
+from .capture_index import CAPTURE_FILE, load_capture_index  # noqa: F401  (part of the capture API)
 from .intrinsics import CalibrationError, atomic_write
 from .synthetic import look_at
 
-CAPTURE_FILE = "capture.yaml"
 LINK_MARGIN = 0.06
 """m: the wrist's joints, the camera and the TCP keep this far inside the workspace box and outside the
 keep-out boxes during the camera's moves (the xArm7's wrist links are ≈ 5 cm in radius)."""
@@ -370,37 +370,6 @@ def _capture_views(ex, camera, plan, out, board, index, hub, check, log) -> dict
 def _header() -> str:
     return ("# A calibration capture (tooluse-calibrate capture): per view the image, its timestamp, the measured\n"
             "# joints and the flange's pose in the robot's base frame (p in mm, q a wxyz unit quaternion).\n")
-
-
-def load_capture_index(folder: str | Path) -> dict:
-    """``capture.yaml`` of ``folder`` parsed (views with ``image``, ``timestamp`` s, ``joints`` rad,
-    ``flange_in_base`` 4x4); ValueError naming the file and the view when something is missing."""
-    from ..config import ConfigError, load_yaml
-    from ..execution.rig import _quantities, _quantity
-
-    path = Path(folder) / CAPTURE_FILE
-    c = load_yaml(path)
-    views = []
-    for node in c.nodes("views"):
-        image = node.req("image", str)
-        t = _quantity(node, "timestamp", "time", minimum=-1e12)
-        joints = node.opt("joints", None, "strs")
-        q = np.array(_quantities(node, "joints", "angle", len(joints))) if joints else None
-        pose = node.node("flange_in_base", optional=True)
-        if pose is None:
-            raise ConfigError(path, node.key("flange_in_base"), f"view {image} has no robot pose")
-        p = _quantities(pose, "p", "length", 3)
-        qq = pose.req("q_wxyz", "vec", length=4)
-        pose.done()
-        if abs(np.linalg.norm(qq) - 1) > 1e-4:
-            raise ConfigError(path, pose.key("q_wxyz"), f"{qq} is not a unit quaternion")
-        node.opt("corners", 0, int)
-        node.done()
-        views.append({"image": image, "timestamp": t, "joints": q, "flange_in_base": make_pose(p, qq)})
-    for k in ("rig", "camera", "frame", "skipped", "provenance"):
-        c.opt(k, None, Any)
-    c.done()
-    return {"file": str(path), "views": views}
 
 
 def load_capture(folder: str | Path) -> dict:
