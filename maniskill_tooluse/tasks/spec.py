@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -172,11 +173,16 @@ def _variables(node: ConfigNode, allowed) -> tuple[Variable, ...]:
     return tuple(out)
 
 
-@lru_cache(maxsize=None)
 def load_task(name: str) -> TaskSpec:
-    """The TaskSpec of a task (any accepted spelling of its name)."""
-    canon = canonical_task(name)
-    path = config_dir() / "tasks" / f"{_snake(canon)}.yaml"
+    """The TaskSpec of a task (any accepted spelling of its name), read from the config folder in use."""
+    return _load_task(canonical_task(name), str(config_dir()))
+
+
+@lru_cache(maxsize=None)
+def _load_task(canon: str, _config_dir: str) -> TaskSpec:
+    # The config folder is part of the cache key (as for the bodies, geometry/registry.py): a process that
+    # points TOOLUSE_CONFIG_DIR elsewhere, as tooluse-add-tool's tests do, never sees another folder's task.
+    path = Path(_config_dir) / "tasks" / f"{_snake(canon)}.yaml"
     c = load_yaml(path)
     tools = c.req("tools", "strs")
     known_tools = available("tools")
@@ -267,3 +273,6 @@ def load_task(name: str) -> TaskSpec:
     )
     c.done()
     return spec
+
+
+load_task.cache_clear = _load_task.cache_clear   # forget every folder's tasks (after a config changed)

@@ -77,3 +77,20 @@ def test_missing_section_names_it(config_copy):
     with pytest.raises(ConfigError) as e:
         _build(TapePullingEnv)
     assert "'goal'" in str(e.value) and str(f) in str(e.value)
+
+
+def test_a_task_read_from_another_config_folder_does_not_outlive_it(tmp_path, monkeypatch):
+    """A process that reads a task from a changed copy of configs/ (tooluse-add-tool's tests list a new
+    tool there) reads the repository's task again once the folder is back: the cache knows the folder."""
+    shipped = load_task("TapePulling").tools
+    dst = tmp_path / "configs"
+    shutil.copytree(CONFIGS, dst)
+    shutil.copy(dst / "tools" / "umbrella.yaml", dst / "tools" / "umbrella_copy.yaml")
+    task = dst / "tasks" / "tape_pulling.yaml"
+    data = yaml.safe_load(task.read_text())
+    data["tools"] = list(data["tools"]) + ["umbrella_copy"]
+    task.write_text(yaml.safe_dump(data))
+    monkeypatch.setenv("TOOLUSE_CONFIG_DIR", str(dst))
+    assert load_task("TapePulling").tools == [*shipped, "umbrella_copy"]
+    monkeypatch.delenv("TOOLUSE_CONFIG_DIR")
+    assert load_task("TapePulling").tools == shipped
