@@ -62,6 +62,17 @@ def _sweep_levels(text: str) -> list[tuple[float, float]]:
 _sweep_levels.__name__ = "levels"
 
 
+def _level_label(i: int, level: tuple[float, float]) -> str:
+    """A sweep level's name in the study's parts. The default levels keep their index (``L0`` …, the names
+    of the committed parts); any other level is named by its size, so that a sweep with other levels never
+    reuses the parts of a level it does not have."""
+    default = _sweep_levels(DEFAULT_SWEEP)
+    if i < len(default) and np.allclose(level, default[i]):
+        return f"L{i}"
+    rot, shift = level
+    return f"L{math.degrees(rot):g}deg-{shift * 1e3:g}mm"
+
+
 def parser() -> Parser:
     ap = Parser(prog=f"{PROG} --real-world", description=__doc__.split("\n")[0],
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
@@ -296,7 +307,7 @@ def run_study(args, command: str) -> int:
     runs = []
     progress = not args.no_progress
     plan_rows = [("base", None, k) for k in range(args.runs)]
-    plan_rows += [(f"L{i}", lvl, k) for i, lvl in enumerate(args.sweep) for k in range(args.sweep_runs)]
+    plan_rows += [(_level_label(i, lvl), lvl, k) for i, lvl in enumerate(args.sweep) for k in range(args.sweep_runs)]
     for m in methods:
         for label, lvl, k in plan_rows:
             s = args.seed + k

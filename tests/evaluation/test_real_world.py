@@ -78,3 +78,14 @@ def test_the_reports_intervals_and_test_match_their_textbook_values():
     assert _fisher(3, 4, 1, 4) == pytest.approx(34 / 70)
     assert _fisher(10, 20, 10, 20) == pytest.approx(1.0)
     assert _fisher(0, 5, 5, 5) == pytest.approx(2 / 252)   # the two most extreme tables of C(10,5)
+
+
+def test_a_sweep_level_other_than_the_defaults_is_named_by_its_size():
+    """Parts of the sweep are filed by level: the default levels by their index (the committed parts'
+    names), any other level by its size, so a sweep with other levels cannot reuse another level's runs."""
+    from maniskill_tooluse.evaluation.real_world import DEFAULT_SWEEP, _level_label, _sweep_levels
+
+    default = _sweep_levels(DEFAULT_SWEEP)
+    assert [_level_label(i, lv) for i, lv in enumerate(default)] == [f"L{i}" for i in range(len(default))]
+    assert _level_label(0, _sweep_levels("0.3deg:1mm")[0]) == "L0.3deg-1mm"
+    assert _level_label(1, default[0]) == "L0.1deg-0.5mm"      # a default level at another place in the list
