@@ -304,7 +304,7 @@ def _label_and_train(a) -> None:
         for metric in a.metric_list:
             t0 = time.perf_counter()
             if metric == "mee" and load_label_config(task).routes is not None:
-                from ..robustness.routes import build_routes   # the MEE labels search with the pair's routes
+                from ..robustness.route_builder import build_routes   # the MEE labels search with the pair's routes
 
                 build_routes(task, a.name, seed=a.seed, resume=not a.force, overwrite=a.force, root=a.data,
                              progress=not a.no_progress)

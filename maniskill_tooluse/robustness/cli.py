@@ -150,7 +150,7 @@ def main(argv=None) -> int:
             print(write_summary(args.out, compare=args.compare))
             return 0
         if args.routes:
-            from .routes import build_routes
+            from .route_builder import build_routes
 
             path = build_routes(args.task, args.tool, seed=args.seed, resume=args.resume, overwrite=args.overwrite, root=args.out,
                                 label_config=args.label_config, progress=not args.no_progress)
@@ -173,7 +173,7 @@ def main(argv=None) -> int:
         with make_engine(args.engine, workers=args.workers, address=args.address, chunk=args.chunk) as engine:
             for task, tool, metric in jobs:
                 if args.all and metric == "mee" and load_label_config(task, args.label_config).routes is not None:
-                    from .routes import build_routes   # the labels search with the pair's routes: build them first
+                    from .route_builder import build_routes   # the labels search with the pair's routes: build them first
 
                     build_routes(task, tool, seed=args.seed, resume=True, root=args.out, label_config=args.label_config,
                                  progress=not args.no_progress)

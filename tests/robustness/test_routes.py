@@ -114,7 +114,8 @@ def test_a_library_builds_resumes_and_its_digest_enters_the_mee_budget(tmp_path)
     from maniskill_tooluse.geometry.registry import load_object, load_tool
     from maniskill_tooluse.robustness.dataset import LabelJob, load_label_config
     from maniskill_tooluse.robustness.problem import EscapeProblem
-    from maniskill_tooluse.robustness.routes import build_routes, load_routes
+    from maniskill_tooluse.robustness.route_builder import build_routes
+    from maniskill_tooluse.robustness.routes import load_routes
     from maniskill_tooluse.config import config_dir
     from maniskill_tooluse.tasks.spec import load_task
 
@@ -178,8 +179,9 @@ def test_overwrite_keeps_the_old_library_until_a_new_route_replaces_it(tmp_path,
     import shutil
 
     from maniskill_tooluse.config import REPO_ROOT
-    from maniskill_tooluse.robustness import routes as routes_mod
-    from maniskill_tooluse.robustness.routes import build_routes, load_routes
+    from maniskill_tooluse.robustness import route_builder as routes_mod
+    from maniskill_tooluse.robustness.route_builder import build_routes
+    from maniskill_tooluse.robustness.routes import load_routes
 
     path = tmp_path / "ScissorsHanging" / "coat_hook" / "routes.npz"
     path.parent.mkdir(parents=True)
