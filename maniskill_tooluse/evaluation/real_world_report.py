@@ -86,8 +86,8 @@ def plot(runs: list[dict], path: Path) -> Path | None:
                 cx.append(float(np.exp(np.mean(np.log(x[sel])))))
                 cy.append(k / n)
                 w = _wilson(k, n)
-                lo.append(k / n - w[0])
-                hi.append(w[1] - k / n)
+                lo.append(max(0.0, k / n - w[0]))   # rounding can put the bound a hair past the rate
+                hi.append(max(0.0, w[1] - k / n))
             ax.errorbar(cx, cy, yerr=[lo, hi], color=COLOURS.get(m), marker="o", lw=1.5, capsize=3,
                         label=f"{LABEL.get(m, m)} success rate (95 % Wilson)")
         ax.set_xscale("log")
