@@ -87,14 +87,12 @@ class KeyframeObjective:
         margin = self.margin if margin is None else margin
         n = len(idx)
         score = np.zeros(n)
-        viol = np.zeros(n)
         parts = {c: np.zeros(n) for c in CONSTRAINTS}
         self.last_parts = parts
         link_poses = self.space.link_poses(obj_states)
         if self.fixtures is not None:
             checker, pose0 = self.fixtures
             parts["fixtures"] = np.maximum(0.0, -self.contact_tolerance - checker.distance(link_poses, pose0))
-            viol += parts["fixtures"]
         for i, tool in enumerate(self.tools):
             sel = np.flatnonzero(idx == i)
             if len(sel) == 0:
@@ -103,25 +101,23 @@ class KeyframeObjective:
             pose = self.spec.tool_space.pose(tv if tv.shape[1] else np.zeros((len(sel), 0)))
             d = self.checkers[i].distance(link_poses[sel], pose)
             parts["collision"][sel] = np.maximum(0.0, margin - d)
-            viol[sel] += parts["collision"][sel]
             if self.tool_fixtures is not None:
                 checkers, pose0 = self.tool_fixtures
                 tool_links = self.tool_bodies[tool].fk(pose)
                 parts["tool_overlap"][sel] = TOOL_OVERLAP_PENALTY * checkers[i].collides(tool_links, pose0)
-                viol[sel] += parts["tool_overlap"][sel]
             if tool in self.reach:
                 parts["reach"][sel] = np.asarray(self.reach[tool](tv, obj_states[sel]), float)
-                viol[sel] += parts["reach"][sel]
             if self.support:
                 parts["support"][sel] = self._outside_support(pose @ self.work[tool], obj_states[sel])
-                viol[sel] += parts["support"][sel]
             if self.method != "norob":
                 score[sel] = self.models[tool](tv, obj_states[sel]).unified
         if self.anchor is not None:
             root = self.space.root_poses(obj_states)[:, :3, 3]
             off = np.abs(root[:, list(self.anchor.axes)] - self.anchor.position[list(self.anchor.axes)])
             parts["anchor"] = np.maximum(0.0, off - self.anchor.tolerance).sum(axis=1)
-            viol += parts["anchor"]
+        # the total in the order the constraints were once added one by one (bit-identical sums)
+        viol = (parts["fixtures"] + parts["collision"] + parts["tool_overlap"] + parts["reach"] + parts["support"]
+                + parts["anchor"])
         return score, viol
 
     def _outside_support(self, work_poses: np.ndarray, obj_states: np.ndarray) -> np.ndarray:
