@@ -3,9 +3,9 @@ codes, the commands that move the arm, the states, and the SDK's pose format (mm
 A module of its own so that the fake imports them without importing the backend that imports it."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
+
+from ..geometry.transforms import matrix_to_rpy
 
 CODES = {
     0: "ok", 1: "the controller has an uncleared error", 2: "the controller has an uncleared warning",
@@ -23,12 +23,6 @@ READY_STATES = (1, 2)
 """``get_state``: 1 in motion, 2 sleeping (ready, idle), 3 paused, 4 stopped."""
 
 
-def _rpy(r: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (rad) of a rotation matrix, R = Rz(yaw) Ry(pitch) Rx(roll) (the xArm's RPY)."""
-    return np.array([math.atan2(r[2, 1], r[2, 2]), -math.asin(max(-1.0, min(1.0, r[2, 0]))),
-                     math.atan2(r[1, 0], r[0, 0])])
-
-
 def pose_to_sdk(t: np.ndarray) -> list[float]:
     """A base-frame 4x4 pose as the SDK's ``[x, y, z (mm), roll, pitch, yaw (rad)]``."""
-    return [*(t[:3, 3] * 1e3).tolist(), *_rpy(t[:3, :3]).tolist()]
+    return [*(t[:3, 3] * 1e3).tolist(), *matrix_to_rpy(t).tolist()]

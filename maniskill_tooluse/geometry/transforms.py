@@ -26,6 +26,13 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     return r
 
 
+def matrix_to_rpy(r: np.ndarray) -> np.ndarray:
+    """(roll, pitch, yaw) rad of a rotation matrix (3, 3), or of a pose's (4, 4): the inverse of
+    Rz(yaw)·Ry(pitch)·Rx(roll), as :func:`euler_to_quat` composes them (and the xArm SDK reads them)."""
+    r = np.asarray(r, dtype=float)[:3, :3]
+    return np.array([np.arctan2(r[2, 1], r[2, 2]), -np.arcsin(np.clip(r[2, 0], -1, 1)), np.arctan2(r[1, 0], r[0, 0])])
+
+
 def matrix_to_quat(r: np.ndarray) -> np.ndarray:
     """Unit quaternions (..., 4) wxyz with w >= 0 from rotation matrices (..., 3, 3) (vectorized;
     each row uses the numerically safest of the four standard formulas)."""

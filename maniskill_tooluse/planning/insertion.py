@@ -15,18 +15,13 @@ from __future__ import annotations
 import numpy as np
 
 from .timed_trajectory import TimedTrajectory
-from ..geometry.transforms import euler_to_quat, invert, make_pose
+from ..geometry.transforms import euler_to_quat, invert, make_pose, matrix_to_rpy
 from ..robustness.bottleneck import BottleneckSearch
 from ..robustness.collision import CollisionChecker
 from ..robustness.dataset import load_label_config
 from ..robustness.problem import EscapeProblem
 from .vpsto import VPSTO
 from .errors import PlanningError
-
-
-def rpy_of(pose: np.ndarray) -> np.ndarray:
-    r = pose[:3, :3]
-    return np.array([np.arctan2(r[2, 1], r[2, 2]), -np.arcsin(np.clip(r[2, 0], -1, 1)), np.arctan2(r[1, 0], r[0, 0])])
 
 
 def pose_of(v: np.ndarray) -> np.ndarray:
@@ -104,7 +99,7 @@ class InsertionPlanner:
         clearance penalty (object vs hook, wall, table) + reach penalty."""
         from ..tasks.reach import ReachChecker
 
-        q0, q1 = np.concatenate([start[:3, 3], rpy_of(start)]), np.concatenate([end[:3, 3], rpy_of(end)])
+        q0, q1 = np.concatenate([start[:3, 3], matrix_to_rpy(start)]), np.concatenate([end[:3, 3], matrix_to_rpy(end)])
         q1[3:] = q0[3:] + (q1[3:] - q0[3:] + np.pi) % (2 * np.pi) - np.pi   # turn the short way
         c = self.cfg
         vp = VPSTO(q0, q1, v_max=c.v_max, a_max=c.a_max, n_via=c.n_via, n_eval=40, pop_size=c.popsize,

@@ -14,7 +14,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from ..geometry.transforms import make_pose
+from ..geometry.transforms import make_pose, matrix_to_rpy
 
 
 def _ramp(a: np.ndarray, b: np.ndarray, n: int) -> list[np.ndarray]:
@@ -22,12 +22,6 @@ def _ramp(a: np.ndarray, b: np.ndarray, n: int) -> list[np.ndarray]:
     s = np.arange(1, n + 1) / n
     s = s * s * (3 - 2 * s)
     return [a + (b - a) * si for si in s]
-
-
-def _rpy(t: np.ndarray) -> np.ndarray:
-    """(roll, pitch, yaw) of a rotation, inverse of Rz(yaw)·Ry(pitch)·Rx(roll)."""
-    r = t[:3, :3]
-    return np.array([np.arctan2(r[2, 1], r[2, 2]), -np.arcsin(np.clip(r[2, 0], -1, 1)), np.arctan2(r[1, 0], r[0, 0])])
 
 
 def tape_pulling_script(env) -> list[np.ndarray]:
@@ -88,7 +82,7 @@ def scissors_hanging_script(env) -> list[np.ndarray]:
         return t
 
     def cfg(t, lift=0.0):
-        return np.concatenate([t[:3, 3] + [0, 0, lift], _rpy(t)])
+        return np.concatenate([t[:3, 3] + [0, 0, lift], matrix_to_rpy(t)])
 
     hang_p = work[:3, 3] + [0, 0, 0.01 - r_in]
     park = cfg(env.cup_start)
