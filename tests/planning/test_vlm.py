@@ -16,16 +16,9 @@ from maniskill_tooluse.config import ConfigError
 from maniskill_tooluse.planning.vlm import (Request, VLMAnswerError, VLMNotConfigured, VLMRequestError, ask,
                                             load_vlm_config, vlm_selection)
 from maniskill_tooluse.planning.vlm.answer import AnswerError, load_schema, strip_meta, validate
-from vlm_helpers import TOOLS, FakeEndpoint, answer, error_body, tiny_png
+from vlm_helpers import TOOLS, answer, error_body, server, tiny_png  # noqa: F401  (server: a fixture)
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-@pytest.fixture
-def server():
-    s = FakeEndpoint()
-    yield s
-    s.close()
 
 
 @pytest.fixture

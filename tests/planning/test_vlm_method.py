@@ -6,14 +6,7 @@ import json
 import pytest
 
 from maniskill_tooluse.recording.replay import read_recording
-from vlm_helpers import SCISSORS_TOOLS, FakeEndpoint, answer
-
-
-@pytest.fixture
-def server():
-    s = FakeEndpoint()
-    yield s
-    s.close()
+from vlm_helpers import SCISSORS_TOOLS, answer, server  # noqa: F401  (server: a fixture)
 
 
 @pytest.fixture

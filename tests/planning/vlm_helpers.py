@@ -6,6 +6,8 @@ import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
+import pytest
+
 TOOLS = ("cloth_hanger", "umbrella", "mug_tree")          # TapePulling's candidates, in the task's order
 SCISSORS_TOOLS = ("coat_hook", "treble_hook", "slatwall_hook")
 
@@ -89,3 +91,11 @@ class FakeEndpoint:
 
 def error_body(message, kind):
     return {"error": {"message": message, "type": kind, "code": None}}
+
+
+@pytest.fixture
+def server():
+    """A loopback chat-completions endpoint for one test (import the fixture into the test module)."""
+    s = FakeEndpoint()
+    yield s
+    s.close()
