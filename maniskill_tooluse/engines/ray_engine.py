@@ -130,6 +130,7 @@ class RayEngine:
                 raise EngineError(f"$TOOLUSE_RAY_CONNECT_TIMEOUT must be a number of seconds, got {text!r}") from None
         self.connect_timeout, self.probe_timeout, self.max_retries = connect_timeout, probe_timeout, max_retries
         self.runtime_env, self.temp_dir, self.object_store_memory = runtime_env, temp_dir, object_store_memory
+        self.cancel_timeout = 30.0       # seconds the driver waits for cancelled tasks to answer
         self.ray = None
         self._owns = False
         self.nodes: list[dict] = []      # identities of the nodes checked on connecting
@@ -284,12 +285,28 @@ class RayEngine:
                 if on_tick is not None:
                     on_tick()
         except BaseException:
-            for ref in pending:
-                try:
-                    ray.cancel(ref, force=True)
-                except Exception:   # noqa: BLE001 — a task that just finished cannot be cancelled
-                    pass
+            self._cancel(list(pending))
             raise
+
+    def _cancel(self, refs: list) -> None:
+        """Stop the tasks of ``refs`` that are still running and wait until each has settled.
+
+        The cancel is cooperative (``force=False``: a KeyboardInterrupt inside the task), never a kill of its
+        worker: Ray 2.61 aborts the driver (``task_manager.cc``: "Tried to complete task that was not
+        pending") when a force-cancelled task's worker dies while its reply is on the way. Finished tasks
+        are left alone, and the driver returns only once every cancelled task has answered (or
+        ``cancel_timeout`` has passed), so nothing of the job still runs when the caller goes on."""
+        if not refs:
+            return
+        ray = self.ray
+        _, running = ray.wait(refs, num_returns=len(refs), timeout=0)
+        for ref in running:
+            try:
+                ray.cancel(ref, force=False)
+            except Exception:   # noqa: BLE001 — a task that finished in between cannot be cancelled
+                pass
+        if running:
+            ray.wait(running, num_returns=len(running), timeout=self.cancel_timeout)
 
     def _get(self, ref):
         ray = self.ray
