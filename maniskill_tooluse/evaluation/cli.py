@@ -325,6 +325,7 @@ def _fail(out_dir, task: str, problems: list[str], command: str) -> int:
 
 
 def _print_method(name: str, r) -> None:
+    from .report import share_interval
     from .study import over_plans
 
     if r.first_error and not r.evaluated:
@@ -333,7 +334,7 @@ def _print_method(name: str, r) -> None:
     if len(r.evaluated) >= 2:
         o = over_plans(r)
         print(f"{name:12s} {o['end']['n']} plans: end deviation {o['end']['mean']:.4f} ± {o['end']['ci']:.4f} m "
-              f"(95 % CI over plans), lost {o['lost_share']['mean']:.0%} ± {o['lost_share']['ci']:.0%}", flush=True)
+              f"(95 % CI over plans), lost {share_interval(o['lost_share'])}", flush=True)
     else:
         s = r.summary
         print(f"{name:12s} {r.plan['tool']:13s} end deviation {s['end_deviation_mean_m']:.3f} ± "

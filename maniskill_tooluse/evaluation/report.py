@@ -210,7 +210,11 @@ def _plot_over_plans(runs: dict, task: str, path: Path) -> Path:
             ax.plot(pos[i] + jitter, vals, "o", color=_COLOURS.get(k, "C0"), ms=4, alpha=0.7)
             st = o["end" if key == "end_m" else "lost_share"]
             if np.isfinite(st["ci"]):
-                ax.errorbar(pos[i] + 0.25, st["mean"], yerr=st["ci"], fmt="D", color="black", ms=4, capsize=3,
+                lo, hi = st["mean"] - st["ci"], st["mean"] + st["ci"]
+                if key == "lost":     # a share's interval drawn inside [0, 1]
+                    lo, hi = max(0.0, lo), min(1.0, hi)
+                ax.errorbar(pos[i] + 0.25, st["mean"], yerr=[[st["mean"] - lo], [hi - st["mean"]]], fmt="D",
+                            color="black", ms=4, capsize=3,
                             label="mean ± 95 % CI over plans" if i == 0 else None)
             if key == "end_m" and k in paper:
                 m, sd = paper[k]
@@ -290,8 +294,19 @@ def _ci(st: dict, digits: int = 3, pct: bool = False) -> str:
     if m is None or not np.isfinite(m):
         return "—"
     if pct:
-        return f"{m:.0%}" + (f" ± {ci:.0%}" if np.isfinite(ci) else "")
+        return share_interval(st)
     return f"{m:.{digits}f}" + (f" ± {ci:.{digits}f}" if np.isfinite(ci) else "")
+
+
+def share_interval(st: dict) -> str:
+    """A share's mean and its 95 % interval clipped to [0, 1]: "17 % [0 %, 56 %]" (a t-interval over a few
+    plans reaches past both ends; a share cannot)."""
+    m, ci = st["mean"], st["ci"]
+    if m is None or not np.isfinite(m):
+        return "—"
+    if not np.isfinite(ci):
+        return f"{m:.0%}"
+    return f"{m:.0%} [{max(0.0, m - ci):.0%}, {min(1.0, m + ci):.0%}]"
 
 
 def _ci_g(st: dict) -> str:

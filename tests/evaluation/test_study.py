@@ -195,3 +195,16 @@ def test_per_tool_plans_have_parts_of_their_own(tmp_path, monkeypatch):
     for tool in out:
         assert {f"plan-pertool-mee-{tool}-s0", f"reference-pertool-mee-{tool}-s0",
                 f"eval-pertool-mee-{tool}-s0-control_period-x1-n1-d0"} <= names
+
+
+def test_a_share_is_reported_with_its_interval_inside_0_and_1():
+    """Two plans losing 0 and 1 of their episodes: the t-interval's half-width (12.7 · 0.707 / √2 = 6.35)
+    reaches far past both ends; the text gives the share's possible range instead."""
+    from maniskill_tooluse.evaluation.report import share_interval
+    from maniskill_tooluse.evaluation.study import t_interval
+
+    st = t_interval([0.0, 1.0])
+    assert st["ci"] == pytest.approx(6.353, abs=1e-3)
+    assert share_interval(st) == "50% [0%, 100%]"
+    assert share_interval(t_interval([0.2, 0.3, 0.25])) == "25% [13%, 37%]"
+    assert share_interval(t_interval([0.4])) == "40%"
