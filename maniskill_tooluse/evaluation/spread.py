@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 from ..engines import Work
 from .disturbance import Reading
-from .study import eval_name, plan_part, reading_part, reference_part
+from .study_parts import eval_name, plan_part, reading_part, reference_part
 
 
 @dataclass

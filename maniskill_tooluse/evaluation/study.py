@@ -39,14 +39,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..execution.sim import PlanCheck
 from ..tasks.spec import load_task
 from .disturbance import Reading, duration_label
-from .episodes import DisturbedEpisodes, summarize, summarize_rows
-
-METHOD_BASE = {"mee": "mee", "pcc": "pcc", "norob": "norob", "mee_beta0": "mee", "vlm": "norob"}
-"""Each study method and the planner method it runs (``mee_beta0``: MEE with β' = 0 on the trajectory;
-``vlm``: NoRob on the tool the VLM chose, ``planning.vlm.PLANNER_METHOD``)."""
+from .episodes import DisturbedEpisodes, summarize_rows
+from .study_parts import METHOD_BASE, eval_name, plan_part, reading_part, reference_part
 LABEL = {"mee": "MEE", "pcc": "PCC", "norob": "NoRob", "mee_beta0": "MEE, β' = 0", "vlm": "VLM"}
 
 
@@ -250,25 +246,6 @@ def tool_selection(task: str, method: str, runs: int, seed: int = 0, *, budget_s
 # ---------------------------------------------------------------------------------------------- #
 # Plans
 # ---------------------------------------------------------------------------------------------- #
-def make_plan(task: str, method: str, seed: int, *, budget_scale: float = 1.0, workers: int = 1,
-              progress: bool = False, beta: float | None = None, **planner_kwargs):
-    """A full plan of ``method`` (a :data:`METHOD_BASE` key) with plan seed ``seed``; ``beta`` overrides
-    the trajectory's β' (``mee_beta0``: 0). Candidates are checked by executing them as the evaluation
-    does (``execution.sim.PlanCheck``)."""
-    from ..planning.planner import Planner
-
-    if method == "mee_beta0":
-        beta = 0.0
-    with PlanCheck(task, seed, "direct") as check:
-        p = Planner(task, METHOD_BASE.get(method, method), seed=seed, workers=workers, budget_scale=budget_scale,
-                    progress=progress, check=check, **planner_kwargs)
-        if beta is not None:
-            if not hasattr(p.tc, "beta"):
-                raise ValueError(f"{task}'s trajectory has no β' to override")
-            p.tc.beta = float(beta)   # the keyframe stays the method's own (MEE-guided for mee_beta0)
-        return p.plan()
-
-
 def term_shares(cost_terms: dict) -> dict:
     """|term| / Σ |terms| of Eq. (4)'s summands."""
     total = sum(abs(v) for v in cost_terms.values())
@@ -293,13 +270,6 @@ def describe_plan(plan) -> dict:
     return out
 
 
-def _episode_rows(results) -> list:
-    return [{"episode": r.episode, "end_m": r.end_deviation, "mean_m": r.mean_deviation, "escaped": r.escaped,
-             "final_com": [float(x) for x in r.final_com], "stopped": r.stopped, "reason": r.reason,
-             "compensation_N": float(r.compensation[2]), "pushes": r.info.get("pushes"),
-             "truncated_pushes": r.info.get("truncated"), "wall_seconds": r.wall_seconds} for r in results]
-
-
 def reading_list(primary, durations=None) -> list[Reading]:
     """The primary reading (``primary``: a Reading or a duration at magnitude 1) then the other
     ``durations`` at magnitude 1, without repeats."""
@@ -310,31 +280,6 @@ def reading_list(primary, durations=None) -> list[Reading]:
         if r not in out:
             out.append(r)
     return out
-
-
-def eval_name(prefix: str, reading: Reading, episodes: int, seed: int) -> str:
-    """The part of ``episodes`` episodes at ``reading`` of the plan ``prefix``, disturbance seed ``seed``."""
-    return f"eval-{prefix}-{reading.key}-n{episodes}-d{seed}"
-
-
-def reference_part(d: DisturbedEpisodes) -> dict:
-    """The reference execution's part: its tracked positions and facts, with an undisturbed repeat that must
-    not deviate (the determinism check)."""
-    t0 = time.perf_counter()
-    ref = d.reference()
-    check = d.run(None)
-    return {"positions": ref.positions, "seconds": time.perf_counter() - t0, "info": {
-        "undisturbed_repeat_max_deviation_m": float(check.deviation.max()), "tracked": d.tracked,
-        "control_samples": int(len(ref.times)), "reference_escaped": bool(ref.escaped),
-        "reference_final_com": [float(x) for x in ref.final_com],
-        "reference_success": bool(ref.info["evaluation"].get("success", False))}}
-
-
-def reading_part(reading: Reading, results: list, seconds: float, paths: bool = True) -> dict:
-    """A reading's part from its episodes' results (in episode order): summary, rows and, for the readings
-    (not the sweep's grid points), the object's paths for the figures."""
-    return {"reading": reading.to_json(), "summary": summarize(results), "episodes": _episode_rows(results),
-            "seconds": seconds, "paths": [r.positions.astype(np.float32) for r in results] if paths else []}
 
 
 def evaluate_plan_run(pr: PlanRun, plan, *, readings: list, episodes: int, seed: int, sweep=(),
@@ -407,24 +352,6 @@ def plan_tag(beta: float | None, tools: list | None) -> str:
     """What a plan's part names add after the method: ``-beta0`` (β' overridden), ``-<tool>+<tool>`` (the
     candidates, when not the task's)."""
     return ("" if beta is None else f"-beta{beta:g}") + ("" if tools is None else "-" + "+".join(tools))
-
-
-def plan_part(task: str, method: str, seed: int, kwargs: dict, catch_all: bool = True) -> dict:
-    """A plan's part: {plan, seconds}, or {error, traceback} when planning failed (a deterministic
-    :class:`~maniskill_tooluse.planning.errors.PlanningError`, or with ``catch_all`` any crash: one plan's
-    crash must not lose the other plans' hours). ``kwargs``: :func:`make_plan`'s."""
-    from ..planning.errors import PlanningError
-
-    t0 = time.perf_counter()
-    try:
-        plan = make_plan(task, method, seed, **kwargs)
-    except PlanningError as e:
-        return {"error": str(e), "traceback": None}
-    except Exception as e:   # noqa: BLE001 — see the docstring
-        if not catch_all:
-            raise
-        return {"error": f"planning crashed: {type(e).__name__}: {e}", "traceback": tb.format_exc()}
-    return {"plan": plan, "seconds": time.perf_counter() - t0}
 
 
 def plan_and_evaluate(task: str, method: str, seed: int, *, episodes: int, dseed: int, readings: list,
@@ -556,7 +483,7 @@ def _recorded(recorder_for, recorded: int | None) -> int | None:
 
 
 def per_tool_kwargs(tool: str, budget_scale: float, workers: int, progress: bool) -> dict:
-    """:func:`make_plan`'s arguments of the per-tool study's plan of ``tool`` (that tool only, reach off)."""
+    """:func:`~.study_parts.make_plan`'s arguments of the per-tool study's plan of ``tool`` (that tool only, reach off)."""
     return dict(budget_scale=budget_scale, workers=workers, progress=progress, tools=[tool], use_reach=False)
 
 

@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from maniskill_tooluse.evaluation import study
+from maniskill_tooluse.evaluation import study, study_parts
 from maniskill_tooluse.evaluation.disturbance import Reading
 from maniskill_tooluse.evaluation.parts import Parts
 from maniskill_tooluse.evaluation.study import (MethodRun, PlanRun, over_plans, paired, paired_difference,
@@ -129,7 +129,7 @@ def test_many_plans_with_a_sweep_resume_without_recomputing(tmp_path, monkeypatc
     from maniskill_tooluse.evaluation import episodes
 
     planned, evaluated = [], []
-    monkeypatch.setattr(study, "make_plan", lambda task, method, seed, **kw: planned.append((method, seed))
+    monkeypatch.setattr(study_parts, "make_plan", lambda task, method, seed, **kw: planned.append((method, seed))
                         or _fake_plan(task, method, seed))
     orig = episodes.DisturbedEpisodes.run_many
     budget = {"left": None}
@@ -182,7 +182,7 @@ def test_per_tool_plans_have_parts_of_their_own(tmp_path, monkeypatch):
     """The Fig. 5 study's plans (one per tool, seed 0) do not resume the main study's plan of seed 0."""
     from maniskill_tooluse.evaluation import episodes
 
-    monkeypatch.setattr(study, "make_plan", lambda task, method, seed, **kw: _fake_plan(task, method, seed))
+    monkeypatch.setattr(study_parts, "make_plan", lambda task, method, seed, **kw: _fake_plan(task, method, seed))
     calls = []
     orig = episodes.DisturbedEpisodes.run_many
     monkeypatch.setattr(episodes.DisturbedEpisodes, "run_many",

@@ -117,7 +117,7 @@ def test_every_plan_seed_plans_the_vlms_tool_as_norob(endpoint, tmp_path, monkey
     """run_method("vlm"): the selection from the model, then per plan seed a NoRob plan of the chosen tool
     only, saved under a part named after that tool (a later model may choose another). Planning and
     episodes are stand-ins here; the slow test below runs them."""
-    from maniskill_tooluse.evaluation import study
+    from maniskill_tooluse.evaluation import study, study_parts
     from maniskill_tooluse.evaluation.parts import Parts
 
     planned = []
@@ -131,7 +131,7 @@ def test_every_plan_seed_plans_the_vlms_tool_as_norob(endpoint, tmp_path, monkey
         pr.readings["p"] = {"summary": {"end_deviation_mean_m": 0.01}, "episodes": []}
         return pr
 
-    monkeypatch.setattr(study, "make_plan", make_plan)
+    monkeypatch.setattr(study_parts, "make_plan", make_plan)
     monkeypatch.setattr(study, "evaluate_plan_run", evaluate_plan_run)
     endpoint.answer(answer("umbrella", (0.40, 0.45, 0.15))).answer(answer("mug_tree", (0.1, 0.2, 0.7))).answer(
         answer("umbrella", (0.3, 0.5, 0.2)))
