@@ -10,14 +10,9 @@ slow for every labelling worker that only needs geometry); the first ``gym.make`
 """
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from .tasks.ids import ENV_IDS, LAZY_ENTRY
 
-# gym id -> task config stem (configs/tasks/<stem>.yaml)
-ENV_IDS = {
-    "TapePulling-v1": "tape_pulling",
-    "FishScooping-v1": "fish_scooping",
-    "ScissorsHanging-v1": "scissors_hanging",
-}
+__version__ = "0.1.0"
 
 
 def _make(env_id: str, **kwargs):
@@ -27,16 +22,6 @@ def _make(env_id: str, **kwargs):
     from mani_skill.utils.registration import make
 
     return make(env_id, **kwargs)
-
-
-def _drop_lazy_registrations() -> None:
-    """Remove this module's placeholder gym registrations (before ManiSkill registers the real ones)."""
-    import gymnasium as gym
-
-    for env_id in ENV_IDS:
-        entry = gym.envs.registration.registry.get(env_id)
-        if entry is not None and getattr(entry.entry_point, "__name__", "") == "_lazy_entry":
-            gym.envs.registration.registry.pop(env_id)
 
 
 def _max_episode_steps(stem: str) -> int | None:
@@ -63,7 +48,7 @@ def _register_lazily() -> None:
             continue
         steps = _max_episode_steps(stem)
         entry = functools.partial(_make, env_id)
-        entry.__name__ = "_lazy_entry"
+        entry.__name__ = LAZY_ENTRY
         gym.register(
             env_id,
             entry_point=entry,

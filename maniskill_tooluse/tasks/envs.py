@@ -1,8 +1,8 @@
 """Importing this module registers the environments ``TapePulling-v1``, ``FishScooping-v1``,
 ``ScissorsHanging-v1`` and the ``xarm7_suction`` agent with ManiSkill (this imports ManiSkill, ≈4 s)."""
-from .. import _drop_lazy_registrations
+from .ids import drop_lazy_registrations
 
-_drop_lazy_registrations()
+drop_lazy_registrations()
 
 from . import agents  # noqa: E402,F401  (registers xarm7_suction before the tasks use it)
 from .fish_scooping import FishScoopingEnv  # noqa: E402
