@@ -14,7 +14,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Iterable
 
-from . import Work, WorkersLost
+from .work import Work, WorkersLost
 
 _STATE: dict = {}
 

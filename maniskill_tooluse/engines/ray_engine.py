@@ -29,7 +29,7 @@ import socket
 import threading
 from typing import Callable, Iterable
 
-from . import INSTALL_RAY, EngineError, Work, WorkersLost
+from .work import INSTALL_RAY, EngineError, Work, WorkersLost
 from .version import identity, mismatch
 
 DEFAULT_CHUNK = 4
