@@ -34,6 +34,86 @@ def test_stages_import_only_earlier_stages():
     assert not bad, bad
 
 
+def _package_modules() -> dict:
+    """Every module of the package: dotted name -> (file, is a package's __init__)."""
+    out = {}
+    for f in (ROOT / "maniskill_tooluse").rglob("*.py"):
+        parts = list(f.relative_to(ROOT).with_suffix("").parts)
+        init = parts[-1] == "__init__"
+        out[".".join(parts[:-1] if init else parts)] = (f, init)
+    return out
+
+
+def import_graph() -> dict:
+    """The package's imports, module by module: every ``import`` and ``from … import`` statement of a
+    module (at module level or inside a function), relative ones resolved; ``from pkg import name`` is an
+    edge to ``pkg.name`` when that is a module, else to ``pkg``."""
+    modules = _package_modules()
+
+    def owner(name: str):
+        while name and name not in modules:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    graph = {}
+    for mod, (f, init) in modules.items():
+        here = mod.split(".") if init else mod.split(".")[:-1]
+        edges = set()
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Import):
+                edges |= {owner(a.name) for a in node.names if a.name.split(".")[0] == "maniskill_tooluse"}
+            elif isinstance(node, ast.ImportFrom):
+                base = ".".join(here[:len(here) - node.level + 1] + [node.module or ""]).strip(".") \
+                    if node.level else (node.module or "")
+                if base.split(".")[0] != "maniskill_tooluse":
+                    continue
+                edges |= {f"{base}.{a.name}" if f"{base}.{a.name}" in modules else owner(base) for a in node.names}
+        graph[mod] = edges - {None, mod}
+    return graph
+
+
+def import_cycles(graph: dict) -> list:
+    """The strongly connected components of more than one module (Tarjan), each a sorted list."""
+    index, low, stack, on_stack, cycles = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while not component or component[-1] != v:
+                component.append(stack.pop())
+                on_stack.discard(component[-1])
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return cycles
+
+
+def test_import_cycles_are_found():
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert import_cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_the_package_has_no_import_circle():
+    # Issue 22: modules import one way, also inside functions (a lazy import is still a circle).
+    graph = import_graph()
+    assert "maniskill_tooluse.evaluation.study_parts" in graph["maniskill_tooluse.evaluation.spread"]
+    cycles = import_cycles(graph)
+    assert not cycles, "import circles: " + "; ".join(
+        " <-> ".join(c) + " (" + ", ".join(f"{v} -> {sorted(graph[v] & set(c))}" for v in c) + ")" for c in cycles)
+
+
 def test_the_argument_layer_imports_no_stage_before_it_has_parsed():
     # A command refuses a bad argument before it pays for torch, ManiSkill or the labeller: cli/args.py
     # imports only the standard library at module level (the task-name type imports the task spec
