@@ -93,10 +93,9 @@ def run_pair(pair: str, metric: str, rows: int | None, workers: int, fresh: bool
              held_only: bool = False) -> dict:
     from tqdm import tqdm
 
+    from maniskill_tooluse.datasets.labels import dataset_path, is_held, read_dataset
     from maniskill_tooluse.metric.query import RobustnessModel
     from maniskill_tooluse.metric.train import load_arrays, load_train_config, split_indices
-    from maniskill_tooluse.robustness.dataset import dataset_path, read_dataset
-    from maniskill_tooluse.robustness.labels import is_held
 
     task, tool = pair.split("/")
     table, meta = read_dataset(dataset_path(task, tool, metric))
@@ -152,7 +151,7 @@ def _best_of(metric: str, q1: np.ndarray, qg: np.ndarray, held: np.ndarray) -> d
     """Over the rows the shipped labels call held, with every generator's relabel: the median ratio of
     the shipped label to the lowest label of all (MEE; over the rows every relabel calls held), and
     the share for which a relabel is not held at all."""
-    from maniskill_tooluse.robustness.labels import is_held
+    from maniskill_tooluse.datasets.labels import is_held
 
     if qg.shape[0] < 2 or not held.any():
         return {}

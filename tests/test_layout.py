@@ -114,6 +114,20 @@ def test_the_package_has_no_import_circle():
         " <-> ".join(c) + " (" + ", ".join(f"{v} -> {sorted(graph[v] & set(c))}" for v in c) + ")" for c in cycles)
 
 
+def test_the_metric_reads_labels_without_the_labeller():
+    # Issue 22: metric/ reads the datasets through datasets/labels.py, not through the labelling engine.
+    graph = import_graph()
+    todo = [m for m in graph if m.startswith("maniskill_tooluse.metric")]
+    seen = set()
+    while todo:
+        m = todo.pop()
+        if m not in seen:
+            seen.add(m)
+            todo += graph[m]
+    labeller = {f"maniskill_tooluse.robustness.{m}" for m in ("dataset", "bottleneck", "labels", "problem")}
+    assert "maniskill_tooluse.datasets.labels" in seen and not seen & labeller, sorted(seen & labeller)
+
+
 def test_the_argument_layer_imports_no_stage_before_it_has_parsed():
     # A command refuses a bad argument before it pays for torch, ManiSkill or the labeller: cli/args.py
     # imports only the standard library at module level (the task-name type imports the task spec

@@ -277,7 +277,7 @@ def _copy_mesh(src: Path, dst: Path) -> None:
 def _outputs(a) -> list[Path]:
     """The labels and networks --label and --train would write for this tool."""
     from ..metric.paths import model_path   # not metric.train: no torch before the mesh is checked
-    from ..robustness.dataset import dataset_path
+    from ..datasets.labels import dataset_path
     from ..tasks.spec import load_task
 
     task = load_task(a.task).name

@@ -18,10 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..datasets.labels import column_names
 from ..geometry.pieces import Body
 from ..geometry.transforms import invert
 from ..robustness.cspace import ObjectCSpace
-from ..robustness.dataset import column_names
 from ..tasks.spec import TaskSpec
 
 

@@ -7,9 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from ..datasets.files import OutputLock, atomic_write, atomic_write_text
+from ..datasets.labels import dataset_path, is_held, read_metadata
 from ..tasks.spec import load_task, task_names
-from ..robustness.dataset import dataset_path, read_metadata
-from ..robustness.labels import is_held
 from .train import load_checkpoint, model_path, models_dir, predict, scores_of
 
 UNITS = {"mee": (1e-3, "mJ"), "pcc": (1e-3, "mm")}

@@ -18,11 +18,10 @@ from torch import nn
 
 from ..config import REPO_ROOT, config_dir, load_yaml
 from ..datasets.files import OutputLock, atomic_write
+from ..datasets.labels import budget_out_of, dataset_path, read_dataset
 from .paths import model_path, models_dir  # noqa: F401  (re-exported: the networks' paths)
 from ..geometry.registry import load_object, load_tool
 from ..robustness.cspace import ObjectCSpace
-from ..robustness.dataset import dataset_path, read_dataset
-from ..robustness.labels import budget_out_of
 from ..tasks.spec import load_task
 from .features import FeatureMap
 from .model import RobustnessMLP, clamp_value

@@ -59,7 +59,8 @@ def check_start(problem, spec, state: np.ndarray, tool: np.ndarray) -> None:
 def _single(args) -> int:
     from ..geometry.registry import load_object, load_tool
     from ..tasks.spec import load_task
-    from .dataset import column_names, label_start, load_label_config, routes_for
+    from ..datasets.labels import column_names
+    from .dataset import label_start, load_label_config, routes_for
     from .problem import EscapeProblem
 
     spec = load_task(args.task)

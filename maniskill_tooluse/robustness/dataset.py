@@ -13,7 +13,6 @@ job, which alone writes the file, so the file and its rows are the same on eithe
 """
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time
@@ -21,11 +20,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 
-from ..config import REPO_ROOT, config_dir, load_yaml
-from ..datasets.files import OutputLock, atomic_write
+from ..config import config_dir, load_yaml
+from ..datasets.files import OutputLock
+from ..datasets.labels import column_names, dataset_path, read_dataset, write_dataset
 from ..engines import Work, WorkersLost
 from ..engines.version import code_version  # noqa: F401  (the provenance's code version; routes import it from here)
 from ..tasks.spec import load_task
@@ -262,20 +260,7 @@ def _keys_of(node, keys: dict, what: str, least) -> dict:
     return out
 
 
-def dataset_path(task: str, tool: str, metric: str, root: str | os.PathLike | None = None) -> Path:
-    root = Path(root) if root is not None else REPO_ROOT / "data" / "labels"
-    return root / task / tool / f"{metric}.parquet"
-
-
 # --- one row ---------------------------------------------------------------------------------
-def column_names(spec, space) -> tuple[list[str], list[str]]:
-    """Names of the tool-variable and object-state columns of a task's datasets."""
-    tool_cols = [f"tool_{v.name}" for v in spec.tool_space.variables]
-    base = {"r3": ["x", "y", "z"], "se2": ["x", "y", "yaw"], "se3": ["x", "y", "z", "qw", "qx", "qy", "qz"]}
-    obj_cols = [f"obj_{n}" for n in base[space.base]] + [f"obj_j{i}" for i in range(space.dof)]
-    return tool_cols, obj_cols
-
-
 def pick_focus(focus, rng: np.random.Generator) -> int:
     """The focus box a start is drawn in (-1: none, the task's bounds), by one draw from ``rng``: box k
     with probability ``focus[k].fraction``."""
@@ -409,40 +394,6 @@ def label_index(w: dict, index: int) -> dict:
 
 
 # --- the job ---------------------------------------------------------------------------------
-def _save(path: Path, rows: dict[int, dict], meta: dict) -> None:
-    ordered = [rows[i] for i in sorted(rows)]
-    # every column any row has (``budget_out`` appears only on rows that ran out of budget; pyarrow
-    # would take the first row's columns alone)
-    names = list(dict.fromkeys(k for r in ordered for k in r))
-    table = pa.Table.from_pydict({k: [r.get(k) for r in ordered] for k in names}) if ordered else pa.table({})
-    table = table.replace_schema_metadata({b"tooluse": json.dumps(meta).encode()})
-    atomic_write(path, lambda tmp: pq.write_table(table, tmp))
-
-
-def read_metadata(path: str | os.PathLike) -> dict:
-    """A saved dataset's provenance dict, without reading its rows. A file that is not a dataset is a
-    ValueError naming it."""
-    try:
-        raw = (pq.read_schema(path).metadata or {}).get(b"tooluse", b"{}")
-        return json.loads(raw)
-    except (pa.ArrowException, OSError, ValueError) as e:
-        if isinstance(e, FileNotFoundError):
-            raise
-        raise ValueError(f"{path}: not a readable label dataset ({' '.join(str(e).split())})") from None
-
-
-def read_dataset(path: str | os.PathLike):
-    """(pyarrow Table, provenance dict) of a saved dataset; a damaged file is a ValueError naming it."""
-    meta = read_metadata(path)
-    try:
-        t = pq.read_table(path)
-    except (pa.ArrowException, OSError) as e:
-        if isinstance(e, FileNotFoundError):
-            raise
-        raise ValueError(f"{path}: not a readable label dataset ({' '.join(str(e).split())})") from None
-    return t, meta
-
-
 def continues(path: Path, resume: bool, overwrite: bool) -> bool:
     """Whether a job writing ``path`` continues what is there. No file, or ``overwrite``, starts afresh;
     with ``overwrite`` the file stays where it is until the job saves its first rows over it (so a job
@@ -555,7 +506,7 @@ class LabelJob:
             return
         self.meta["rows"] = len(self.rows)
         self.meta["saved"] = time.strftime("%Y-%m-%dT%H:%M:%S")
-        _save(self.path, self.rows, self.meta)
+        write_dataset(self.path, self.rows, self.meta)
 
     def _todo(self):
         """Indices still to label, lazily (``--n`` may be large; only labelled rows take memory)."""

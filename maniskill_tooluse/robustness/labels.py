@@ -27,23 +27,6 @@ from .problem import EscapeProblem
 
 METRICS = ("mee", "pcc")
 METHODS = ("roadmap", "bitstar")
-#: An MEE label above this (J) says the object is held: its cheapest escape rises above the start.
-HELD_ENERGY = 1e-4
-
-
-def budget_out_of(table) -> np.ndarray:
-    """(rows,) bool: the dataset rows whose search stopped for lack of budget (column ``budget_out``;
-    datasets without the column have none)."""
-    if "budget_out" not in table.column_names:
-        return np.zeros(table.num_rows, bool)
-    return np.array([bool(x) for x in table.column("budget_out").to_pylist()], bool)
-
-
-def is_held(metric: str, value: np.ndarray) -> np.ndarray:
-    """Labels that say the object is held: an escape above the start (MEE, finite values only), a
-    partial cage (PCC, whose value is defined only then)."""
-    value = np.asarray(value, float)
-    return np.isfinite(value) if metric == "pcc" else np.isfinite(value) & (value > HELD_ENERGY)
 
 
 @dataclass

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from ..datasets.files import OutputLock
+from ..datasets.labels import HELD_ENERGY
 from .bottleneck import BottleneckSearch
 from .dataset import check_resumable, code_version, continues, draw_start, load_label_config
-from .labels import HELD_ENERGY
 from .routes import ROUTE_STREAM, RouteLibrary, load_routes, routes_path
 
 

@@ -7,9 +7,8 @@ import numpy as np
 
 from ..config import REPO_ROOT
 from ..datasets.files import OutputLock, atomic_write_text
+from ..datasets.labels import budget_out_of, dataset_path, is_held, read_dataset
 from ..tasks.spec import load_task, task_names
-from .dataset import dataset_path, read_dataset
-from .labels import budget_out_of, is_held
 
 
 def _q(v: np.ndarray, unit: float, fmt: str) -> str:

@@ -167,7 +167,7 @@ def test_out_of_budget_rows_are_saved_counted_by_the_summary_and_left_out_of_tra
     """A dataset whose rows mix labels with a verdict and one out of budget: the column survives the
     save whichever row comes first, the summary counts the row, and training never sees it."""
     from maniskill_tooluse.metric.train import load_arrays
-    from maniskill_tooluse.robustness.dataset import _save, dataset_path, read_dataset
+    from maniskill_tooluse.datasets.labels import dataset_path, read_dataset, write_dataset
     from maniskill_tooluse.robustness.summary import summary_rows, write_summary
 
     rng = np.random.default_rng(0)
@@ -179,7 +179,7 @@ def test_out_of_budget_rows_are_saved_counted_by_the_summary_and_left_out_of_tra
     rows[3].update(value=float("nan"), budget_out=True)
     path = dataset_path("TapePulling", "umbrella", "mee", tmp_path)
     path.parent.mkdir(parents=True)
-    _save(path, rows, {"task": "TapePulling"})
+    write_dataset(path, rows, {"task": "TapePulling"})
     table, _ = read_dataset(path)
     assert table.column("budget_out").to_pylist() == [None, None, None, True, None, None]
     row = next(r for r in summary_rows(tmp_path) if r["tool"] == "umbrella")

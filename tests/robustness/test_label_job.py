@@ -11,7 +11,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from maniskill_tooluse.robustness.cli import main as label_main
-from maniskill_tooluse.robustness.dataset import LabelJob, read_dataset
+from maniskill_tooluse.datasets.labels import read_dataset
+from maniskill_tooluse.robustness.dataset import LabelJob
 
 TINY = (Path(__file__).resolve().parents[1] / "data" / "tiny_labels.yaml").read_text()
 # N: enough rows that the interrupts land mid-run: with 200 (~3 s of labelling after the first save),
@@ -278,14 +279,14 @@ def test_label_summary_gives_the_held_share_of_each_kind_of_draw(tmp_path):
     """``tooluse-label --summary`` on a hand-made shovel dataset of 8 rows: one held row among the 2
     uniform ones as drawn, none among the 2 uniform settled, 2 of 2 focused settled, 0 of 2 focused as
     drawn, so the line must read 50 % / 0 % / 0 % / 100 % of 2 rows each."""
-    from maniskill_tooluse.robustness.dataset import _save, dataset_path
+    from maniskill_tooluse.datasets.labels import dataset_path, write_dataset
     from maniskill_tooluse.robustness.summary import write_summary
 
     kinds = [(False, False, 0.03), (False, False, 0.0), (False, True, 0.0), (False, True, 0.0),
              (True, False, 0.0), (True, False, 0.0), (True, True, 0.02), (True, True, 0.05)]
     rows = {i: {"index": i, "focused": f, "settled": s, "caged": False, "value": v, "seconds": 0.1}
             for i, (f, s, v) in enumerate(kinds)}
-    _save(dataset_path("FishScooping", "shovel", "mee", tmp_path), rows,
+    write_dataset(dataset_path("FishScooping", "shovel", "mee", tmp_path), rows,
           {"code_version": "test", "budget": {"focus": {"fraction": 0.5, "tool": {"pitch": [-0.2, -0.1]}, "object": {}}}})
     text = write_summary(tmp_path).read_text()
     line = next(x for x in text.splitlines() if x.startswith("- FishScooping / shovel / MEE"))
@@ -357,9 +358,9 @@ def test_a_kill_during_overwrite_keeps_the_old_rows_until_new_ones_replace_them(
     path = tmp_path / TASK / TOOL / "mee.parquet"
     path.parent.mkdir(parents=True)
     src = tmp_path / "reference.parquet"
-    from maniskill_tooluse.robustness.dataset import _save
+    from maniskill_tooluse.datasets.labels import write_dataset
 
-    _save(src, {r["index"]: r for r in reference[0].to_pylist()}, reference[1])
+    write_dataset(src, {r["index"]: r for r in reference[0].to_pylist()}, reference[1])
     shutil.copy(src, path)
     old = rows_without_timing(read_dataset(path)[0])
 

@@ -151,7 +151,7 @@ def test_cli_names_the_missing_library_and_all_builds_it_first(tmp_path, capsys)
     command that builds it; --all (here one pair, a tiny budget) builds the library, then the rows."""
     from maniskill_tooluse.config import config_dir
     from maniskill_tooluse.robustness.cli import main as label_main
-    from maniskill_tooluse.robustness.dataset import read_dataset
+    from maniskill_tooluse.datasets.labels import read_dataset
     from maniskill_tooluse.robustness.routes import load_routes, routes_path
 
     args = ["--task", "ScissorsHanging", "--tool", "slatwall_hook", "--metric", "mee", "--n", "2", "--workers", "1",
