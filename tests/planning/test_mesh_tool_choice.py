@@ -68,9 +68,9 @@ def project(tmp_path, monkeypatch):
 @pytest.mark.slow
 def test_a_hook_added_from_a_mesh_is_labelled_trained_and_chosen_by_mee_over_the_umbrella(project, capsys):
     from maniskill_tooluse.cli.add_tool import main as add_tool
+    from maniskill_tooluse.datasets.labels import read_dataset
     from maniskill_tooluse.geometry.registry import load_object, load_tool
     from maniskill_tooluse.recording.replay import read_recording
-    from maniskill_tooluse.datasets.labels import read_dataset
     from maniskill_tooluse.robustness.dataset import load_label_config
     from maniskill_tooluse.robustness.labels import label_mee
     from maniskill_tooluse.robustness.problem import EscapeProblem
