@@ -15,11 +15,11 @@ def test_test_file_basenames_are_unique():
 
 
 def test_stages_import_only_earlier_stages():
-    # Data flows one way: geometry -> robots -> tasks -> robustness -> metric -> planning -> execution ->
-    # perception (it drives the rig to look) -> evaluation
+    # Data flows one way: geometry -> motion (the trajectories planning hands to execution) -> robots -> tasks ->
+    # robustness -> metric -> planning -> execution -> perception (it drives the rig to look) -> evaluation
     # (recording is used by all and uses none of them; datasets/, locks and atomic writes, and engines/, where jobs
     # run, are used by all).
-    order = ["config", "datasets", "engines", "geometry", "robots", "tasks", "robustness", "metric", "planning", "execution",
+    order = ["config", "datasets", "engines", "geometry", "motion", "robots", "tasks", "robustness", "metric", "planning", "execution",
              "perception", "evaluation"]
     bad = []
     for i, stage in enumerate(order[:-1]):

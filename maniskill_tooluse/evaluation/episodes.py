@@ -2,7 +2,7 @@
 
 What an episode is
 ------------------
-The plan's :class:`~maniskill_tooluse.planning.timed_trajectory.TimedTrajectory` (tool-frame poses, world
+The plan's :class:`~maniskill_tooluse.motion.TimedTrajectory` (tool-frame poses, world
 frame) is executed open loop in the simulator with **direct control of the tool** (the kinematic tool
 follows the plan's poses; the robot arm is parked and does not take part), by
 :class:`~maniskill_tooluse.execution.sim.SimExecutor` ``(control="direct")``. The executor runs at the

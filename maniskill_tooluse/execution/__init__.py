@@ -1,6 +1,6 @@
 """Execution (SPEC §5): one interface for the simulator and the real rig.
 
-:class:`~maniskill_tooluse.planning.timed_trajectory.TimedTrajectory` (what the planner hands over),
+:class:`~maniskill_tooluse.motion.TimedTrajectory` (what the planner hands over),
 :class:`~.base.Executor` and :class:`~.base.ExecutionResult` (the interface), :class:`~.sim.SimExecutor`
 (ManiSkill backend), :class:`~.xarm.XArmExecutor` (the xArm7 suction rig through xarm-python-sdk, with
 its rig files :mod:`.rig`, the safety envelope :mod:`.envelope` and the controller fake :mod:`.xarm_fake`).
@@ -10,7 +10,7 @@ The robot reach constraint the planner uses lives with the tasks
 ManiSkill/SAPIEN, so they are loaded on first use.
 """
 from .base import ExecutionResult, Executor, NotConnectedError, StepCallback
-from ..planning.timed_trajectory import EVENTS, FRAMES, TimedTrajectory
+from ..motion import EVENTS, FRAMES, TimedTrajectory
 
 
 def __getattr__(name):
@@ -22,10 +22,14 @@ def __getattr__(name):
         from .xarm import XArmExecutor
 
         return XArmExecutor
-    if name in ("ReachChecker", "arm_kinematics"):
-        from ..tasks import reach
+    if name == "ReachChecker":
+        from ..tasks.reach import ReachChecker
 
-        return getattr(reach, name)
+        return ReachChecker
+    if name == "arm_kinematics":
+        from ..robots.kinematics import arm_kinematics
+
+        return arm_kinematics
     raise AttributeError(name)
 
 

@@ -30,7 +30,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..planning.timed_trajectory import TimedTrajectory
+from ..motion import TimedTrajectory
 
 StepCallback = Callable[[int, dict], "str | None"]
 """``on_step(step, state)``; returning a non-empty string stops execution with it as the reason."""

@@ -1,6 +1,6 @@
 """The simulator backend of the executor: a :class:`~maniskill_tooluse.tasks.base.ToolUseEnv` (PhysX CPU).
 
-``SimExecutor(task, tool, control="robot"|"direct")`` follows a :class:`~.trajectory.TimedTrajectory` at
+``SimExecutor(task, tool, control="robot"|"direct")`` follows a :class:`~maniskill_tooluse.motion.TimedTrajectory` at
 the env's control frequency (100 Hz for the three tasks), one control step per trajectory period:
 
 * ``control="robot"``: the robot's ``pd_joint_pos`` controller drives. Before moving, every sample is
@@ -26,8 +26,8 @@ import time
 
 import numpy as np
 
-from ..planning.arm_path import MAX_RETIME, ArmPath, fmt_pose as _fmt_pose, pose_error as _err  # noqa: F401
-from ..planning.timed_trajectory import TimedTrajectory
+from ..motion import TimedTrajectory
+from ..planning.arm_path import ArmPath, fmt_pose, pose_error
 from ..robots.description import load_robot
 from ..tasks.reach import ReachChecker
 from ..tasks.sim_build import pose_matrix
@@ -402,10 +402,10 @@ class SimExecutor(Executor):
 
         reason = ""
         now = self._measured_pose()
-        dp, dr = _err(now, traj.poses[0])
+        dp, dr = pose_error(now, traj.poses[0])
         if dp > self.start_tolerance[0] or dr > self.start_tolerance[1]:
             reason = (f"start: the trajectory starts {dp * 1e3:.1f} mm / {dr:.3f} rad from the {self.frame}'s "
-                      f"present pose {_fmt_pose(now)} (tolerance {self.start_tolerance[0] * 1e3:.1f} mm / "
+                      f"present pose {fmt_pose(now)} (tolerance {self.start_tolerance[0] * 1e3:.1f} mm / "
                       f"{self.start_tolerance[1]:.3f} rad)")
         q_plan = None
         if not reason and self.control == "robot":

@@ -42,8 +42,8 @@ import time
 
 import numpy as np
 
+from ..motion import TimedTrajectory
 from ..planning.arm_path import ArmPath
-from ..planning.timed_trajectory import TimedTrajectory
 from ..tasks.reach import ReachChecker
 from ..tasks.spec import load_task
 from .base import ExecutionResult, Executor, StepCallback

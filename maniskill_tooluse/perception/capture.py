@@ -36,8 +36,8 @@ import numpy as np
 import yaml
 
 from ..geometry.transforms import invert, make_pose, matrix_to_quat
+from ..motion import TimedTrajectory
 from ..planning.arm_path import fit_to_limits
-from ..planning.timed_trajectory import TimedTrajectory
 from .camera import Intrinsics, image_files
 from .capture_index import CAPTURE_FILE, load_capture_index  # noqa: F401  (part of the capture API)
 from .intrinsics import CalibrationError, atomic_write

@@ -1,5 +1,5 @@
 """Arm joint paths for a commanded frame's trajectory, and their retiming: what turns a planned
-:class:`~.timed_trajectory.TimedTrajectory` of world poses into joint targets an executor follows.
+:class:`~maniskill_tooluse.motion.TimedTrajectory` of world poses into joint targets an executor follows.
 
 :class:`ArmPath` solves the joints of every sample with the robot's own kinematics (the reach checker's
 IK, :mod:`maniskill_tooluse.robots.kinematics`), checks that they reach each pose within the reach
@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..motion import TimedTrajectory
 from ..robots.kinematics import rotation_angle
-from .timed_trajectory import TimedTrajectory
 
 MAX_RETIME = 8.0
 """Largest joint-speed excess (× the limits) that a path may have and still be handed to the executor,

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .timed_trajectory import TimedTrajectory
 from ..geometry.transforms import euler_to_quat, invert, make_pose, matrix_to_rpy
+from ..motion import TimedTrajectory
 from ..robustness.bottleneck import BottleneckSearch
 from ..robustness.collision import CollisionChecker
 from ..robustness.dataset import load_label_config

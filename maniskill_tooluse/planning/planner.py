@@ -380,7 +380,7 @@ class Planner:
 
     def timed(self, traj: TrajectoryPlan):
         """The executor's trajectory of a VP-STO plan (tool values clipped to the task's bounds)."""
-        from .timed_trajectory import TimedTrajectory
+        from ..motion import TimedTrajectory
 
         lo = np.array([v.low for v in self.spec.tool_space.variables])
         hi = np.array([v.high for v in self.spec.tool_space.variables])

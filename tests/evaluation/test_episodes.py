@@ -7,7 +7,7 @@ from maniskill_tooluse.evaluation.disturbance import Reading
 from maniskill_tooluse.evaluation.episodes import DisturbedEpisodes, plan_step_schedule
 
 HELD = Reading("plan_step", 1.0)   # the earlier primary reading: each push held for its whole plan step
-from maniskill_tooluse.planning.timed_trajectory import TimedTrajectory
+from maniskill_tooluse.motion import TimedTrajectory
 from maniskill_tooluse.tasks.spec import load_task
 
 G = 9.81

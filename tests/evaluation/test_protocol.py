@@ -10,7 +10,7 @@ from maniskill_tooluse.evaluation.disturbance import (DURATIONS, DisturbanceProt
 from maniskill_tooluse.evaluation.episodes import DisturbedEpisodes, push_schedule
 from maniskill_tooluse.geometry.registry import load_object
 from maniskill_tooluse.geometry.transforms import make_pose
-from maniskill_tooluse.planning.timed_trajectory import TimedTrajectory
+from maniskill_tooluse.motion import TimedTrajectory
 from maniskill_tooluse.tasks.spec import load_task
 
 G = 9.81

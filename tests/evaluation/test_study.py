@@ -10,8 +10,8 @@ from maniskill_tooluse.evaluation.disturbance import Reading
 from maniskill_tooluse.evaluation.parts import Parts
 from maniskill_tooluse.evaluation.study import (MethodRun, PlanRun, over_plans, paired, paired_difference,
                                                 t_interval, term_shares)
+from maniskill_tooluse.motion import TimedTrajectory
 from maniskill_tooluse.planning.planner import Plan
-from maniskill_tooluse.planning.timed_trajectory import TimedTrajectory
 from maniskill_tooluse.tasks.spec import load_task
 
 

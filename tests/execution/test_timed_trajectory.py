@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from maniskill_tooluse.planning.timed_trajectory import TimedTrajectory, slerp
-from maniskill_tooluse.geometry.transforms import make_pose
+from maniskill_tooluse.geometry.transforms import make_pose, slerp
+from maniskill_tooluse.motion import TimedTrajectory
 from maniskill_tooluse.tasks.spec import load_task
 
 

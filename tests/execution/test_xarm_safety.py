@@ -14,7 +14,7 @@ import pytest
 from maniskill_tooluse.execution.rig import load_rig
 from maniskill_tooluse.execution.xarm import MOTION_METHODS, RigError, XArmExecutor
 from maniskill_tooluse.execution.xarm_fake import Fault, FakeXArmAPI
-from maniskill_tooluse.planning.timed_trajectory import TimedTrajectory
+from maniskill_tooluse.motion import TimedTrajectory
 from maniskill_tooluse.robots.description import load_robot
 from maniskill_tooluse.robots.kinematics import arm_kinematics
 

@@ -12,7 +12,7 @@ import pytest
 from maniskill_tooluse.execution.rig import load_rig
 from maniskill_tooluse.execution.xarm import XArmExecutor, import_sdk
 from maniskill_tooluse.execution.xarm_fake import FakeXArmAPI, Fault, SimXArmAPI
-from maniskill_tooluse.planning.timed_trajectory import TimedTrajectory
+from maniskill_tooluse.motion import TimedTrajectory
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 XArmAPI, _ = import_sdk()

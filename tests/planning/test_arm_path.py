@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from maniskill_tooluse.motion import TimedTrajectory
 from maniskill_tooluse.planning.arm_path import fit_to_limits, sample_rates
-from maniskill_tooluse.planning.timed_trajectory import TimedTrajectory
 
 
 def test_rates_from_rest_by_hand():

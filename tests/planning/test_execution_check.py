@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from maniskill_tooluse.execution.sim import PlanCheck, SimExecutor
+from maniskill_tooluse.motion import TimedTrajectory
 from maniskill_tooluse.planning.planner import Planner
-from maniskill_tooluse.planning.timed_trajectory import TimedTrajectory
 from maniskill_tooluse.planning.trajectory import DIVERGED_COST, TrajectoryOptimizer, TrajectoryPlan
 
 
