@@ -46,6 +46,12 @@ ORIENTATION_WEIGHT = 0.1
 (the ratio of the two tolerances, so a miss at either tolerance weighs the same)."""
 
 
+def violation(dp, dr, tolerance):
+    """Continuous reach violation (m): max(0, dp − tol_p) + 0.1 · max(0, dr − tol_r); 0 iff reached."""
+    tp, tr = tolerance
+    return np.maximum(0.0, np.asarray(dp) - tp) + ORIENTATION_WEIGHT * np.maximum(0.0, np.asarray(dr) - tr)
+
+
 def rotation_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle (rad) between rotation matrices a and b (..., 3, 3)."""
     c = (np.einsum("...ji,...ji->...", a, b) - 1.0) / 2.0
@@ -196,6 +202,62 @@ class ArmKinematics:
     def out_of_reach(self, positions: np.ndarray) -> np.ndarray:
         """True where a position (N, 3) is beyond every reachable position (a sure miss)."""
         return np.linalg.norm(np.asarray(positions) - self.center, axis=-1) > self.radius
+
+    def solve(self, targets: np.ndarray, grasps: np.ndarray, tips: np.ndarray, tolerance, iterations: int,
+              seeds: np.ndarray | None = None):
+        """Best IK over seeds and grasps for root-frame poses (B, 4, 4) of a commanded frame held by the IK
+        link with ``grasps`` (G, 4, 4; IK link = commanded frame · grasp) and ``tips`` = grasps⁻¹; a pose
+        counts as reached within ``tolerance`` (m, rad). Returns ``(q (B, n), violation (B,), position
+        error (B,) m, orientation error (B,) rad, grasp index (B,) into grasps, how often Pinocchio's CLIK
+        improved on the batched solver)``.
+
+        Round 1 solves every pose for every grasp from the rest pose turned toward it (and ``seeds`` (B, n),
+        if given, tried first) in one :meth:`ik_batch`; round 2 retries the poses still missed from the
+        other seeds; poses missed after that get Pinocchio's CLIK (:meth:`ik_one`) from their best solution
+        as a second opinion. Poses beyond the arm's reach sphere skip rounds 2 and 3 (nothing can reach
+        them; the round-1 residual grades the miss)."""
+        b, g = len(targets), len(grasps)
+        links = np.einsum("bij,gjk->bgik", targets, grasps)  # IK link targets (B, G, 4, 4)
+        helped = 0
+        seed_sets = self.seeds_for(links[:, 0])  # (B, S, n); [0] = rest turned toward the target
+        first = seed_sets[:, :1]
+        if seeds is not None:
+            first = np.concatenate([np.asarray(seeds, dtype=float).reshape(b, 1, -1), first], axis=1)
+        q = np.zeros((b, self.n))
+        v = np.full(b, np.inf)
+        dp = np.full(b, np.inf)
+        dr = np.full(b, np.inf)
+        best_g = np.zeros(b, dtype=int)  # index into grasps
+
+        def run(idx, sset):
+            # every (pose, grasp, seed) problem of the poses idx at once; keep each pose's best
+            s = sset.shape[1]
+            n_p = len(idx) * g * s
+            t_all = np.broadcast_to(targets[idx][:, None, None], (len(idx), g, s, 4, 4)).reshape(n_p, 4, 4)
+            tip_all = np.broadcast_to(tips[None, :, None], (len(idx), g, s, 4, 4)).reshape(n_p, 4, 4)
+            s_all = np.broadcast_to(sset[:, None], (len(idx), g, s, self.n)).reshape(n_p, self.n)
+            qq, pp, rr = self.ik_batch(t_all, s_all, tip_all, iterations)
+            vv = violation(pp, rr, tolerance)
+            key = (vv + 1e-6 * (pp + ORIENTATION_WEIGHT * rr)).reshape(len(idx), g * s)
+            pick = np.argmin(key, axis=1)
+            flat = np.arange(len(idx)) * g * s + pick
+            better = vv[flat] < v[idx]
+            i = idx[better]
+            q[i], v[i], dp[i], dr[i], best_g[i] = (qq[flat][better], vv[flat][better], pp[flat][better],
+                                                   rr[flat][better], (pick // s)[better])
+
+        run(np.arange(b), first)
+        far = self.out_of_reach(links[:, :, :3, 3]).all(axis=1)
+        retry = np.flatnonzero((v > 0) & ~far)
+        if len(retry):
+            run(retry, seed_sets[retry, 1:])
+        for i in np.flatnonzero((v > 0) & ~far):
+            qi, dpi, dri = self.ik_one(targets[i], q[i], tips[best_g[i]])
+            vi = float(violation(dpi, dri, tolerance))
+            if vi < v[i]:
+                q[i], v[i], dp[i], dr[i] = qi, vi, dpi, dri
+                helped += 1
+        return q, v, dp, dr, best_g, helped
 
 
 # ------------------------------------------------------------------------------------------------

@@ -1,8 +1,8 @@
 """The robot reach constraint ``c(s_tool, r)`` (SPEC §1, §4): can the robot put its hand (Panda) or its
 suction TCP (xArm7) where a tool configuration needs it, within its joint limits?
 
-The robot's kinematics and IK live with its description (:mod:`maniskill_tooluse.robots.kinematics`,
-re-exported here); this module maps a task's tool configurations to IK targets.
+The robot's kinematics and IK live with its description (:mod:`maniskill_tooluse.robots.kinematics`);
+this module maps a task's tool configurations to IK targets.
 
 Every solution is judged by forward kinematics of the clipped joints, never by a solver's own flag, and
 at the commanded frame itself (the tool frame, 0.75 m from the hand for the umbrella, where a hand
@@ -23,14 +23,8 @@ import numpy as np
 
 from ..geometry.transforms import invert, make_pose
 from ..robots.description import load_robot
-from ..robots.kinematics import ORIENTATION_WEIGHT, ArmKinematics, arm_kinematics, rotation_angle  # noqa: F401
+from ..robots.kinematics import arm_kinematics
 from .spec import TaskSpec, load_task
-
-
-def violation(dp, dr, tolerance):
-    """Continuous reach violation (m): max(0, dp − tol_p) + 0.1 · max(0, dr − tol_r); 0 iff reached."""
-    tp, tr = tolerance
-    return np.maximum(0.0, np.asarray(dp) - tp) + ORIENTATION_WEIGHT * np.maximum(0.0, np.asarray(dr) - tr)
 
 
 class ReachChecker:
@@ -116,63 +110,19 @@ class ReachChecker:
 
     def solve(self, poses, seeds=None, grasp: int | None = None):
         """Best IK over seeds and grasps for world poses (B, 4, 4) of the commanded frame: ``(q (B, n),
-        violation (B,), position error (B,) m, orientation error (B,) rad, grasp index (B,))``.
-
-        Round 1 solves every pose for every grasp from the rest pose turned toward it (and ``seeds``, if
-        given) in one :meth:`ArmKinematics.ik_batch`; round 2 retries the poses still missed from the
-        other seeds; poses missed after that get Pinocchio's CLIK from their best solution as a second
-        opinion. Poses beyond the arm's reach sphere skip rounds 2 and 3 (nothing can reach them; the
-        round-1 residual grades the miss). ``grasp`` restricts the search to one grasp index (a tool
-        already held one way)."""
+        violation (B,), position error (B,) m, orientation error (B,) rad, grasp index (B,))``, by
+        :meth:`~maniskill_tooluse.robots.kinematics.ArmKinematics.solve` in the robot's root frame.
+        ``grasp`` restricts the search to one grasp index (a tool already held one way)."""
         poses = np.asarray(poses, dtype=float)
         if poses.shape == (4, 4):
             poses = poses[None]
         if poses.ndim != 3 or poses.shape[1:] != (4, 4):
             raise ValueError(f"poses must have shape (B, 4, 4), got {poses.shape}")
-        kin = self.kin
         gidx = np.arange(len(self.grasps)) if grasp is None else np.array([int(grasp)])
-        b, g = len(poses), len(gidx)
         targets = np.einsum("ij,bjk->bik", self._root_inv, poses)  # commanded frame, root frame
-        tips = self.tips[gidx]  # (G, 4, 4): commanded frame in the IK link's frame
-        links = np.einsum("bij,gjk->bgik", targets, self.grasps[gidx])  # IK link targets (B, G, 4, 4)
-        seed_sets = kin.seeds_for(links[:, 0])  # (B, S, n); [0] = rest turned toward the target
-        first = seed_sets[:, :1]
-        if seeds is not None:
-            first = np.concatenate([np.asarray(seeds, dtype=float).reshape(b, 1, -1), first], axis=1)
-        q = np.zeros((b, kin.n))
-        v = np.full(b, np.inf)
-        dp = np.full(b, np.inf)
-        dr = np.full(b, np.inf)
-        best_g = np.zeros(b, dtype=int)  # index into gidx
-
-        def run(idx, sset):
-            # every (pose, grasp, seed) problem of the poses idx at once; keep each pose's best
-            s = sset.shape[1]
-            n_p = len(idx) * g * s
-            t_all = np.broadcast_to(targets[idx][:, None, None], (len(idx), g, s, 4, 4)).reshape(n_p, 4, 4)
-            tip_all = np.broadcast_to(tips[None, :, None], (len(idx), g, s, 4, 4)).reshape(n_p, 4, 4)
-            s_all = np.broadcast_to(sset[:, None], (len(idx), g, s, kin.n)).reshape(n_p, kin.n)
-            qq, pp, rr = kin.ik_batch(t_all, s_all, tip_all, self.iterations)
-            vv = violation(pp, rr, self.tolerance)
-            key = (vv + 1e-6 * (pp + ORIENTATION_WEIGHT * rr)).reshape(len(idx), g * s)
-            pick = np.argmin(key, axis=1)
-            flat = np.arange(len(idx)) * g * s + pick
-            better = vv[flat] < v[idx]
-            i = idx[better]
-            q[i], v[i], dp[i], dr[i], best_g[i] = (qq[flat][better], vv[flat][better], pp[flat][better],
-                                                   rr[flat][better], (pick // s)[better])
-
-        run(np.arange(b), first)
-        far = kin.out_of_reach(links[:, :, :3, 3]).all(axis=1)
-        retry = np.flatnonzero((v > 0) & ~far)
-        if len(retry):
-            run(retry, seed_sets[retry, 1:])
-        for i in np.flatnonzero((v > 0) & ~far):
-            qi, dpi, dri = kin.ik_one(targets[i], q[i], tips[best_g[i]])
-            vi = float(violation(dpi, dri, self.tolerance))
-            if vi < v[i]:
-                q[i], v[i], dp[i], dr[i] = qi, vi, dpi, dri
-                self.second_opinions += 1
+        q, v, dp, dr, best_g, helped = self.kin.solve(targets, self.grasps[gidx], self.tips[gidx], self.tolerance,
+                                                     self.iterations, seeds)
+        self.second_opinions += helped
         return q, v, dp, dr, gidx[best_g]
 
     def world_fk(self, q: np.ndarray, grasp: int = 0) -> np.ndarray:

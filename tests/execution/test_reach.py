@@ -8,9 +8,10 @@ import time
 import numpy as np
 import pytest
 
-from maniskill_tooluse.tasks.reach import ReachChecker, arm_kinematics, rotation_angle
 from maniskill_tooluse.geometry import registry
 from maniskill_tooluse.geometry.transforms import make_pose
+from maniskill_tooluse.robots.kinematics import arm_kinematics, rotation_angle
+from maniskill_tooluse.tasks.reach import ReachChecker
 from maniskill_tooluse.tasks.spec import load_task
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")

@@ -89,7 +89,7 @@ class Scene:
             # SAPIEN's import notes its own Vulkan fallback; nothing is rendered here, and the command's
             # stderr is kept for its one error line
             warnings.filterwarnings("ignore", message="Failed to find system libvulkan")
-            from ...tasks.reach import arm_kinematics
+            from ...robots.kinematics import arm_kinematics
 
             kin = arm_kinematics(self.spec.robot)
         t = kin.chain_first.copy()
