@@ -116,9 +116,7 @@ class SearchParams:
     prefetch: int = 64                # unchecked queue entries whose edges are checked in one batch
     coarse_stride: int = 4            # first-stage spacing (in resolution steps) of an edge check
     margins: tuple = (16.0, 4.0)      # certified-free margins (× resolution) tried before the fine check
-    explore: str = "frontier"         # no-path exploration: "frontier" (coverage cells) or "rrt"
     angular_boost: float = 3.0        # rotation/joint step multiplier in local samples (see sample_near)
-    explore_below: float = 0.0        # extra share of round_samples exploring below the incumbent
     restarts: int = 1                 # independent searches sharing the budget; the best answer wins
     walk_steps: int = 0               # steps of the walks below the start's cost before the roadmap (0: none)
     walks: int = 8                    # walks, each heading a different way (see _walk)
@@ -245,14 +243,8 @@ class BottleneckSearch:
             have = set(zip(self._eu[mine].tolist(), self._ev[mine].tolist()))
             new = np.array([(u, v) not in have for u, v in zip(us.tolist(), vs.tolist())], bool)
             us, vs = us[new], vs[new]
-            if len(us) == 0:
-                continue
-            lb = (self._edge_lower(us, vs, interior=3) if self.field.lower_bound is not None
-                  else np.maximum(self.costs[us], self.costs[vs]))
-            self._eu = np.concatenate([self._eu, us])
-            self._ev = np.concatenate([self._ev, vs])
-            self._elb = np.concatenate([self._elb, lb])
-            self._ew = np.concatenate([self._ew, np.full(len(us), np.nan)])
+            if len(us):
+                self._add_edges(us, vs)
 
     def _neighbours(self) -> None:
         """Roadmap edges, extended incrementally: only nodes added since the last call are queried
@@ -270,19 +262,22 @@ class BottleneckSearch:
             pairs = np.unique(np.stack([np.minimum(rows[ok], cols[ok]), np.maximum(rows[ok], cols[ok])], 1), axis=0)
             self._indexed = n
             if len(pairs):
-                us, vs = pairs[:, 0], pairs[:, 1]
-                if self.field.lower_bound is not None:
-                    # Lower bounds of the new edges: the cheap bound (the energy without the collision
-                    # check) at the ends and three interior points. The edge's cost is the maximum
-                    # over all its check points, so this is a lower bound, and usually tight (the
-                    # check computes the exact value; the search requeues the edge if it is higher).
-                    lb = self._edge_lower(us, vs, interior=3)
-                else:
-                    lb = np.maximum(self.costs[us], self.costs[vs])
-                self._eu = np.concatenate([self._eu, us])
-                self._ev = np.concatenate([self._ev, vs])
-                self._elb = np.concatenate([self._elb, lb])
-                self._ew = np.concatenate([self._ew, np.full(len(us), np.nan)])
+                self._add_edges(pairs[:, 0], pairs[:, 1])
+
+    def _add_edges(self, us: np.ndarray, vs: np.ndarray) -> None:
+        """New unchecked roadmap edges us[i] -> vs[i] (u < v) with their lower bounds: the cheap bound
+        (the energy without the collision check) at the ends and three interior points when the field
+        has one, else the ends' costs. The edge's cost is the maximum over all its check points, so this
+        is a lower bound, and usually tight (the check computes the exact value; the search requeues
+        the edge if it is higher)."""
+        if self.field.lower_bound is not None:
+            lb = self._edge_lower(us, vs, interior=3)
+        else:
+            lb = np.maximum(self.costs[us], self.costs[vs])
+        self._eu = np.concatenate([self._eu, us])
+        self._ev = np.concatenate([self._ev, vs])
+        self._elb = np.concatenate([self._elb, lb])
+        self._ew = np.concatenate([self._ew, np.full(len(us), np.nan)])
 
     def _flood(self) -> np.ndarray:
         """Nodes connected to the start by checked collision-free edges (any cost): the reachable set
@@ -597,22 +592,22 @@ class BottleneckSearch:
             self.clear[missing] = self.field.clearance(self.states[missing])
             self.cost_evals += len(missing)
 
+    def _clearance_steps(self, nodes: np.ndarray) -> np.ndarray:
+        """A local step (m) per node: about its clearance (1.5 ×, between 2 × resolution and half the
+        object's radius; computed once per node), or a tenth of the radius for fields without one."""
+        r = getattr(self.space, "radius", 0.05)
+        if self.field.clearance is None:
+            return np.full(len(nodes), 0.1 * r)
+        self._ensure_clearance(nodes)
+        return np.clip(1.5 * self.clear[nodes], 2 * self.p.resolution, 0.5 * r)
+
     def _adaptive(self, nodes: np.ndarray, n: int, weights: np.ndarray | None = None) -> np.ndarray:
         """n local samples around the given nodes, each drawn at about the node's clearance (between
         2 × resolution and half the object's radius), with a log-normal spread of the scale."""
-        r = getattr(self.space, "radius", 0.05)
         if weights is not None:
             weights = weights / weights.sum()
         pick = nodes[self.rng.choice(len(nodes), n, p=weights)]
-        if self.field.clearance is not None:
-            missing = np.unique(pick[np.isnan(self.clear[pick])])
-            if len(missing):
-                self.clear[missing] = self.field.clearance(self.states[missing])
-                self.cost_evals += len(missing)
-            base = np.clip(1.5 * self.clear[pick], 2 * self.p.resolution, 0.5 * r)
-        else:
-            base = np.full(n, 0.1 * r)
-        scale = base * np.exp(self.rng.normal(0.0, 0.6, n))
+        scale = self._clearance_steps(pick) * np.exp(self.rng.normal(0.0, 0.6, n))
         return self.space.sample_near(self.states[pick], scale, self.rng, self.p.angular_boost)
 
     def _frontier_weights(self, nodes: np.ndarray) -> np.ndarray:
@@ -630,19 +625,10 @@ class BottleneckSearch:
         toward the target by about that node's clearance. Nodes with large Voronoi regions — the
         frontier of what has been explored — are extended most, which finds narrow exits that
         Gaussian samples around random nodes miss."""
-        r = getattr(self.space, "radius", 0.05)
         targets = self.space.sample_uniform(n, self.box, self.rng)
         _, near = cKDTree(self.x[nodes]).query(self.space.embed(targets))
         near = nodes[np.asarray(near).reshape(-1)]
-        if self.field.clearance is not None:
-            missing = np.unique(near[np.isnan(self.clear[near])])
-            if len(missing):
-                self.clear[missing] = self.field.clearance(self.states[missing])
-                self.cost_evals += len(missing)
-            step = np.clip(1.5 * self.clear[near], 2 * self.p.resolution, 0.5 * r)
-        else:
-            step = np.full(n, 0.1 * r)
-        step = step * np.exp(self.rng.normal(0.0, 0.4, n))
+        step = self._clearance_steps(near) * np.exp(self.rng.normal(0.0, 0.4, n))
         dist = np.linalg.norm(self.space.embed(targets) - self.x[near], axis=1)
         t = np.minimum(1.0, step / np.maximum(dist, 1e-12))
         return self.space.interpolate(self.states[near], targets, t)
@@ -744,7 +730,6 @@ class BottleneckSearch:
         """One batch of ``walks`` walks from the start (see :meth:`_walk`)."""
         p = self.p
         level = self._settle_level()
-        r = getattr(self.space, "radius", 0.05)
         planar = getattr(self.space, "base", "r3") == "se2"
         nw, nc = max(int(p.walks), 1), max(int(p.walk_candidates), 1)
         ang = 2 * np.pi * (np.arange(nw) + self.rng.random()) / nw
@@ -762,11 +747,7 @@ class BottleneckSearch:
             alive = np.flatnonzero(shrink >= 1 / 16)
             if len(alive) == 0:
                 return None
-            if self.field.clearance is not None:
-                self._ensure_clearance(cur[alive])
-                base = np.clip(1.5 * self.clear[cur[alive]], 2 * p.resolution, 0.5 * r)
-            else:
-                base = np.full(len(alive), 0.1 * r)
+            base = self._clearance_steps(cur[alive])
             owner = np.repeat(alive, nc)
             centres, scale = self.states[cur[owner]], np.repeat(base * shrink[alive], nc)
             # Half the candidates only translate (in contact, most turns and joint moves collide).
@@ -867,26 +848,13 @@ class BottleneckSearch:
                 loc = np.array([seg / 4, seg / 2, seg, 2 * seg])
                 batch = [self._local(top, m // 2, loc), self._local(path, m // 4, loc),
                          self.space.sample_uniform(m - m // 2 - m // 4, self.box, self.rng)]
-                if p.explore_below > 0:
-                    # Keep exploring what is reachable below the incumbent (frontier-weighted, as before
-                    # the first escape): a different route may cross lower than the current path can
-                    # be bent to.
-                    reach = np.flatnonzero(reached) if reached.any() else np.zeros(1, int)
-                    k_exp = int(p.explore_below * m)
-                    batch.append(self._adaptive(reach, k_exp, self._frontier_weights(reach)))
             else:
-                # Not escaped yet: flood outward from what the start can reach. The escape must pass
-                # the reachable set's costliest, least explored places, so centres are weighted by
-                # cost rank; steps follow each centre's clearance (small in narrow passages).
+                # Not escaped yet: flood outward from what the start can reach, favouring its least
+                # explored places (coverage cells); steps follow each centre's clearance (small in
+                # narrow passages).
                 reach = np.flatnonzero(reached) if reached.any() else np.zeros(1, int)
-                rank = np.argsort(np.argsort(self.costs[reach])) + 1.0
-                mode = self.p.explore
-                if mode == "frontier":
-                    batch = [self._adaptive(reach, m // 2, self._frontier_weights(reach)), self._extend(reach, m // 4),
-                             self.space.sample_uniform(m - m // 2 - m // 4, self.box, self.rng)]
-                else:
-                    batch = [self._extend(reach, m // 2), self._adaptive(reach, m // 4, rank ** 2),
-                             self.space.sample_uniform(m - m // 2 - m // 4, self.box, self.rng)]
+                batch = [self._adaptive(reach, m // 2, self._frontier_weights(reach)), self._extend(reach, m // 4),
+                         self.space.sample_uniform(m - m // 2 - m // 4, self.box, self.rng)]
             self._add(np.concatenate(batch), incumbent)
         if path is not None:
             budget = int(max(p.max_evals - self.cost_evals, p.refine_fraction * min(p.max_evals, 10**6)))
