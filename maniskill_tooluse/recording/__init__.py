@@ -6,7 +6,7 @@ Writing: :class:`Recorder` (conventions for entity paths, scalar names and event
 """
 _NAMES = {
     "EVENT_KINDS": "recorder", "FORCE_SCALE_M_PER_N": "recorder", "LEVELS": "recorder", "SCALAR_NAMES": "recorder",
-    "NullRecorder": "recorder", "Recorder": "recorder", "default_run_id": "recorder", "link_paths": "recorder", "check_run_id": "recorder",
+    "Recorder": "recorder", "default_run_id": "recorder", "link_paths": "recorder", "check_run_id": "recorder",
     "Event": "replay", "Recording": "replay", "RecordingError": "replay", "StaticMesh": "replay", "analyse": "replay",
     "format_report": "replay", "read_recording": "replay",
 }
@@ -15,7 +15,7 @@ __all__ = list(_NAMES)
 
 def __getattr__(name):
     # Imported on first use: rerun and pyarrow take ~1.5 s, which `tooluse-replay --escape-distance nan`
-    # (refused by its parser) or a stage that only needs NullRecorder should not pay.
+    # (refused by its parser) should not pay.
     if name in _NAMES:
         import importlib
 

@@ -19,8 +19,7 @@ API (all positions metres in the world frame, poses 4x4, forces newtons)::
         rec.event("success", value=True)
     # leaving the block logs run_finished {seconds, status} (and an error event on an exception)
 
-``poses_series`` logs a whole rollout at once; ``flush`` forces buffered poses to disk;
-:class:`NullRecorder` has the same methods and records nothing. Cost (2 shared, busy cores): ~25 µs
+``poses_series`` logs a whole rollout at once; ``flush`` forces buffered poses to disk. Cost (2 shared, busy cores): ~25 µs
 per link pose, ~0.1 ms per scalar, ~0.3 ms per force or event; 1000 steps of a 10-link body ≈ 0.25 s
 and 1 MB. Create the Recorder in the process that logs (rerun streams do not survive a fork).
 
@@ -543,54 +542,3 @@ class Recorder:
 
     def __repr__(self) -> str:
         return f"Recorder({self.run_id!r}, path={str(self.path)!r}{', closed' if self._closed else ''})"
-
-
-class NullRecorder:
-    """Same methods as :class:`Recorder`, records nothing: pass it where recording is off
-    (``recorder or NullRecorder()``) so stages need no ``if recorder:`` checks."""
-
-    run_id = None
-    path = None
-
-    def __init__(self, *args, **kwargs):
-        self.stage_seconds: dict[str, float] = {}
-
-    def body(self, *a, **k):
-        return []
-
-    def static_mesh(self, *a, **k):
-        return None
-
-    def poses(self, *a, **k):
-        pass
-
-    def poses_series(self, *a, **k):
-        pass
-
-    def trajectory(self, *a, **k):
-        return None
-
-    def scalar(self, *a, **k):
-        pass
-
-    def force(self, *a, **k):
-        return None
-
-    def event(self, *a, **k):
-        pass
-
-    @contextmanager
-    def stage(self, name: str):
-        yield self
-
-    def flush(self):
-        pass
-
-    def close(self):
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        pass
