@@ -95,11 +95,7 @@ class _StepLogger:
             return
         self.obj_body, self.tool_body = load_object(spec.object), load_tool(tool)
         self.problem = EscapeProblem(spec, self.obj_body, self.tool_body)
-        rec.body("object", self.obj_body)
-        rec.body("tool", self.tool_body, env.tool_pose()[None])
-        for name, body, pose in env.fixture_bodies():
-            v, f = body.mesh(pose[None])
-            rec.static_mesh(name, v, f)
+        rec.scene(self.obj_body, self.tool_body, env.tool_pose(), env.fixture_bodies())
 
     def __call__(self, k, state):
         from .robustness.cspace import states_from_poses

@@ -248,11 +248,7 @@ class DisturbedEpisodes:
 
         def on_step(k, state):
             if rec is not None and k == 0:
-                rec.body("object", body)
-                rec.body("tool", self.tool_body, state["tool_pose"][None])
-                for name, fb, pose in env.fixture_bodies():
-                    v, f = fb.mesh(pose[None])
-                    rec.static_mesh(name, v, f)
+                rec.scene(body, self.tool_body, state["tool_pose"], env.fixture_bodies())
                 rec.trajectory("plan/tool", self.timed.poses[:, :3, 3])
                 rec.event("execution_started", control="direct", episode=episode, label=label)
             root, joints = state["object_pose"], np.asarray(state["object_joints"])

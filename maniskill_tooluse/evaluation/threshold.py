@@ -45,7 +45,7 @@ linearly interpolated between the two levels around the first crossing of 1/2 (:
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -291,11 +291,7 @@ class HangingTest:
         ring_max, inside, leave_force, last_hung = 0.0, True, None, 0.0
         rec = recorder
         if rec is not None:
-            rec.body("object", self.obj)
-            rec.body("tool", self.problem.tool, env.tool_pose()[None])
-            for fname, fb, pose in env.fixture_bodies():
-                v, f = fb.mesh(pose[None])
-                rec.static_mesh(fname, v, f)
+            rec.scene(self.obj, self.problem.tool, env.tool_pose(), env.fixture_bodies())
         out["fell"] = False
         for j in range(n_ramp + n_hold + 1):
             t = j * self.dt

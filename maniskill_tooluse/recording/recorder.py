@@ -361,6 +361,16 @@ class Recorder:
                                       albedo_factor=_rgba(color, name)), static=True)
         return path
 
+    def scene(self, object_body: Body, tool_body: Body, tool_pose, fixtures=()) -> None:
+        """Log a task's scene once: the object (at its rest pose) and the tool (``tool_pose``, 4x4 world)
+        as bodies ``object`` and ``tool``, and each fixture (``fixtures``: (name, body, world pose) as
+        an env's ``fixture_bodies()`` gives them) as a static mesh."""
+        self.body("object", object_body)
+        self.body("tool", tool_body, np.asarray(tool_pose)[None])
+        for name, body, pose in fixtures:
+            v, f = body.mesh(pose[None])
+            self.static_mesh(name, v, f)
+
     # --- per-step data ----------------------------------------------------------------------
     def poses(self, name: str, body: Body, link_poses, step: int, sim_time: float | None = None) -> None:
         """Log the world pose (L, 4, 4) of every link of ``body`` at control ``step`` (and simulated time
