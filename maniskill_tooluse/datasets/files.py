@@ -182,6 +182,20 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Path], object], *, fs
     return path
 
 
+def json_default(x):
+    """``json.dumps``'s ``default`` for every output (reports, recordings' events): numpy scalars and
+    arrays as Python numbers and lists, sets as lists, anything else as its ``str``."""
+    np = sys.modules.get("numpy")   # not imported: nothing here is a numpy object
+    if np is not None:
+        if isinstance(x, np.generic):
+            return x.item()
+        if isinstance(x, np.ndarray):
+            return x.tolist()
+    if isinstance(x, (set, frozenset)):
+        return list(x)
+    return str(x)
+
+
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """:func:`atomic_write` of a text file (UTF-8)."""
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))

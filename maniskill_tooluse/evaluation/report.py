@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..datasets.files import atomic_write, atomic_write_text
+from ..datasets.files import atomic_write, atomic_write_text, json_default
 from ..geometry.registry import load_object, load_tool
 from ..machine import machine_info
 from ..tasks.spec import load_task
@@ -537,7 +537,7 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
                "paper": {"deviation_m": PAPER_DEVIATION_M.get(task), "tools": PAPER_TOOLS.get(task)},
                "methods": {k: r.to_json() for k, r in runs.items()}, "over_plans": summary, "paired": pairs,
                "per_tool": None if per_tool is None else {t: r.to_json() for t, r in per_tool.items()}}
-    atomic_write_text(out_dir / "results.json", json.dumps(results, indent=1, default=_json_default))
+    atomic_write_text(out_dir / "results.json", json.dumps(results, indent=1, default=json_default))
     arrays = {}
     for group, d in (("method", runs), ("tool", per_tool or {})):
         for k, r in d.items():
@@ -844,14 +844,6 @@ def _sec(x):
     return f"{x:.0f} s" if x >= 10 else f"{x:.1f} s"
 
 
-def _json_default(x):
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    return str(x)
-
-
 # ---------------------------------------------------------------------------------------------- #
 # ScissorsHanging threshold report
 # ---------------------------------------------------------------------------------------------- #
@@ -971,7 +963,7 @@ def write_threshold_report(result: dict, out_dir: Path, *, args: dict, machine: 
     data = {"task": "ScissorsHanging", "args": args, "machine": machine, "wall_seconds": wall or {},
             "threshold": result, "selection": selection,
             "paper": {"thresholds": PAPER_THRESHOLDS_N, "tool_text": PAPER_SCISSORS_TOOL_TEXT}}
-    atomic_write_text(out_dir / "results.json", json.dumps(data, indent=1, default=_json_default))
+    atomic_write_text(out_dir / "results.json", json.dumps(data, indent=1, default=json_default))
     protocols = result.get("protocols", ["ramp"])
     if "ramp" in protocols:
         plot_threshold(result, out_dir / "threshold.png")

@@ -103,7 +103,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from ..datasets.files import OutputLock
+from ..datasets.files import OutputLock, json_default
 from ..geometry.pieces import Body
 
 FORMAT_VERSION = 1
@@ -205,19 +205,6 @@ def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
         np.add.at(n, f[:, k], fn)
     norm = np.linalg.norm(n, axis=1, keepdims=True)
     return n / np.where(norm > 0, norm, 1.0)
-
-
-def _jsonable(x):
-    """``json.dumps`` default: numpy scalars/arrays to Python; anything else to its ``str``."""
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (set, tuple)):
-        return list(x)
-    if isinstance(x, Path):
-        return str(x)
-    return str(x)
 
 
 def _step(step, what: str) -> int:
@@ -500,7 +487,7 @@ class Recorder:
         level = _LEVEL_ALIASES.get(str(level).upper(), str(level).upper())
         if level not in LEVELS:
             raise ValueError(f"event level {level!r} unknown; allowed: {', '.join(LEVELS)}")
-        payload = json.dumps(data, default=_jsonable, sort_keys=True) if data else ""
+        payload = json.dumps(data, default=json_default, sort_keys=True) if data else ""
         text = f"{kind}: {message}" if message else kind
         if payload:
             text += "  " + (payload if len(payload) <= 500 else payload[:497] + "...")
