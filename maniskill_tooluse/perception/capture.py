@@ -29,13 +29,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import cv2
 import numpy as np
 import yaml
 
-from ..geometry.transforms import invert, make_pose, matrix_to_quat
+from ..geometry.transforms import invert, matrix_to_quat
 from ..motion import TimedTrajectory
 from ..planning.arm_path import fit_to_limits
 from .camera import Intrinsics, image_files
