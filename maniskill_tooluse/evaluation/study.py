@@ -43,6 +43,7 @@ from ..tasks.spec import load_task
 from .disturbance import Reading, duration_label
 from .episodes import DisturbedEpisodes, summarize_rows
 from .study_parts import METHOD_BASE, eval_name, plan_part, reading_part, reference_part
+
 LABEL = {"mee": "MEE", "pcc": "PCC", "norob": "NoRob", "mee_beta0": "MEE, β' = 0", "vlm": "VLM"}
 
 
