@@ -23,6 +23,8 @@ from .files import atomic_write
 METADATA_KEY = b"tooluse"
 #: An MEE label above this (J) says the object is held: its cheapest escape rises above the start.
 HELD_ENERGY = 1e-4
+#: The provenance a dataset is continued under (``tooluse-label --resume``) only while it is unchanged.
+RESUME_KEYS = ("task", "tool", "metric", "seed", "budget")
 
 
 def dataset_path(task: str, tool: str, metric: str, root: str | os.PathLike | None = None) -> Path:
@@ -38,6 +40,15 @@ def column_names(spec, space) -> tuple[list[str], list[str]]:
     base = {"r3": ["x", "y", "z"], "se2": ["x", "y", "yaw"], "se3": ["x", "y", "z", "qw", "qx", "qy", "qz"]}
     obj_cols = [f"obj_{n}" for n in base[space.base]] + [f"obj_j{i}" for i in range(space.dof)]
     return tool_cols, obj_cols
+
+
+def provenance(task: str, tool: str, metric: str, seed: int, budget: dict, code_version: str,
+               configs: dict[str, str]) -> dict:
+    """A dataset's provenance as it is recorded: the pair and metric, the seed of its rows' generators,
+    the search method, the budget its labels depend on, the code version and the text of the configs
+    it read (name -> YAML). The writer adds ``rows`` and ``saved`` (local time) on every save."""
+    return {"task": task, "tool": tool, "metric": metric, "seed": seed, "method": "roadmap", "budget": budget,
+            "code_version": code_version, "configs": configs}
 
 
 def write_dataset(path: Path, rows: dict[int, dict], meta: dict) -> None:

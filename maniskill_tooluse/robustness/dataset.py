@@ -23,7 +23,7 @@ import numpy as np
 
 from ..config import config_dir, load_yaml
 from ..datasets.files import OutputLock
-from ..datasets.labels import column_names, dataset_path, read_dataset, write_dataset
+from ..datasets.labels import RESUME_KEYS, column_names, dataset_path, provenance, read_dataset, write_dataset
 from ..engines import Work, WorkersLost
 from ..engines.version import code_version  # noqa: F401  (the provenance's code version; routes import it from here)
 from ..tasks.spec import load_task
@@ -458,11 +458,8 @@ class LabelJob:
         self.path = dataset_path(self.task, self.tool, metric, out)
         self.save_every, self.progress = save_every, progress
         self.rows: dict[int, dict] = {}
-        self.meta = {
-            "task": self.task, "tool": self.tool, "metric": metric, "seed": seed, "method": "roadmap",
-            "budget": self.budget(), "code_version": code_version(),
-            "configs": {name: (config_dir() / rel).read_text() for name, rel in self._config_files(spec).items()},
-        }
+        self.meta = provenance(self.task, self.tool, metric, seed, self.budget(), code_version(),
+                               {name: (config_dir() / rel).read_text() for name, rel in self._config_files(spec).items()})
         # One writer per dataset, from reading what is there to the last save (released by run()).
         self.lock = OutputLock(self.path, "dataset").acquire()
         try:
@@ -471,7 +468,7 @@ class LabelJob:
             self._keep_old = not resuming and self.path.exists()
             if resuming:
                 table, meta = read_dataset(self.path)
-                check_resumable(self.path, meta, self.meta, ("task", "tool", "metric", "seed", "budget"))
+                check_resumable(self.path, meta, self.meta, RESUME_KEYS)
                 self.rows = {r["index"]: r for r in table.to_pylist()}
         except BaseException:
             self.lock.release()
