@@ -14,26 +14,6 @@ def test_test_file_basenames_are_unique():
     assert not [n for n, c in names.items() if c > 1]
 
 
-def test_stages_import_only_earlier_stages():
-    # Data flows one way: geometry -> motion (the trajectories planning hands to execution) -> robots -> tasks ->
-    # robustness -> metric -> planning -> execution -> perception (it drives the rig to look) -> evaluation
-    # (recording is used by all and uses none of them; datasets/, locks and atomic writes, and engines/, where jobs
-    # run, are used by all).
-    order = ["config", "datasets", "engines", "geometry", "motion", "robots", "tasks", "robustness", "metric", "planning", "execution",
-             "perception", "evaluation"]
-    bad = []
-    for i, stage in enumerate(order[:-1]):
-        later = order[i + 1:]
-        folder = ROOT / "maniskill_tooluse" / stage
-        files = list(folder.rglob("*.py")) if folder.is_dir() else [ROOT / "maniskill_tooluse" / f"{stage}.py"]
-        for f in files:
-            text = f.read_text()
-            for other in later:
-                if f"from ..{other}" in text or f"from ...{other}" in text or f"maniskill_tooluse.{other}" in text:
-                    bad.append(f"{f.relative_to(ROOT)} imports {other}")
-    assert not bad, bad
-
-
 def _package_modules() -> dict:
     """Every module of the package: dotted name -> (file, is a package's __init__)."""
     out = {}
@@ -98,6 +78,23 @@ def import_cycles(graph: dict) -> list:
         if v not in index:
             visit(v)
     return cycles
+
+
+def test_stages_import_only_earlier_stages():
+    # Data flows one way: geometry -> motion (the trajectories planning hands to execution) -> robots -> tasks ->
+    # robustness -> metric -> planning -> execution -> perception (it drives the rig to look) -> evaluation
+    # (recording is used by all and uses none of them; datasets/, locks, atomic writes and the label files, and
+    # engines/, where jobs run, are used by all). Read from the import graph: every import, also inside functions.
+    order = ["config", "datasets", "engines", "geometry", "motion", "robots", "tasks", "robustness", "metric", "planning",
+             "execution", "perception", "evaluation"]
+
+    def stage(module):
+        parts = module.split(".")
+        return order.index(parts[1]) if len(parts) > 1 and parts[1] in order else None
+
+    bad = [f"{m} imports {o}" for m, imports in import_graph().items() if stage(m) is not None
+           for o in sorted(imports) if stage(o) is not None and stage(o) > stage(m)]
+    assert not bad, bad
 
 
 def test_import_cycles_are_found():
