@@ -14,24 +14,115 @@ def test_test_file_basenames_are_unique():
     assert not [n for n, c in names.items() if c > 1]
 
 
+def _package_modules() -> dict:
+    """Every module of the package: dotted name -> (file, is a package's __init__)."""
+    out = {}
+    for f in (ROOT / "maniskill_tooluse").rglob("*.py"):
+        parts = list(f.relative_to(ROOT).with_suffix("").parts)
+        init = parts[-1] == "__init__"
+        out[".".join(parts[:-1] if init else parts)] = (f, init)
+    return out
+
+
+def import_graph() -> dict:
+    """The package's imports, module by module: every ``import`` and ``from … import`` statement of a
+    module (at module level or inside a function), relative ones resolved; ``from pkg import name`` is an
+    edge to ``pkg.name`` when that is a module, else to ``pkg``."""
+    modules = _package_modules()
+
+    def owner(name: str):
+        while name and name not in modules:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    graph = {}
+    for mod, (f, init) in modules.items():
+        here = mod.split(".") if init else mod.split(".")[:-1]
+        edges = set()
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Import):
+                edges |= {owner(a.name) for a in node.names if a.name.split(".")[0] == "maniskill_tooluse"}
+            elif isinstance(node, ast.ImportFrom):
+                base = ".".join(here[:len(here) - node.level + 1] + [node.module or ""]).strip(".") \
+                    if node.level else (node.module or "")
+                if base.split(".")[0] != "maniskill_tooluse":
+                    continue
+                edges |= {f"{base}.{a.name}" if f"{base}.{a.name}" in modules else owner(base) for a in node.names}
+        graph[mod] = edges - {None, mod}
+    return graph
+
+
+def import_cycles(graph: dict) -> list:
+    """The strongly connected components of more than one module (Tarjan), each a sorted list."""
+    index, low, stack, on_stack, cycles = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while not component or component[-1] != v:
+                component.append(stack.pop())
+                on_stack.discard(component[-1])
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return cycles
+
+
 def test_stages_import_only_earlier_stages():
-    # Data flows one way: geometry -> robots -> tasks -> robustness -> metric -> planning -> execution ->
-    # perception (it drives the rig to look) -> evaluation
-    # (recording is used by all and uses none of them; datasets/, locks and atomic writes, and engines/, where jobs
-    # run, are used by all).
-    order = ["config", "datasets", "engines", "geometry", "robots", "tasks", "robustness", "metric", "planning", "execution",
-             "perception", "evaluation"]
-    bad = []
-    for i, stage in enumerate(order[:-1]):
-        later = order[i + 1:]
-        folder = ROOT / "maniskill_tooluse" / stage
-        files = list(folder.rglob("*.py")) if folder.is_dir() else [ROOT / "maniskill_tooluse" / f"{stage}.py"]
-        for f in files:
-            text = f.read_text()
-            for other in later:
-                if f"from ..{other}" in text or f"from ...{other}" in text or f"maniskill_tooluse.{other}" in text:
-                    bad.append(f"{f.relative_to(ROOT)} imports {other}")
+    # Data flows one way: geometry -> motion (the trajectories planning hands to execution) -> robots -> tasks ->
+    # robustness -> metric -> planning -> execution -> perception (it drives the rig to look) -> evaluation
+    # (recording is used by all and uses none of them; datasets/, locks, atomic writes and the label files, and
+    # engines/, where jobs run, are used by all). Read from the import graph: every import, also inside functions.
+    order = ["config", "datasets", "engines", "geometry", "motion", "robots", "tasks", "robustness", "metric", "planning",
+             "execution", "perception", "evaluation"]
+
+    def stage(module):
+        parts = module.split(".")
+        return order.index(parts[1]) if len(parts) > 1 and parts[1] in order else None
+
+    bad = [f"{m} imports {o}" for m, imports in import_graph().items() if stage(m) is not None
+           for o in sorted(imports) if stage(o) is not None and stage(o) > stage(m)]
     assert not bad, bad
+
+
+def test_import_cycles_are_found():
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert import_cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_the_package_has_no_import_circle():
+    # Issue 22: modules import one way, also inside functions (a lazy import is still a circle).
+    graph = import_graph()
+    assert "maniskill_tooluse.evaluation.study_parts" in graph["maniskill_tooluse.evaluation.spread"]
+    cycles = import_cycles(graph)
+    assert not cycles, "import circles: " + "; ".join(
+        " <-> ".join(c) + " (" + ", ".join(f"{v} -> {sorted(graph[v] & set(c))}" for v in c) + ")" for c in cycles)
+
+
+def test_the_metric_reads_labels_without_the_labeller():
+    # Issue 22: metric/ reads the datasets through datasets/labels.py, not through the labelling engine.
+    graph = import_graph()
+    todo = [m for m in graph if m.startswith("maniskill_tooluse.metric")]
+    seen = set()
+    while todo:
+        m = todo.pop()
+        if m not in seen:
+            seen.add(m)
+            todo += graph[m]
+    labeller = {f"maniskill_tooluse.robustness.{m}" for m in ("dataset", "bottleneck", "labels", "problem")}
+    assert "maniskill_tooluse.datasets.labels" in seen and not seen & labeller, sorted(seen & labeller)
 
 
 def test_the_argument_layer_imports_no_stage_before_it_has_parsed():

@@ -2,7 +2,7 @@
 
 What an episode is
 ------------------
-The plan's :class:`~maniskill_tooluse.planning.timed_trajectory.TimedTrajectory` (tool-frame poses, world
+The plan's :class:`~maniskill_tooluse.motion.TimedTrajectory` (tool-frame poses, world
 frame) is executed open loop in the simulator with **direct control of the tool** (the kinematic tool
 follows the plan's poses; the robot arm is parked and does not take part), by
 :class:`~maniskill_tooluse.execution.sim.SimExecutor` ``(control="direct")``. The executor runs at the
@@ -248,11 +248,7 @@ class DisturbedEpisodes:
 
         def on_step(k, state):
             if rec is not None and k == 0:
-                rec.body("object", body)
-                rec.body("tool", self.tool_body, state["tool_pose"][None])
-                for name, fb, pose in env.fixture_bodies():
-                    v, f = fb.mesh(pose[None])
-                    rec.static_mesh(name, v, f)
+                rec.scene(body, self.tool_body, state["tool_pose"], env.fixture_bodies())
                 rec.trajectory("plan/tool", self.timed.poses[:, :3, 3])
                 rec.event("execution_started", control="direct", episode=episode, label=label)
             root, joints = state["object_pose"], np.asarray(state["object_joints"])

@@ -19,8 +19,7 @@ API (all positions metres in the world frame, poses 4x4, forces newtons)::
         rec.event("success", value=True)
     # leaving the block logs run_finished {seconds, status} (and an error event on an exception)
 
-``poses_series`` logs a whole rollout at once; ``flush`` forces buffered poses to disk;
-:class:`NullRecorder` has the same methods and records nothing. Cost (2 shared, busy cores): ~25 µs
+``poses_series`` logs a whole rollout at once; ``flush`` forces buffered poses to disk. Cost (2 shared, busy cores): ~25 µs
 per link pose, ~0.1 ms per scalar, ~0.3 ms per force or event; 1000 steps of a 10-link body ≈ 0.25 s
 and 1 MB. Create the Recorder in the process that logs (rerun streams do not survive a fork).
 
@@ -104,7 +103,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from ..datasets.files import OutputLock
+from ..datasets.files import OutputLock, json_default
 from ..geometry.pieces import Body
 
 FORMAT_VERSION = 1
@@ -206,19 +205,6 @@ def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
         np.add.at(n, f[:, k], fn)
     norm = np.linalg.norm(n, axis=1, keepdims=True)
     return n / np.where(norm > 0, norm, 1.0)
-
-
-def _jsonable(x):
-    """``json.dumps`` default: numpy scalars/arrays to Python; anything else to its ``str``."""
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (set, tuple)):
-        return list(x)
-    if isinstance(x, Path):
-        return str(x)
-    return str(x)
 
 
 def _step(step, what: str) -> int:
@@ -362,6 +348,16 @@ class Recorder:
                                       albedo_factor=_rgba(color, name)), static=True)
         return path
 
+    def scene(self, object_body: Body, tool_body: Body, tool_pose, fixtures=()) -> None:
+        """Log a task's scene once: the object (at its rest pose) and the tool (``tool_pose``, 4x4 world)
+        as bodies ``object`` and ``tool``, and each fixture (``fixtures``: (name, body, world pose) as
+        an env's ``fixture_bodies()`` gives them) as a static mesh."""
+        self.body("object", object_body)
+        self.body("tool", tool_body, np.asarray(tool_pose)[None])
+        for name, body, pose in fixtures:
+            v, f = body.mesh(pose[None])
+            self.static_mesh(name, v, f)
+
     # --- per-step data ----------------------------------------------------------------------
     def poses(self, name: str, body: Body, link_poses, step: int, sim_time: float | None = None) -> None:
         """Log the world pose (L, 4, 4) of every link of ``body`` at control ``step`` (and simulated time
@@ -491,7 +487,7 @@ class Recorder:
         level = _LEVEL_ALIASES.get(str(level).upper(), str(level).upper())
         if level not in LEVELS:
             raise ValueError(f"event level {level!r} unknown; allowed: {', '.join(LEVELS)}")
-        payload = json.dumps(data, default=_jsonable, sort_keys=True) if data else ""
+        payload = json.dumps(data, default=json_default, sort_keys=True) if data else ""
         text = f"{kind}: {message}" if message else kind
         if payload:
             text += "  " + (payload if len(payload) <= 500 else payload[:497] + "...")
@@ -543,54 +539,3 @@ class Recorder:
 
     def __repr__(self) -> str:
         return f"Recorder({self.run_id!r}, path={str(self.path)!r}{', closed' if self._closed else ''})"
-
-
-class NullRecorder:
-    """Same methods as :class:`Recorder`, records nothing: pass it where recording is off
-    (``recorder or NullRecorder()``) so stages need no ``if recorder:`` checks."""
-
-    run_id = None
-    path = None
-
-    def __init__(self, *args, **kwargs):
-        self.stage_seconds: dict[str, float] = {}
-
-    def body(self, *a, **k):
-        return []
-
-    def static_mesh(self, *a, **k):
-        return None
-
-    def poses(self, *a, **k):
-        pass
-
-    def poses_series(self, *a, **k):
-        pass
-
-    def trajectory(self, *a, **k):
-        return None
-
-    def scalar(self, *a, **k):
-        pass
-
-    def force(self, *a, **k):
-        return None
-
-    def event(self, *a, **k):
-        pass
-
-    @contextmanager
-    def stage(self, name: str):
-        yield self
-
-    def flush(self):
-        pass
-
-    def close(self):
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        pass
