@@ -18,7 +18,7 @@ import sys
 import numpy as np
 
 from maniskill_tooluse.planning.planner import TrajectoryConfig, load_planner_config
-from maniskill_tooluse.robustness.dataset import dataset_path, read_dataset
+from maniskill_tooluse.datasets.labels import dataset_path, read_dataset
 from maniskill_tooluse.tasks.spec import load_task
 
 D_REF = 0.01          # m: one centimetre of goal or keyframe error
