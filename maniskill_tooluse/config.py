@@ -2,7 +2,10 @@
 
 Numbers may be written in SI (``0.055``) or as a quantity with a unit (``5.5 cm``, ``150 g``,
 ``30 deg``), so the YAML states its units; accessors return SI values (metres, kilograms, radians,
-newtons, seconds).
+newtons, seconds). Every unit has a dimension (:data:`UNIT_DIMENSION`) and every accessor that reads a
+quantity names the dimension it expects (``dim="length"``): ``"3 s"`` where a length belongs is an error
+naming the file, the dotted key, the value and the expected units; a bare number is SI. Without ``dim`` a
+field takes plain numbers only (counts, fractions, weights). docs/configs.md.
 
 A :class:`ConfigNode` is read through its accessors (``req``, ``opt``, ``node`` …); ``done()`` then
 rejects any key that nobody read, so a misspelt key is an error rather than a silently ignored value.
@@ -41,22 +44,57 @@ class ConfigError(ValueError):
         super().__init__(f"{where}: {message}")
 
 
-# unit -> factor to SI
-UNITS = {
-    "m": 1.0, "cm": 1e-2, "mm": 1e-3,
-    "kg": 1.0, "g": 1e-3,
-    "rad": 1.0, "deg": 3.141592653589793 / 180.0,
-    "N": 1.0, "s": 1.0, "ms": 1e-3, "Hz": 1.0,
-    "kg/m^3": 1.0, "g/cm^3": 1000.0,
-    "N*m/rad": 1.0, "N*m*s/rad": 1.0, "m/s": 1.0, "m/s^2": 1.0, "rad/s": 1.0, "J": 1.0,
-    "mm/s": 1e-3, "cm/s": 1e-2, "mm/s^2": 1e-3, "deg/s": 3.141592653589793 / 180.0,
-    "deg/s^2": 3.141592653589793 / 180.0, "rad/s^2": 1.0,
+_DEG = 3.141592653589793 / 180.0
+#: unit -> (factor to SI, dimension); the one table of the units a config may use.
+_UNIT_TABLE = {
+    "m": (1.0, "length"), "cm": (1e-2, "length"), "mm": (1e-3, "length"),
+    "kg": (1.0, "mass"), "g": (1e-3, "mass"),
+    "rad": (1.0, "angle"), "deg": (_DEG, "angle"),
+    "N": (1.0, "force"),
+    "s": (1.0, "time"), "ms": (1e-3, "time"),
+    "Hz": (1.0, "frequency"),
+    "kg/m^3": (1.0, "density"), "g/cm^3": (1000.0, "density"),
+    "N*m/rad": (1.0, "angular_stiffness"), "N*m*s/rad": (1.0, "angular_damping"),
+    "m/s": (1.0, "speed"), "cm/s": (1e-2, "speed"), "mm/s": (1e-3, "speed"),
+    "m/s^2": (1.0, "acceleration"), "mm/s^2": (1e-3, "acceleration"),
+    "rad/s": (1.0, "angular_speed"), "deg/s": (_DEG, "angular_speed"),
+    "rad/s^2": (1.0, "angular_acceleration"), "deg/s^2": (_DEG, "angular_acceleration"),
+    "J": (1.0, "energy"),
 }
+#: unit -> factor to SI
+UNITS = {u: f for u, (f, _) in _UNIT_TABLE.items()}
+#: unit -> its dimension
+UNIT_DIMENSION = {u: d for u, (_, d) in _UNIT_TABLE.items()}
+#: dimension -> its units, SI first. ``None`` (no dimension: counts, fractions, weights, pixels) takes
+#: bare numbers only.
+DIMENSIONS: dict[str, tuple[str, ...]] = {}
+for _u, _d in UNIT_DIMENSION.items():
+    DIMENSIONS[_d] = DIMENSIONS.get(_d, ()) + (_u,)
+#: Accept any unit (no dimension check); for values whose dimension depends on another key.
+ANY_DIM = "any"
+
 _QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z][A-Za-z*/^0-9]*)?\s*$")
 
 
-def parse_quantity(value: Any) -> float:
-    """SI float from a number or a ``"<number> <unit>"`` string; raises ValueError otherwise."""
+def _dim_name(d: str | None) -> str:
+    if d is None:
+        return "plain number (no unit)"
+    name = d.replace("_", " ")
+    return f"{'an' if name[0] in 'aeiou' else 'a'} {name}"
+
+
+def expected_units(dim) -> str:
+    """``a length (m, cm, mm)``: what a field of ``dim`` (one dimension or a tuple of them) accepts."""
+    dims = dim if isinstance(dim, tuple) else (dim,)
+    return " or ".join(_dim_name(d) + (f" ({', '.join(DIMENSIONS[d])})" if d is not None else "") for d in dims)
+
+
+def parse_quantity(value: Any, dim: Any = ANY_DIM) -> float:
+    """SI float from a number or a ``"<number> <unit>"`` string; raises ValueError otherwise.
+
+    ``dim`` is the expected dimension (a key of :data:`DIMENSIONS`, ``None`` for a plain number, a tuple
+    of them for either, or :data:`ANY_DIM`): a unit of another dimension is a ValueError naming the value
+    and the expected units. A bare number is SI whatever the dimension."""
     if isinstance(value, bool):
         raise ValueError(f"expected a number, got {value!r}")
     if isinstance(value, (int, float)):
@@ -68,6 +106,8 @@ def parse_quantity(value: Any) -> float:
             if unit is None:
                 return float(m.group(1))
             if unit in UNITS:
+                if dim != ANY_DIM and UNIT_DIMENSION[unit] not in (dim if isinstance(dim, tuple) else (dim,)):
+                    raise ValueError(f"{value!r} is {_dim_name(UNIT_DIMENSION[unit])}; expected {expected_units(dim)}")
                 return float(m.group(1)) * UNITS[unit]
             raise ValueError(f"unknown unit {unit!r} in {value!r}; known units: {', '.join(UNITS)}")
     raise ValueError(f"expected a number or '<number> <unit>', got {value!r}")
@@ -95,10 +135,10 @@ class ConfigNode:
     def keys(self) -> list[str]:
         return list(self.data)
 
-    def _convert(self, k: str, v: Any, kind, choices, lo, hi, length):
+    def _convert(self, k: str, v: Any, kind, choices, lo, hi, length, dim=None):
         try:
             if kind is float:
-                out = parse_quantity(v)
+                out = parse_quantity(v, dim)
             elif kind is int:
                 if isinstance(v, bool) or not isinstance(v, int):
                     raise ValueError(f"expected an integer, got {v!r}")
@@ -114,9 +154,14 @@ class ConfigNode:
             elif kind == "vec":
                 if not isinstance(v, (list, tuple)):
                     raise ValueError(f"expected a list of numbers, got {v!r}")
-                out = [parse_quantity(x) for x in v]
-                if length is not None and len(out) != length:
-                    raise ValueError(f"expected {length} numbers, got {len(out)}")
+                if length is not None and len(v) != length:
+                    raise ValueError(f"expected {length} numbers, got {len(v)}")
+                if isinstance(dim, list):
+                    if len(dim) != len(v):
+                        raise ValueError(f"expected {len(dim)} numbers, got {len(v)}")
+                    out = [parse_quantity(x, d) for x, d in zip(v, dim)]
+                else:
+                    out = [parse_quantity(x, dim) for x in v]
             elif kind == "strs":
                 if not isinstance(v, (list, tuple)) or not all(isinstance(x, str) for x in v):
                     raise ValueError(f"expected a list of strings, got {v!r}")
@@ -140,23 +185,29 @@ class ConfigNode:
         return out
 
     # --- accessors --------------------------------------------------------------------------
-    def req(self, k: str, kind=float, *, choices: Iterable | None = None, min=None, max=None, length=None):
-        """A required value of ``kind`` (float, int, bool, str, "vec", "strs" or Any)."""
+    def req(self, k: str, kind=float, *, choices: Iterable | None = None, min=None, max=None, length=None,
+            dim=None):
+        """A required value of ``kind`` (float, int, bool, str, "vec", "strs" or Any).
+
+        ``dim``: the dimension of a float or of a "vec"'s numbers (a key of :data:`DIMENSIONS`; a list
+        gives one per element); ``None``, the default, takes plain numbers only. A unit of another
+        dimension is an error naming the file, the key, the value and the expected units."""
         self._read.add(k)
         if k not in self.data:
             raise self.error(k, "is missing")
-        return self._convert(k, self.data[k], kind, choices, min, max, length)
+        return self._convert(k, self.data[k], kind, choices, min, max, length, dim)
 
-    def opt(self, k: str, default, kind=float, *, choices: Iterable | None = None, min=None, max=None, length=None):
+    def opt(self, k: str, default, kind=float, *, choices: Iterable | None = None, min=None, max=None, length=None,
+            dim=None):
         """An optional value; ``default`` when absent."""
         self._read.add(k)
         if k not in self.data or self.data[k] is None:
             return default
-        return self._convert(k, self.data[k], kind, choices, min, max, length)
+        return self._convert(k, self.data[k], kind, choices, min, max, length, dim)
 
-    def range(self, k: str) -> tuple[float, float]:
-        """A ``[low, high]`` pair with low <= high."""
-        lo, hi = self.req(k, "vec", length=2)
+    def range(self, k: str, dim=None) -> tuple[float, float]:
+        """A ``[low, high]`` pair of ``dim`` with low <= high."""
+        lo, hi = self.req(k, "vec", length=2, dim=dim)
         if lo > hi:
             raise self.error(k, f"range [{lo}, {hi}] has low > high")
         return lo, hi

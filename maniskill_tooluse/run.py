@@ -228,7 +228,7 @@ def object_pose(text: str) -> tuple[float, float, float]:
     if len(parts) != 3:
         raise argparse.ArgumentTypeError(f"must be X,Y,YAW (e.g. 0.0,-0.22,15deg), got {text!r}")
     try:
-        x, y, yaw = (float(parse_quantity(p)) for p in parts)
+        x, y, yaw = (float(parse_quantity(p, d)) for p, d in zip(parts, ("length", "length", "angle")))
     except ValueError as e:
         raise argparse.ArgumentTypeError(f"must be X,Y,YAW (e.g. 0.0,-0.22,15deg): {e}") from None
     if not all(math.isfinite(v) for v in (x, y, yaw)):

@@ -45,19 +45,16 @@ ALLOWED_TEXT = ", ".join(DURATIONS) + ", or a time such as '10 ms'"
 def parse_duration(value) -> str | float:
     """A named duration (:data:`DURATIONS`) or a positive time in seconds (a number, or '<n> ms' /
     '<n> s'). ValueError names the allowed values."""
-    from ..config import _QUANTITY
+    from ..config import parse_quantity
 
     if isinstance(value, str) and value.strip() in DURATIONS:
         return value.strip()
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise ValueError(f"duration {value!r} unknown; allowed: {ALLOWED_TEXT}")
-    if isinstance(value, str):
-        m = _QUANTITY.match(value)
-        if m is None or m.group(2) not in (None, "s", "ms"):
-            raise ValueError(f"duration {value!r} unknown; allowed: {ALLOWED_TEXT}")
-        t = float(m.group(1)) * (1e-3 if m.group(2) == "ms" else 1.0)
-    else:
-        t = float(value)
+    try:
+        t = parse_quantity(value, "time")
+    except ValueError:
+        raise ValueError(f"duration {value!r} unknown; allowed: {ALLOWED_TEXT}") from None
     if not 0 < t <= 1.0:
         raise ValueError(f"duration {value!r} must lie in (0, 1 s]; allowed: {ALLOWED_TEXT}")
     return t

@@ -50,7 +50,7 @@ def _sweep_levels(text: str) -> list[tuple[float, float]]:
         m = re.fullmatch(r"([0-9.eE+-]+\s*deg)\s*:\s*([0-9.eE+-]+\s*mm)", item)
         if m is None:
             raise argparse.ArgumentTypeError(f"must be levels such as 0.5deg:2mm (rotation:shift), got {item!r}")
-        r, p = parse_quantity(m.group(1).replace(" ", "")), parse_quantity(m.group(2).replace(" ", ""))
+        r, p = parse_quantity(m.group(1).replace(" ", ""), "angle"), parse_quantity(m.group(2).replace(" ", ""), "length")
         if not (0 <= r <= math.radians(20) and 0 <= p <= 0.05):
             raise argparse.ArgumentTypeError(f"{item}: levels must be within 20 deg and 50 mm")
         out.append((r, p))

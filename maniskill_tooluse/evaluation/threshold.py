@@ -89,12 +89,12 @@ def load_threshold_config(spec=None) -> tuple[ThresholdConfig, ImpulseConfig]:
     node = spec.section("disturbance")
     node.req("kind", str, choices=("hanging",))
     ramp = node.node("ramp")
-    cfg = ThresholdConfig(settle=node.req("settle", float, min=0), tries=node.opt("tries", 10, int, min=1),
-                          max_force=ramp.req("max_force", float, min=0), ramp=ramp.req("duration", float, min=1e-3),
-                          hold=ramp.opt("hold", 0.0, float, min=0))
+    cfg = ThresholdConfig(settle=node.req("settle", float, min=0, dim="time"), tries=node.opt("tries", 10, int, min=1),
+                          max_force=ramp.req("max_force", float, min=0, dim="force"), ramp=ramp.req("duration", float, min=1e-3, dim="time"),
+                          hold=ramp.opt("hold", 0.0, float, min=0, dim="time"))
     ramp.done()
     imp = node.node("impulse")
-    levels = imp.req("levels", "vec", min=0)
+    levels = imp.req("levels", "vec", min=0, dim="force")
     if not levels or any(b <= a for a, b in zip(levels, levels[1:])) or levels[0] <= 0:
         raise imp.error("levels", f"expected increasing positive forces, got {levels}")
     raw = imp.opt("duration", "control_period", Any)
@@ -104,7 +104,7 @@ def load_threshold_config(spec=None) -> tuple[ThresholdConfig, ImpulseConfig]:
         raise imp.error("duration", str(e)) from None
     icfg = ImpulseConfig(levels=tuple(levels), episodes=imp.req("episodes", int, min=1),
                          pulses=imp.req("pulses", int, min=1), duration=duration,
-                         interval=imp.req("interval", int, min=1), after=imp.opt("after", 1.0, float, min=0))
+                         interval=imp.req("interval", int, min=1), after=imp.opt("after", 1.0, float, min=0, dim="time"))
     imp.done()
     node.done()
     return cfg, icfg

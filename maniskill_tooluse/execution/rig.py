@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import REPO_ROOT, ConfigError, ConfigNode, UNITS, load_yaml
+from ..config import DIMENSIONS, REPO_ROOT, ConfigError, ConfigNode, UNITS, load_yaml
 from ..geometry.transforms import euler_to_quat, invert, make_pose
 from ..robots.description import RobotDescription, load_robot
 
@@ -42,18 +42,6 @@ CONTROL_MODES = {"servo_joint": 1}
 """Control mode name -> the SDK's ``set_mode`` value (1: servo motion, ``set_servo_angle_j`` per period)."""
 SUCTION_HARDWARE = (1, 2)
 """The SDK's ``hardware_version`` of the vacuum gripper: 1 plug-in connection, 2 contact connection."""
-
-DIMENSIONS = {
-    "length": ("m", "cm", "mm"),
-    "speed": ("m/s", "cm/s", "mm/s"),
-    "acceleration": ("m/s^2", "mm/s^2"),
-    "angle": ("rad", "deg"),
-    "angular_speed": ("rad/s", "deg/s"),
-    "angular_acceleration": ("rad/s^2", "deg/s^2"),
-    "time": ("s", "ms"),
-    "mass": ("kg", "g"),
-    "frequency": ("Hz",),
-}
 
 
 def hardware_dir() -> Path:

@@ -70,10 +70,10 @@ def read_wire_steps(node: ConfigNode, key: str) -> list[tuple]:
         if len(kinds) != 1:
             raise s.error("", "each wire step needs exactly one of 'line' or 'arc'")
         if kinds[0] == "line":
-            steps.append(("line", s.req("line", float, min=0)))
+            steps.append(("line", s.req("line", float, min=0, dim="length")))
         else:
             a = s.node("arc")
-            steps.append(("arc", a.req("radius", float, min=1e-4), a.req("angle", float)))
+            steps.append(("arc", a.req("radius", float, min=1e-4, dim="length"), a.req("angle", float, dim="angle")))
             a.done()
         s.done()
     return steps
@@ -98,9 +98,9 @@ def check_nonnegative_z(ctx: BuildContext, pieces, what: str, tol: float = 1e-9)
 def build_tape_roll(ctx: BuildContext) -> Build:
     """A roll of tape lying flat: a thick ring of convex hull sectors, frame at its centre, axis z."""
     p = ctx.params
-    r_out = p.req("outer_radius", float, min=1e-3)
-    r_in = p.req("inner_radius", float, min=1e-3, max=r_out)
-    height = p.req("height", float, min=1e-3)
+    r_out = p.req("outer_radius", float, min=1e-3, dim="length")
+    r_in = p.req("inner_radius", float, min=1e-3, max=r_out, dim="length")
+    height = p.req("height", float, min=1e-3, dim="length")
     n = p.req("sectors", int, min=3, max=64)
     sub = p.opt("chords_per_sector", 2, int, min=1, max=7)
     p.done()
@@ -120,16 +120,16 @@ def build_fish(ctx: BuildContext) -> Build:
     planar, so PhysX cooks exactly these hulls (nearly-but-not-quite planar faces get merged by its
     cooking tolerance, changing shape and mass)."""
     p = ctx.params
-    length = p.req("length", float, min=1e-2)
-    widths = p.req("widths", "vec", min=1e-3)
-    thick = p.req("thicknesses", "vec", min=1e-3)
+    length = p.req("length", float, min=1e-2, dim="length")
+    widths = p.req("widths", "vec", min=1e-3, dim="length")
+    thick = p.req("thicknesses", "vec", min=1e-3, dim="length")
     if len(widths) != len(thick) or len(widths) < 2:
         raise p.error("thicknesses", f"needs as many stations as widths ({len(widths)}), at least 2")
     sides = p.opt("section_sides", 6, int, min=4, max=16)
     j = p.node("joints")
-    k = j.req("stiffness", float, min=0)
-    damping = j.req("damping", float, min=0)
-    limit = j.req("limit", float, min=0, max=np.pi)
+    k = j.req("stiffness", float, min=0, dim="angular_stiffness")
+    damping = j.req("damping", float, min=0, dim="angular_damping")
+    limit = j.req("limit", float, min=0, max=np.pi, dim="angle")
     j.done()
     p.done()
     n = len(widths) - 1
@@ -165,19 +165,19 @@ def build_scissors(ctx: BuildContext) -> Build:
     """Scissors: two halves (finger ring of capsules, flat shank and tapered flat blade) stacked in z,
     blade A (link 0) above blade B (link 1), one revolute joint at the pivot about the scissors' z."""
     p = ctx.params
-    ring_in = p.req("ring_inner_radius", float, min=1e-3)
-    wire = p.req("ring_wire_radius", float, min=1e-4)
+    ring_in = p.req("ring_inner_radius", float, min=1e-3, dim="length")
+    wire = p.req("ring_wire_radius", float, min=1e-4, dim="length")
     ring_n = p.req("ring_segments", int, min=6, max=24)
-    spacing = p.req("ring_spacing", float, min=2 * (ring_in + 2 * wire))
-    pivot_x = p.req("pivot_x", float, min=ring_in + 2 * wire)
-    blade_len = p.req("blade_length", float, min=1e-2)
-    blade_w = p.req("blade_width", float, min=1e-3)
-    tip_w = p.req("tip_width", float, min=1e-4)
-    shank_w = p.req("shank_width", float, min=1e-3)
-    t = p.req("thickness", float, min=1e-4)
-    gap = p.req("layer_gap", float, min=0)
-    open_max = p.req("max_opening", float, min=0, max=np.pi / 2)
-    damping = p.opt("joint_damping", 0.0, float, min=0)
+    spacing = p.req("ring_spacing", float, min=2 * (ring_in + 2 * wire), dim="length")
+    pivot_x = p.req("pivot_x", float, min=ring_in + 2 * wire, dim="length")
+    blade_len = p.req("blade_length", float, min=1e-2, dim="length")
+    blade_w = p.req("blade_width", float, min=1e-3, dim="length")
+    tip_w = p.req("tip_width", float, min=1e-4, dim="length")
+    shank_w = p.req("shank_width", float, min=1e-3, dim="length")
+    t = p.req("thickness", float, min=1e-4, dim="length")
+    gap = p.req("layer_gap", float, min=0, dim="length")
+    open_max = p.req("max_opening", float, min=0, max=np.pi / 2, dim="angle")
+    damping = p.opt("joint_damping", 0.0, float, min=0, dim="angular_damping")
     p.done()
     axis_y = -spacing / 2
     pivot = np.array([pivot_x, axis_y])
@@ -226,16 +226,16 @@ def build_cloth_hanger(ctx: BuildContext) -> Build:
     Tool origin = the roll centre's place (``catch_radius`` + ``clearance`` from the bar's wire); the hand
     holds the stem from above."""
     p = ctx.params
-    width = p.req("width", float, min=1e-2)
-    height = p.req("shoulder_height", float, min=1e-2)
-    r = p.req("wire_radius", float, min=1e-4)
-    stem = p.req("stem_length", float, min=0)
-    hook_r = p.req("hook_radius", float, min=r)
-    hook_angle = p.req("hook_angle", float, min=0, max=2 * np.pi)
-    catch_r = p.req("catch_radius", float, min=1e-3)
-    clearance = p.req("clearance", float, min=0)
-    work_h = p.req("work_height", float, min=0)
-    step = p.opt("arc_step", np.deg2rad(30), float, min=np.deg2rad(5))
+    width = p.req("width", float, min=1e-2, dim="length")
+    height = p.req("shoulder_height", float, min=1e-2, dim="length")
+    r = p.req("wire_radius", float, min=1e-4, dim="length")
+    stem = p.req("stem_length", float, min=0, dim="length")
+    hook_r = p.req("hook_radius", float, min=r, dim="length")
+    hook_angle = p.req("hook_angle", float, min=0, max=2 * np.pi, dim="angle")
+    catch_r = p.req("catch_radius", float, min=1e-3, dim="length")
+    clearance = p.req("clearance", float, min=0, dim="length")
+    work_h = p.req("work_height", float, min=0, dim="length")
+    step = p.opt("arc_step", np.deg2rad(30), float, min=np.deg2rad(5), dim="angle")
     p.done()
     bar_x = catch_r + clearance + r
     corners = np.array([[bar_x, -width / 2, r], [bar_x, width / 2, r], [bar_x, 0.0, r + height]])
@@ -258,24 +258,24 @@ def build_umbrella(ctx: BuildContext) -> Build:
     canopy as a thin truncated cone around it. Shaft axis height = the widest radius (canopy touches
     the table plane)."""
     p = ctx.params
-    crook_in = p.req("crook_inner_radius", float, min=1e-3)
-    crook_r = p.req("crook_wire_radius", float, min=1e-3)
-    crook_angle = p.req("crook_angle", float, min=0, max=1.5 * np.pi)
-    crook_tip = p.opt("crook_tip_length", 0.0, float, min=0)
-    shaft_r = p.req("shaft_radius", float, min=1e-3)
-    shaft_len = p.req("shaft_length", float, min=1e-2)
+    crook_in = p.req("crook_inner_radius", float, min=1e-3, dim="length")
+    crook_r = p.req("crook_wire_radius", float, min=1e-3, dim="length")
+    crook_angle = p.req("crook_angle", float, min=0, max=1.5 * np.pi, dim="angle")
+    crook_tip = p.opt("crook_tip_length", 0.0, float, min=0, dim="length")
+    shaft_r = p.req("shaft_radius", float, min=1e-3, dim="length")
+    shaft_len = p.req("shaft_length", float, min=1e-2, dim="length")
     can = p.node("canopy")
-    c0 = can.req("start", float, min=0)
-    c1 = can.req("end", float, min=c0)
-    r0 = can.req("radius_start", float, min=shaft_r)
-    r1 = can.req("radius_end", float, min=shaft_r)
+    c0 = can.req("start", float, min=0, dim="length")
+    c1 = can.req("end", float, min=c0, dim="length")
+    r0 = can.req("radius_start", float, min=shaft_r, dim="length")
+    r1 = can.req("radius_end", float, min=shaft_r, dim="length")
     sides = can.opt("sides", 12, int, min=6, max=16)
     can.done()
     if c1 > shaft_len:
         raise can.error("end", f"canopy ends beyond the shaft ({shaft_len} m)")
-    grasp_at = p.req("grasp_distance", float, min=0, max=shaft_len)
-    work_h = p.req("work_height", float, min=0)
-    step = p.opt("arc_step", np.deg2rad(30), float, min=np.deg2rad(5))
+    grasp_at = p.req("grasp_distance", float, min=0, max=shaft_len, dim="length")
+    work_h = p.req("work_height", float, min=0, dim="length")
+    step = p.opt("arc_step", np.deg2rad(30), float, min=np.deg2rad(5), dim="angle")
     p.done()
     h = max(r0, r1, crook_r, shaft_r)
     rc = crook_in + crook_r
@@ -297,22 +297,22 @@ def build_mug_tree(ctx: BuildContext) -> Build:
     origin), the round base on top with a short knob the robot grips, pegs angled downward whose lowest
     points stay above ``min_peg_height`` (clear of the roll's top)."""
     p = ctx.params
-    post_len = p.req("post_length", float, min=1e-2)
-    post_r = p.req("post_radius", float, min=1e-3)
-    base_r = p.req("base_radius", float, min=post_r)
-    base_t = p.req("base_thickness", float, min=1e-3)
+    post_len = p.req("post_length", float, min=1e-2, dim="length")
+    post_r = p.req("post_radius", float, min=1e-3, dim="length")
+    base_r = p.req("base_radius", float, min=post_r, dim="length")
+    base_t = p.req("base_thickness", float, min=1e-3, dim="length")
     base_sides = p.opt("base_sides", 16, int, min=6, max=16)
-    knob_r = p.req("knob_radius", float, min=1e-3)
-    knob_len = p.req("knob_length", float, min=1e-3)
+    knob_r = p.req("knob_radius", float, min=1e-3, dim="length")
+    knob_len = p.req("knob_length", float, min=1e-3, dim="length")
     pegs = p.node("pegs")
     peg_n = pegs.req("count", int, min=1, max=8)
-    peg_r = pegs.req("radius", float, min=1e-3)
-    peg_len = pegs.req("length", float, min=1e-3)
-    peg_angle = pegs.req("angle_down", float, min=-np.pi / 2, max=np.pi / 2)
-    heights = pegs.req("attach_heights", "vec", min=0, max=post_len)
-    min_h = pegs.req("min_height", float, min=0)
+    peg_r = pegs.req("radius", float, min=1e-3, dim="length")
+    peg_len = pegs.req("length", float, min=1e-3, dim="length")
+    peg_angle = pegs.req("angle_down", float, min=-np.pi / 2, max=np.pi / 2, dim="angle")
+    heights = pegs.req("attach_heights", "vec", min=0, max=post_len, dim="length")
+    min_h = pegs.req("min_height", float, min=0, dim="length")
     pegs.done()
-    work_h = p.req("work_height", float, min=0)
+    work_h = p.req("work_height", float, min=0, dim="length")
     p.done()
     pieces = [capsule_between((0, 0, post_r), (0, 0, post_len), post_r, name="post"),
               disc(base_r, base_t, base_sides, (0, 0, post_len + base_t / 2), name="base"),
@@ -336,12 +336,12 @@ def _handle(p: ConfigNode, attach: np.ndarray) -> tuple[list[Piece], np.ndarray]
     """A neck and a handle rising from ``attach`` toward -x at ``angle`` above horizontal; the grasp
     sits ``grasp_from_end`` before the handle's end, the hand above the handle, fingers closing along y."""
     h = p.node("handle")
-    angle = h.req("angle", float, min=0, max=np.pi / 2)
-    neck_len = h.req("neck_length", float, min=0)
-    neck_r = h.req("neck_radius", float, min=1e-3)
-    length = h.req("length", float, min=1e-2)
-    radius = h.req("radius", float, min=1e-3)
-    from_end = h.req("grasp_from_end", float, min=0, max=length)
+    angle = h.req("angle", float, min=0, max=np.pi / 2, dim="angle")
+    neck_len = h.req("neck_length", float, min=0, dim="length")
+    neck_r = h.req("neck_radius", float, min=1e-3, dim="length")
+    length = h.req("length", float, min=1e-2, dim="length")
+    radius = h.req("radius", float, min=1e-3, dim="length")
+    from_end = h.req("grasp_from_end", float, min=0, max=length, dim="length")
     h.done()
     d = np.array([-np.cos(angle), 0.0, np.sin(angle)])
     a = np.asarray(attach, float)
@@ -359,13 +359,13 @@ def _handle(p: ConfigNode, attach: np.ndarray) -> tuple[list[Piece], np.ndarray]
 def build_fish_slice(ctx: BuildContext) -> Build:
     """A slotted fish slice: a flat thin blade with parallel slots along x, and a handle."""
     p = ctx.params
-    length = p.req("blade_length", float, min=1e-2)
-    width = p.req("blade_width", float, min=1e-2)
-    t = p.req("thickness", float, min=1e-4)
+    length = p.req("blade_length", float, min=1e-2, dim="length")
+    width = p.req("blade_width", float, min=1e-2, dim="length")
+    t = p.req("thickness", float, min=1e-4, dim="length")
     slots = p.node("slots")
     n = slots.req("count", int, min=0, max=12)
-    sw = slots.req("width", float, min=1e-4)
-    sl = slots.req("length", float, min=1e-3, max=length)
+    sw = slots.req("width", float, min=1e-4, dim="length")
+    sl = slots.req("length", float, min=1e-3, max=length, dim="length")
     slots.done()
     pieces = slotted_plate(length, width, t, n, sw, sl, (0, 0, t / 2))
     hp, grasp = _handle(p, np.array([-length / 2, 0.0, 0.0]))
@@ -384,11 +384,11 @@ def build_fish_slice(ctx: BuildContext) -> Build:
 def build_flat_shovel(ctx: BuildContext) -> Build:
     """A flat shovel: a wide flat blade with a low lip along its back and sides, and a handle."""
     p = ctx.params
-    length = p.req("blade_length", float, min=1e-2)
-    width = p.req("blade_width", float, min=1e-2)
-    t = p.req("thickness", float, min=1e-4)
-    lip_h = p.req("lip_height", float, min=0)
-    lip_t = p.req("lip_thickness", float, min=1e-4)
+    length = p.req("blade_length", float, min=1e-2, dim="length")
+    width = p.req("blade_width", float, min=1e-2, dim="length")
+    t = p.req("thickness", float, min=1e-4, dim="length")
+    lip_h = p.req("lip_height", float, min=0, dim="length")
+    lip_t = p.req("lip_thickness", float, min=1e-4, dim="length")
     pieces = [plate((length, width, t), (0, 0, t / 2), name="blade")]
     if lip_h > 0:
         zc = t + lip_h / 2
@@ -411,16 +411,16 @@ def build_trough_shovel(ctx: BuildContext) -> Build:
     """A shovel with a concave belly: a trough-shaped shell (z = side_height·|y/half-width|^exponent)
     of hull strips open at the front, closed at the back by a lip wall up to ``back_height``."""
     p = ctx.params
-    length = p.req("blade_length", float, min=1e-2)
-    width = p.req("blade_width", float, min=1e-2)
-    side_h = p.req("side_height", float, min=0)
+    length = p.req("blade_length", float, min=1e-2, dim="length")
+    width = p.req("blade_width", float, min=1e-2, dim="length")
+    side_h = p.req("side_height", float, min=0, dim="length")
     expo = p.req("exponent", float, min=1.0)
     strips = p.req("strips", int, min=2, max=24)
     if strips % 2:
         raise p.error("strips", "must be even so the belly's lowest line is a strip edge")
-    t = p.req("thickness", float, min=1e-4)
-    back_h = p.req("back_height", float, min=t)
-    back_t = p.req("back_thickness", float, min=1e-4)
+    t = p.req("thickness", float, min=1e-4, dim="length")
+    back_h = p.req("back_height", float, min=t, dim="length")
+    back_t = p.req("back_thickness", float, min=1e-4, dim="length")
     prof = trough_profile(width / 2, side_h, expo, strips)
     shell, top = shell_strips(prof, -length / 2, length / 2, t, name="belly")
     back = wall_strips(top, back_h, -length / 2 - back_t, -length / 2 + 1e-9, name="back")
@@ -444,16 +444,16 @@ def build_hook(ctx: BuildContext) -> Build:
     the plate. ``work`` = top of the work prong's wire at its lowest point."""
     p = ctx.params
     pl = p.node("plate")
-    size = pl.req("size", "vec", length=3, min=1e-3)  # x (thickness), y (width), z (height)
+    size = pl.req("size", "vec", length=3, min=1e-3, dim="length")  # x (thickness), y (width), z (height)
     pl.done()
-    r = p.req("wire_radius", float, min=1e-4)
-    step = p.opt("arc_step", np.deg2rad(30), float, min=np.deg2rad(5))
+    r = p.req("wire_radius", float, min=1e-4, dim="length")
+    step = p.opt("arc_step", np.deg2rad(30), float, min=np.deg2rad(5), dim="angle")
     pieces = [plate(size, (size[0] / 2, 0, 0), name="plate")]
     lows, yaws = [], []
     for i, pr in enumerate(p.nodes("prongs")):
-        yaw = pr.opt("yaw", 0.0, float)
-        start = pr.opt("start", [size[0] / 2, 0.0, 0.0], "vec", length=3)
-        pitch = pr.opt("pitch", 0.0, float, min=-np.pi / 2, max=np.pi / 2)
+        yaw = pr.opt("yaw", 0.0, float, dim="angle")
+        start = pr.opt("start", [size[0] / 2, 0.0, 0.0], "vec", length=3, dim="length")
+        pitch = pr.opt("pitch", 0.0, float, min=-np.pi / 2, max=np.pi / 2, dim="angle")
         steps = read_wire_steps(pr, "path")
         pr.done()
         u = (np.cos(yaw), np.sin(yaw), 0.0)
@@ -503,22 +503,22 @@ def build_primitives(ctx: BuildContext) -> Build:
         pose_node = node.node("pose", optional=True)
         pose = pose_from_node(pose_node) if pose_node is not None else np.eye(4)
         if kind == "box":
-            size = node.req("size", "vec", length=3, min=1e-5)
+            size = node.req("size", "vec", length=3, min=1e-5, dim="length")
             pc = Piece("box", pose, half_size=tuple(0.5 * np.asarray(size)), name=f"p{i}")
         elif kind == "sphere":
-            pc = Piece("sphere", pose, radius=node.req("radius", float, min=1e-5), name=f"p{i}")
+            pc = Piece("sphere", pose, radius=node.req("radius", float, min=1e-5, dim="length"), name=f"p{i}")
         elif kind == "capsule":
-            rad = node.req("radius", float, min=1e-5)
+            rad = node.req("radius", float, min=1e-5, dim="length")
             if "from" in node:
-                a, b = node.req("from", "vec", length=3), node.req("to", "vec", length=3)
+                a, b = node.req("from", "vec", length=3, dim="length"), node.req("to", "vec", length=3, dim="length")
                 pc = transformed([capsule_between(a, b, rad, name=f"p{i}")], pose)[0]
             else:
-                pc = Piece("capsule", pose, radius=rad, half_length=node.req("length", float, min=1e-5) / 2,
+                pc = Piece("capsule", pose, radius=rad, half_length=node.req("length", float, min=1e-5, dim="length") / 2,
                            name=f"p{i}")
         else:
             raw = node.req("vertices", Any_)
             try:
-                v = np.array([[_q(x) for x in row] for row in raw], dtype=float)
+                v = np.array([[_q(x, "length") for x in row] for row in raw], dtype=float)
                 pc = Piece("hull", pose, vertices=v, name=f"p{i}")
             except (TypeError, ValueError) as e:
                 raise node.error("vertices", f"expected a list of [x, y, z] points forming a solid: {e}") from None

@@ -339,7 +339,7 @@ def build_mesh_file(ctx: BuildContext) -> Build:
     threshold = p.opt("threshold", None, float, min=1e-3, max=1.0)
     max_v = p.opt("max_hull_vertices", MAX_HULL_VERTICES, int, min=8, max=256)
     allow_open = p.opt("allow_open", False, bool)
-    tolerance = p.opt("tolerance", DEFAULT_TOLERANCE, float, min=1e-5, max=0.05)
+    tolerance = p.opt("tolerance", DEFAULT_TOLERANCE, float, min=1e-5, max=0.05, dim="length")
     volume_tolerance = p.opt("volume_tolerance", DEFAULT_VOLUME_TOLERANCE, float, min=1e-3, max=10.0)
     p.done()
     if not np.isfinite(scale):

@@ -78,8 +78,8 @@ def builder_names() -> list[str]:
 def pose_from_node(node: ConfigNode) -> np.ndarray:
     """4x4 pose from ``{p: [x, y, z], rpy: [roll, pitch, yaw]}`` (metres, radians — units allowed; both
     optional; rotation Rz(yaw)·Ry(pitch)·Rx(roll))."""
-    p = node.opt("p", [0.0, 0.0, 0.0], "vec", length=3)
-    rpy = node.opt("rpy", [0.0, 0.0, 0.0], "vec", length=3)
+    p = node.opt("p", [0.0, 0.0, 0.0], "vec", length=3, dim="length")
+    rpy = node.opt("rpy", [0.0, 0.0, 0.0], "vec", length=3, dim="angle")
     node.done()
     return make_pose(p, euler_to_quat(*rpy))
 
@@ -124,7 +124,7 @@ def _load(kind: str, name: str, _config_dir: str) -> Body:
 
 def _build(kind: str, name: str, c: ConfigNode) -> Body:
     bname = c.req("builder", str, choices=sorted(_BUILDERS))
-    mass = c.req("mass", float, min=0)
+    mass = c.req("mass", float, min=0, dim="mass")
     if mass <= 0:
         raise c.error("mass", "must be positive")
     params = c.node("params", optional=True) or ConfigNode({}, c.file, "params")

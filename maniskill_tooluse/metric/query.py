@@ -37,7 +37,8 @@ def load_unified(task: str, metric: str, path=None) -> Unified:
     u = c.node("unified")
     spec = load_task(task)
     node = u.node(spec.name)
-    vals = {k: node.req(k, float, min=0) for k in ("q_thres", "Q_max", "q_thres_pcc", "Q_max_pcc")}
+    dims = {"q_thres": None, "Q_max": "energy", "q_thres_pcc": None, "Q_max_pcc": "length"}
+    vals = {k: node.req(k, float, min=0, dim=d) for k, d in dims.items()}
     node.done()
     for k in vals:
         if k.startswith("q_thres") and vals[k] > 1:

@@ -23,7 +23,7 @@ from ..config import ConfigNode
 from ..geometry.registry import load_object, load_tool
 from ..robustness.cspace import ObjectCSpace
 from ..robustness.settling import Settle
-from ..tasks.spec import load_task
+from ..tasks.spec import POSE_DIMENSIONS, load_task
 from .keyframe import KeyframeOptimizer, KeyframeResult, KeyframeSpace
 from .objective import METHODS, Anchor, KeyframeObjective
 from .settled_keyframe import KeyframeSettle, settle_keyframes
@@ -98,13 +98,16 @@ def _load_insertion(node: ConfigNode, t: ConfigNode) -> InsertionConfig:
     pick = t.node("pick")
     cfg = InsertionConfig(
         grasp=grasp, insertion_evals=t.req("insertion_evals", int, min=1000),
-        shortcut_margin=t.req("shortcut_margin", float, min=0), speed=t.req("speed", float, min=1e-3),
-        angular_speed=t.req("angular_speed", float, min=1e-3), approach=pick.req("approach", float, min=0),
-        lift=pick.req("lift", float, min=0), pick_duration=pick.req("duration", float, min=0.1),
-        settle=t.req("settle", float, min=0), n_via=t.req("n_via", int, min=1), popsize=t.req("popsize", int, min=4),
+        shortcut_margin=t.req("shortcut_margin", float, min=0, dim="length"),
+        speed=t.req("speed", float, min=1e-3, dim="speed"),
+        angular_speed=t.req("angular_speed", float, min=1e-3, dim="angular_speed"),
+        approach=pick.req("approach", float, min=0, dim="length"),
+        lift=pick.req("lift", float, min=0, dim="length"), pick_duration=pick.req("duration", float, min=0.1, dim="time"),
+        settle=t.req("settle", float, min=0, dim="time"), n_via=t.req("n_via", int, min=1), popsize=t.req("popsize", int, min=4),
         iterations=t.req("iterations", int, min=1), sigma0=t.req("sigma0", float, min=1e-6),
-        v_max=np.array(t.req("v_max", "vec", length=6, min=1e-6)), a_max=np.array(t.req("a_max", "vec", length=6, min=1e-6)),
-        clearance=t.req("clearance", float, min=0))
+        v_max=np.array(t.req("v_max", "vec", length=6, min=1e-6, dim=["speed"] * 3 + ["angular_speed"] * 3)),
+        a_max=np.array(t.req("a_max", "vec", length=6, min=1e-6, dim=["acceleration"] * 3 + ["angular_acceleration"] * 3)),
+        clearance=t.req("clearance", float, min=0, dim="length"))
     pick.done()
     return cfg
 
@@ -118,8 +121,8 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, "TrajectoryConfig | Inser
         names = anchor.req("axes", "strs", choices=("x", "y", "z"))
         axes = tuple("xyz".index(a) for a in names)
         raw = anchor.data.get("tolerance")
-        tol = np.array(anchor.req("tolerance", "vec", length=len(axes), min=0) if isinstance(raw, list)
-                       else [anchor.req("tolerance", float, min=0)] * len(axes))
+        tol = np.array(anchor.req("tolerance", "vec", length=len(axes), min=0, dim="length") if isinstance(raw, list)
+                       else [anchor.req("tolerance", float, min=0, dim="length")] * len(axes))
         anchor.done()
     obj = k.req("object", str, choices=("fixed", "free"))
     settle = None
@@ -128,13 +131,14 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, "TrajectoryConfig | Inser
         if obj != "free":
             raise st.error("candidates", "settled keyframes need `object: free` (a fixed object is not dropped)")
         settle = KeyframeSettle(candidates=st.req("candidates", int, min=1), spacing=st.opt("spacing", 0.02, float, min=0),
-                                settle=Settle(1.0, st.req("drop", float, min=0), st.req("duration", float, min=1e-3)))
+                                settle=Settle(1.0, st.req("drop", float, min=0, dim="length"),
+                                              st.req("duration", float, min=1e-3, dim="time")))
         st.done()
     kc = KeyframeConfig(object=obj, iterations=k.req("iterations", int, min=1),
                         popsize=k.req("popsize", int, min=4), sigma0=k.req("sigma0", float, min=1e-6),
-                        polish=k.opt("polish", 0, int, min=0), margin=k.opt("margin", 1e-3, float, min=0),
+                        polish=k.opt("polish", 0, int, min=0), margin=k.opt("margin", 1e-3, float, min=0, dim="length"),
                         anchor_axes=axes, anchor_tolerance=tol,
-                        fixture_margin=k.opt("fixture_margin", -5e-4, float), settle=settle)
+                        fixture_margin=k.opt("fixture_margin", -5e-4, float, dim="length"), settle=settle)
     k.done()
     t = node.node("trajectory")
     if t.opt("kind", "rollout", str, choices=("rollout", "insertion")) == "insertion":
@@ -144,14 +148,18 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, "TrajectoryConfig | Inser
         return kc, ic
     goal = t.node("goal")
     kind = goal.req("kind", str, choices=GOAL_KINDS)
-    target = np.array(goal.req("target", "vec", length=2 if kind == "root_xy" else 3))
+    target = np.array(goal.req("target", "vec", length=2 if kind == "root_xy" else 3, dim="length"))
     goal.done()
     n_var = len(spec.tool_space.variables)
+    turns = [POSE_DIMENSIONS[v.name] == "angle" for v in spec.tool_space.variables]
+    v_dim = ["angular_speed" if a else "speed" for a in turns]
+    a_dim = ["angular_acceleration" if a else "acceleration" for a in turns]
     start = t.req("start", str, choices=START_KINDS)
     offset = {}
     if start == "behind_object":
         off = t.node("start_offset")
-        offset = {"gap": off.req("gap", float, min=0), "z": off.opt("z", 0.0, float), "pitch": off.opt("pitch", 0.0, float)}
+        offset = {"gap": off.req("gap", float, min=0, dim="length"), "z": off.opt("z", 0.0, float, dim="length"),
+                  "pitch": off.opt("pitch", 0.0, float, dim="angle")}
         off.done()
     w = t.node("weights")
     weights = {n: w.opt(n, 1.0, float, min=0) for n in ("goal", "key_tool", "key_obj")}
@@ -160,8 +168,9 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, "TrajectoryConfig | Inser
         start=start, keyframe_phase=t.req("keyframe_phase", float, min=0, max=1), free_end=t.req("free_end", bool),
         goal_kind=kind, goal_target=target, n_via=t.req("n_via", int, min=1), popsize=t.req("popsize", int, min=4),
         iterations=t.req("iterations", int, min=1), steps=t.req("steps", int, min=2), sigma0=t.req("sigma0", float, min=1e-6),
-        v_max=np.array(t.req("v_max", "vec", length=n_var, min=1e-6)), a_max=np.array(t.req("a_max", "vec", length=n_var, min=1e-6)),
-        beta=t.req("beta", float, min=0), weights=weights, rollout_sim_freq=t.req("rollout_sim_freq", float, min=10),
+        v_max=np.array(t.req("v_max", "vec", length=n_var, min=1e-6, dim=v_dim)),
+        a_max=np.array(t.req("a_max", "vec", length=n_var, min=1e-6, dim=a_dim)),
+        beta=t.req("beta", float, min=0), weights=weights, rollout_sim_freq=t.req("rollout_sim_freq", float, min=10, dim="frequency"),
         start_offset=offset, check_candidates=t.opt("check_candidates", 0, int, min=0))
     t.done()
     node.done()

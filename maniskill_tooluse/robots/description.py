@@ -25,8 +25,8 @@ from ..geometry.transforms import euler_to_quat, make_pose
 
 
 def _pose(node: ConfigNode) -> np.ndarray:
-    p = node.opt("p", [0.0, 0.0, 0.0], "vec", length=3)
-    rpy = node.opt("rpy", [0.0, 0.0, 0.0], "vec", length=3)
+    p = node.opt("p", [0.0, 0.0, 0.0], "vec", length=3, dim="length")
+    rpy = node.opt("rpy", [0.0, 0.0, 0.0], "vec", length=3, dim="angle")
     node.done()
     return make_pose(p, euler_to_quat(*rpy))
 
@@ -161,8 +161,8 @@ def load_robot(uid: str) -> RobotDescription:
     suction = None
     s = c.node("suction", optional=True)
     if s is not None:
-        suction = Suction(s.req("cup_radius", float, min=1e-3), s.req("cup_length", float, min=1e-3),
-                          s.req("grab_distance", float, min=0))
+        suction = Suction(s.req("cup_radius", float, min=1e-3, dim="length"), s.req("cup_length", float, min=1e-3, dim="length"),
+                          s.req("grab_distance", float, min=0, dim="length"))
         s.done()
     g = c.node("gripper", optional=True)
     gripper_open = None
@@ -189,7 +189,7 @@ def load_robot(uid: str) -> RobotDescription:
         c.req("home", str)
         home = None
     else:
-        home = np.array(c.req("home", "vec", length=len(arm)), dtype=float)
+        home = np.array(c.req("home", "vec", length=len(arm), dim="angle"), dtype=float)
     seeds = c.data.get("ik_seeds", [])
     c._read.add("ik_seeds")
     if not isinstance(seeds, list):
@@ -197,12 +197,12 @@ def load_robot(uid: str) -> RobotDescription:
     ik_seeds = []
     for i, sd in enumerate(seeds):
         node = ConfigNode({"seed": sd}, c.file, c.key(f"ik_seeds[{i}]"))
-        ik_seeds.append(node.req("seed", "vec", length=len(arm)))
+        ik_seeds.append(node.req("seed", "vec", length=len(arm), dim="angle"))
     tol = c.node("tolerances")
     tols = {}
     for k in ("reach", "plan_reach"):
         t = tol.node(k)
-        tols[k] = (t.req("position", float, min=1e-6), t.req("orientation", float, min=1e-6))
+        tols[k] = (t.req("position", float, min=1e-6, dim="length"), t.req("orientation", float, min=1e-6, dim="angle"))
         t.done()
     tol.done()
     sim = None

@@ -28,7 +28,7 @@ from ..config import REPO_ROOT, config_dir, load_yaml
 from ..datasets.files import OutputLock, atomic_write
 from ..engines import Work, WorkersLost
 from ..engines.version import code_version  # noqa: F401  (the provenance's code version; routes import it from here)
-from ..tasks.spec import load_task
+from ..tasks.spec import POSE_DIMENSIONS, load_task
 from .bottleneck import SearchParams
 from .labels import METRICS, label_mee, label_pcc
 from .problem import EscapeProblem
@@ -40,6 +40,8 @@ SEARCH_KEYS = {
     "resolution": float, "k": int, "initial_uniform": int, "initial_local": int, "round_samples": int,
     "patience": int, "min_rounds": int, "tol_rel": float, "max_evals": int, "max_nodes": int,
 }
+#: The search keys that are quantities (the others are counts and fractions).
+SEARCH_DIMS = {"resolution": "length"}
 #: Optional search keys: absent, their SearchParams default holds and they are absent from the budget a
 #: dataset records (so datasets labelled before they existed still resume).
 SEARCH_OPTIONAL = {"restarts": int,   # independent roadmap searches sharing max_evals; the best answer wins
@@ -85,10 +87,10 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     """Search budgets for a task from ``configs/labels.yaml`` (its ``tasks.<Task>`` overrides applied)."""
     c = load_yaml(path or config_dir() / "labels.yaml")
     s = c.node("search")
-    values = {k: s.req(k, kind, min=0) for k, kind in SEARCH_KEYS.items()}
+    values = {k: s.req(k, kind, min=0, dim=SEARCH_DIMS.get(k)) for k, kind in SEARCH_KEYS.items()}
     values.update({k: s.req(k, kind, min=SEARCH_OPTIONAL_RANGE[k][0], max=SEARCH_OPTIONAL_RANGE[k][1])
                    for k, kind in SEARCH_OPTIONAL.items() if k in s})
-    time_cap = s.req("time_cap", float, min=0)
+    time_cap = s.req("time_cap", float, min=0, dim="time")
     s.done()
     w = c.node("walk")
     walk = {k: w.req(k, kind, min=0) for k, (_, kind) in WALK_KEYS.items() if k not in WALK_OPTIONAL or k in w}
@@ -123,7 +125,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
                 raise node.error(k, f"is not a search key; allowed: {', '.join([*SEARCH_KEYS, *SEARCH_OPTIONAL])}, "
                                     "walk, descent, focus, settle, physics_escape, routes")
             else:
-                search[k] = node.req(k, SEARCH_KEYS[k], min=0)
+                search[k] = node.req(k, SEARCH_KEYS[k], min=0, dim=SEARCH_DIMS.get(k))
         node.done()
         if canon == task:
             values.update(search)
@@ -132,7 +134,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
             focus, settle, physics, routes = focus_of, settle_of, physics_of, routes_of
     tasks.done()
     p = c.node("pcc")
-    tol = p.req("tol", float, min=0)
+    tol = p.req("tol", float, min=0, dim="length")
     p.done()
     sm = c.node("sampling")
     draws = sm.req("max_draws", int, min=1)
@@ -182,9 +184,9 @@ def _physics_of(node, spec) -> PhysicsEscape:
     (× g, each > 0), ``duration`` (s, > 0), optional ``max_lift`` and ``lift_step`` (m, > 0)."""
     headings = node.req("headings", int, min=1)
     accels = node.req("accelerations", "vec", min=0)
-    duration = node.req("duration", float, min=0)
-    max_lift = node.opt("max_lift", 8e-3, float, min=0)
-    lift_step = node.opt("lift_step", 5e-4, float, min=0)
+    duration = node.req("duration", float, min=0, dim="time")
+    max_lift = node.opt("max_lift", 8e-3, float, min=0, dim="length")
+    lift_step = node.opt("lift_step", 5e-4, float, min=0, dim="length")
     node.done()
     if not accels or min(accels) <= 0:
         raise node.error("accelerations", f"needs at least one acceleration, each above 0, got {accels}")
@@ -200,8 +202,8 @@ def _settle_of(node, spec) -> Settle:
     if spec.object_space.base == "se2":
         raise node.error("fraction", f"{spec.name}'s object is planar (se2): it has no height to settle from")
     fraction = node.req("fraction", float, min=0, max=1)
-    drop = node.req("drop", float, min=0)
-    duration = node.req("duration", float, min=0)
+    drop = node.req("drop", float, min=0, dim="length")
+    duration = node.req("duration", float, min=0, dim="time")
     node.done()
     for key, v in (("fraction", fraction), ("duration", duration)):
         if v <= 0:
@@ -238,7 +240,7 @@ def _focus_of(node, spec) -> Focus:
         for k in (sub.keys() if sub is not None else []):
             if k not in bounds:
                 raise sub.error(k, f"is not a {part} variable of {spec.name}; allowed: {', '.join(bounds) or 'none'}")
-            lo, hi = sub.range(k)
+            lo, hi = sub.range(k, POSE_DIMENSIONS[k])
             if lo < bounds[k][0] - 1e-12 or hi > bounds[k][1] + 1e-12:
                 raise sub.error(k, f"[{lo:g}, {hi:g}] is not inside the task's bounds [{bounds[k][0]:g}, {bounds[k][1]:g}]")
             box[k] = (lo, hi)

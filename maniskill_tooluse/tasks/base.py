@@ -149,8 +149,8 @@ class ToolUseEnv(BaseEnv):
         """Read and validate the stage-owned ``scene`` and ``goal`` sections (unknown keys are errors)."""
         scene = self._section("scene")
         self._fixtures = read_fixtures(scene)
-        self.robot_base = np.array(scene.req("robot_base", "vec", length=3))
-        self.floor_z = scene.req("floor_z", float, max=-0.05)
+        self.robot_base = np.array(scene.req("robot_base", "vec", length=3, dim="length"))
+        self.floor_z = scene.req("floor_z", float, max=-0.05, dim="length")
         self.object_angular_damping = scene.opt("object_angular_damping", sim_build.ANGULAR_DAMPING, float, min=0)
         self._read_scene(scene)
         scene.done()
@@ -174,8 +174,8 @@ class ToolUseEnv(BaseEnv):
     def _read_object_start(node: ConfigNode) -> dict:
         """``{x, y, yaw, jitter_xy, jitter_yaw}`` of an object start on the table (metres, radians)."""
         out = dict(
-            x=node.req("x", float), y=node.req("y", float), yaw=node.opt("yaw", 0.0, float),
-            jitter_xy=node.opt("jitter_xy", 0.0, float, min=0), jitter_yaw=node.opt("jitter_yaw", 0.0, float, min=0),
+            x=node.req("x", float, dim="length"), y=node.req("y", float, dim="length"), yaw=node.opt("yaw", 0.0, float, dim="angle"),
+            jitter_xy=node.opt("jitter_xy", 0.0, float, min=0, dim="length"), jitter_yaw=node.opt("jitter_yaw", 0.0, float, min=0, dim="angle"),
         )
         node.done()
         return out

@@ -39,8 +39,8 @@ class FishScoopingEnv(ToolUseEnv):
             raise node.error("block", "is missing (the fixed block the fish is pushed against)")
 
     def _read_goal(self, node):
-        self.lift_height = node.req("lift_height", float, min=0)
-        self.target_com = np.array(node.req("target_com", "vec", length=3))
+        self.lift_height = node.req("lift_height", float, min=0, dim="length")
+        self.target_com = np.array(node.req("target_com", "vec", length=3, dim="length"))
 
     def _load_task_scene(self, options):
         self.block = self.fixtures["block"]

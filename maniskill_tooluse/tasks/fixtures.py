@@ -45,16 +45,16 @@ class Fixture:
 
 
 def _table(node: ConfigNode) -> Fixture:
-    (x0, x1), (y0, y1) = node.range("x"), node.range("y")
-    h = node.opt("thickness", DEFAULT_TABLE_THICKNESS, float, min=1e-3)
+    (x0, x1), (y0, y1) = node.range("x", dim="length"), node.range("y", dim="length")
+    h = node.opt("thickness", DEFAULT_TABLE_THICKNESS, float, min=1e-3, dim="length")
     node.done()
     return Fixture("table", np.array([(x1 - x0) / 2, (y1 - y0) / 2, h / 2]),
                    make_pose(((x0 + x1) / 2, (y0 + y1) / 2, -h / 2)))
 
 
 def _block(node: ConfigNode) -> Fixture:
-    centre = np.array(node.req("center", "vec", length=3))
-    half = np.array(node.req("half_size", "vec", length=3))
+    centre = np.array(node.req("center", "vec", length=3, dim="length"))
+    half = np.array(node.req("half_size", "vec", length=3, dim="length"))
     if (half <= 0).any():
         raise node.error("half_size", "must be three positive lengths")
     node.done()
@@ -62,9 +62,9 @@ def _block(node: ConfigNode) -> Fixture:
 
 
 def _wall(node: ConfigNode) -> Fixture:
-    x = node.req("x", float)
-    t = node.req("thickness", float, min=1e-3)
-    (y0, y1), (z0, z1) = node.range("y"), node.range("z")
+    x = node.req("x", float, dim="length")
+    t = node.req("thickness", float, min=1e-3, dim="length")
+    (y0, y1), (z0, z1) = node.range("y", dim="length"), node.range("z", dim="length")
     node.done()
     return Fixture("wall", np.array([t / 2, (y1 - y0) / 2, (z1 - z0) / 2]),
                    make_pose((x + t / 2, (y0 + y1) / 2, (z0 + z1) / 2)))

@@ -10,7 +10,7 @@ from ..geometry.transforms import euler_to_quat, make_pose
 from . import sim_build
 from .agents.xarm7_suction import CUP_LENGTH, CUP_RADIUS, SuctionCup
 from .base import ToolUseEnv, _pose_values, pose7
-from .spec import POSE_VARIABLES, load_task, pose_from_node
+from .spec import POSE_DIMENSIONS, POSE_VARIABLES, load_task, pose_from_node
 
 _SPEC = load_task("ScissorsHanging")
 
@@ -66,17 +66,17 @@ class ScissorsHangingEnv(ToolUseEnv):
         cup = node.node("cup")
         self.cup_start = pose_from_node(cup.node("start"))
         bounds = cup.node("bounds")
-        self.cup_bounds = np.array([bounds.range(k) for k in POSE_VARIABLES])
+        self.cup_bounds = np.array([bounds.range(k, POSE_DIMENSIONS[k]) for k in POSE_VARIABLES])
         bounds.done()
         cup.done()
 
     def _read_goal(self, node):
-        self.capture_radius = node.req("capture_radius", float, min=0)
-        self.min_height = node.req("min_height", float)
-        self.max_ring_speed = node.req("max_ring_speed", float, min=0)
+        self.capture_radius = node.req("capture_radius", float, min=0, dim="length")
+        self.min_height = node.req("min_height", float, dim="length")
+        self.max_ring_speed = node.req("max_ring_speed", float, min=0, dim="speed")
         rest = node.node("rest")
-        self.rest_speed = rest.req("speed", float, min=0)
-        self.rest_angular_speed = rest.req("angular_speed", float, min=0)
+        self.rest_speed = rest.req("speed", float, min=0, dim="speed")
+        self.rest_angular_speed = rest.req("angular_speed", float, min=0, dim="angular_speed")
         rest.done()
 
     # --- scene ---------------------------------------------------------------------------------

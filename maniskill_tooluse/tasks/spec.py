@@ -23,6 +23,8 @@ from ..robots.description import robot_names
 from .fixtures import FIXTURE_KINDS
 
 POSE_VARIABLES = ("x", "y", "z", "roll", "pitch", "yaw")
+#: The dimension of each pose variable: positions are lengths, turns angles.
+POSE_DIMENSIONS = {"x": "length", "y": "length", "z": "length", "roll": "angle", "pitch": "angle", "yaw": "angle"}
 OBJECT_BASES = ("se2", "se3")
 
 
@@ -38,8 +40,8 @@ ENV_VERSION = TASK_ENV_VERSION
 
 def pose_from_node(node: ConfigNode) -> np.ndarray:
     """4x4 pose from ``{p: [x, y, z], rpy: [roll, pitch, yaw]}`` (metres, radians; both optional)."""
-    p = node.opt("p", [0.0, 0.0, 0.0], "vec", length=3)
-    rpy = node.opt("rpy", [0.0, 0.0, 0.0], "vec", length=3)
+    p = node.opt("p", [0.0, 0.0, 0.0], "vec", length=3, dim="length")
+    rpy = node.opt("rpy", [0.0, 0.0, 0.0], "vec", length=3, dim="angle")
     node.done()
     return make_pose(p, euler_to_quat(*rpy))
 
@@ -167,7 +169,7 @@ def _variables(node: ConfigNode, allowed) -> tuple[Variable, ...]:
     for k in node.keys():
         if k not in allowed:
             raise node.error(k, f"is not a pose variable; allowed: {', '.join(allowed)}")
-        lo, hi = node.range(k)
+        lo, hi = node.range(k, POSE_DIMENSIONS[k])
         out.append(Variable(k, lo, hi))
     node.done()
     return tuple(out)
@@ -191,14 +193,14 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
             raise c.error("tools", f"tool {t!r} has no configs/tools/{t}.yaml; known: {', '.join(known_tools)}")
     obj = c.req("object", str, choices=available("objects"))
     sim = c.node("sim")
-    sim_freq = sim.req("sim_freq", float, min=1)
-    control_freq = sim.req("control_freq", float, min=1)
+    sim_freq = sim.req("sim_freq", float, min=1, dim="frequency")
+    control_freq = sim.req("control_freq", float, min=1, dim="frequency")
     steps = sim.req("max_episode_steps", int, min=1)
     sim.done()
 
     os_node = c.node("object_space")
     base = os_node.req("base", str, choices=OBJECT_BASES)
-    z = os_node.req("z", float) if base == "se2" else None
+    z = os_node.req("z", float, dim="length") if base == "se2" else None
     nom = os_node.node("nominal", optional=True)
     obj_nominal = pose_from_node(nom) if nom is not None else np.eye(4)
     allowed = ("x", "y", "yaw") if base == "se2" else POSE_VARIABLES
@@ -209,8 +211,8 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
         if not isinstance(jb, list):
             raise os_node.error("joint_bounds", "expected a list of [low, high] pairs")
         sub = ConfigNode({f"j{i}": v for i, v in enumerate(jb)}, path, os_node.key("joint_bounds"))
-        joint_bounds = tuple(sub.range(f"j{i}") for i in range(len(jb)))
-    joint_sample = os_node.range("joint_sample") if "joint_sample" in os_node else None
+        joint_bounds = tuple(sub.range(f"j{i}", "angle") for i in range(len(jb)))
+    joint_sample = os_node.range("joint_sample", "angle") if "joint_sample" in os_node else None
     os_node.opt("joint_sample", None, Any)
     os_node.done()
 
@@ -221,11 +223,11 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
     ts.done()
 
     en = c.node("energy")
-    gravity = en.req("gravity", float, min=0)
+    gravity = en.req("gravity", float, min=0, dim="acceleration")
     pull = en.node("pull", optional=True)
     pf, pdir = 0.0, (1.0, 0.0)
     if pull is not None:
-        pf = pull.req("force", float, min=0)
+        pf = pull.req("force", float, min=0, dim="force")
         d = np.array(pull.req("direction", "vec", length=2))
         if np.linalg.norm(d) < 1e-9:
             raise pull.error("direction", "must be a non-zero 2-vector")
@@ -235,8 +237,8 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
     en.done()
 
     es = c.node("escape")
-    below = es.opt("below", None, float, min=0)
-    beyond = es.opt("beyond", None, float, min=0)
+    below = es.opt("below", None, float, min=0, dim="length")
+    beyond = es.opt("beyond", None, float, min=0, dim="length")
     if below is None and beyond is None:
         raise es.error("", "needs 'below' or 'beyond'")
     fixtures = tuple(es.opt("fixtures", [], "strs", choices=FIXTURE_KINDS))

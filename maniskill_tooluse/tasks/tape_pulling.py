@@ -37,10 +37,10 @@ class TapePullingEnv(ToolUseEnv):
         self.object_start = self._read_object_start(node.node("object_start"))
 
     def _read_goal(self, node):
-        self.goal_x_max = node.req("x_max", float)
-        self.goal_y_max = node.req("y_max", float, min=0)
-        self.goal_target = np.array(node.req("target", "vec", length=2))
-        self.flat_tolerance = node.req("flat_tolerance", float, min=0)
+        self.goal_x_max = node.req("x_max", float, dim="length")
+        self.goal_y_max = node.req("y_max", float, min=0, dim="length")
+        self.goal_target = np.array(node.req("target", "vec", length=2, dim="length"))
+        self.flat_tolerance = node.req("flat_tolerance", float, min=0, dim="length")
 
     def _sample_object_start(self, rng):
         return self._table_start(self.object_start, self.task_spec.object_space.z, rng), None

@@ -96,9 +96,9 @@ def _endpoint(node: ConfigNode) -> Endpoint:
         base_url=node.opt("base_url", None, str),
         model=node.opt("model", None, str),
         api_key_env=node.req("api_key_env", str),
-        timeout=node.req("timeout", float, min=1e-3),
+        timeout=node.req("timeout", float, min=1e-3, dim="time"),
         retries=node.req("retries", int, min=0),
-        retry_backoff=node.req("retry_backoff", float, min=0),
+        retry_backoff=node.req("retry_backoff", float, min=0, dim="time"),
         response_format=node.req("response_format", str, choices=RESPONSE_FORMATS),
         temperature=node.opt("temperature", None, float, min=0, max=2),
         max_completion_tokens=node.opt("max_completion_tokens", None, int, min=1),
@@ -124,7 +124,7 @@ def _tasks(node: ConfigNode) -> dict[str, TaskText]:
     for name in node.keys():
         t = node.node(name)
         c = t.node("closeup")
-        closeup = Closeup(c.req("center", str, choices=CLOSEUP_CENTRES), c.req("half_size", float, min=0.01))
+        closeup = Closeup(c.req("center", str, choices=CLOSEUP_CENTRES), c.req("half_size", float, min=0.01, dim="length"))
         c.done()
         out[name] = TaskText(" ".join(t.req("description", str).split()), closeup)
         t.done()

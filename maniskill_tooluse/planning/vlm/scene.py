@@ -118,18 +118,18 @@ def load_scene(task: str | TaskSpec) -> Scene:
     obj = load_object(spec.object)
     scene = spec.section("scene")
     start = scene.node("object_start")
-    x, y, yaw = start.req("x", float), start.req("y", float), start.opt("yaw", 0.0, float)
+    x, y, yaw = start.req("x", float, dim="length"), start.req("y", float, dim="length"), start.opt("yaw", 0.0, float, dim="angle")
     z = spec.object_space.z if spec.object_space.base == "se2" else _rest_height(obj)
     pose = make_pose((x, y, z), (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)))
     goal = spec.section("goal")
     g = {}
     if "x_max" in goal and "y_max" in goal:
-        g["region"] = (goal.req("x_max", float), goal.req("y_max", float))
+        g["region"] = (goal.req("x_max", float, dim="length"), goal.req("y_max", float, dim="length"))
     if "target_com" in goal:
-        g["target"] = np.array(goal.req("target_com", "vec", length=3))
+        g["target"] = np.array(goal.req("target_com", "vec", length=3, dim="length"))
     return Scene(spec=spec, object_body=obj, object_pose=pose, tools={t: load_tool(t) for t in spec.tools},
                  tool_pose=spec.tool_space.nominal.copy(), fixtures=scene_fixtures(spec),
-                 robot_base=np.array(scene.req("robot_base", "vec", length=3)), goal=g)
+                 robot_base=np.array(scene.req("robot_base", "vec", length=3, dim="length")), goal=g)
 
 
 # --- drawing ----------------------------------------------------------------------------------------

@@ -1,0 +1,107 @@
+"""Every value the config readers return, as JSON with floats in hex (bit-exact), for comparing two
+versions of the code: run it on each and diff the output.
+
+    git archive <commit> | tar -x -C /tmp/old
+    PYTHONPATH=/tmp/old python bench/config_values.py > old.json
+    python bench/config_values.py > new.json && diff old.json new.json && echo same
+
+Read without the simulator: tasks (TaskSpec), planner, labels (SearchParams, provenance budget),
+metric (training, unified), bodies (tools, objects), robots, fixtures and the VLM scene, disturbance
+and hanging-threshold protocols, perception and VLM configs.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+
+import numpy as np
+
+ROOT = "<repo>"
+
+
+def plain(v):
+    """JSON-able, floats as hex strings so that equal output means bit-identical values."""
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+    if isinstance(v, dict):
+        return {str(k): plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [plain(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return plain(v.tolist())
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v).hex()
+    if isinstance(v, str):
+        return v.replace(ROOT, "<repo>")
+    if v is None:
+        return v
+    if hasattr(v, "__dict__"):
+        return {k: plain(x) for k, x in vars(v).items() if not k.startswith("_")}
+    return repr(v)
+
+
+def main() -> None:
+    global ROOT
+    from maniskill_tooluse.config import REPO_ROOT, available
+
+    ROOT = str(REPO_ROOT)
+    from maniskill_tooluse.evaluation.disturbance import DisturbanceProtocol
+    from maniskill_tooluse.evaluation.threshold import load_threshold_config
+    from maniskill_tooluse.geometry.registry import load_object, load_tool
+    from maniskill_tooluse.metric.query import load_unified
+    from maniskill_tooluse.metric.train import load_train_config
+    from maniskill_tooluse.perception.config import load_board, load_synthetic_camera
+    from maniskill_tooluse.planning.planner import load_planner_config
+    from maniskill_tooluse.planning.vlm.config import load_vlm_config
+    from maniskill_tooluse.planning.vlm.scene import load_scene
+    from maniskill_tooluse.robots.description import load_robot
+    from maniskill_tooluse.robustness.dataset import load_label_config
+    from maniskill_tooluse.tasks.fixtures import scene_fixtures
+    from maniskill_tooluse.tasks.spec import load_task, task_names
+
+    out = {}
+    for t in task_names():
+        spec = load_task(t)
+        d = {k: plain(getattr(spec, k)) for k in ("name", "env_id", "robot", "object", "tools", "default_tool",
+                                                  "sim_freq", "control_freq", "max_episode_steps", "object_space",
+                                                  "tool_space", "energy", "escape")}
+        d["planner"] = plain(load_planner_config(spec))
+        lc = load_label_config(t)
+        d["labels"] = plain({"search": lc.search, "pcc_tol": lc.pcc_tol, "max_draws": lc.max_draws, "raw": lc.raw,
+                             "focus": lc.focus, "settle": lc.settle, "physics": lc.physics, "routes": lc.routes})
+        d["train"] = plain(load_train_config(task=t))
+        d["unified"] = {m: plain(load_unified(t, m)) for m in ("mee", "pcc")}
+        d["fixtures"] = {k: plain({"pose": f.pose, "half": getattr(f, "half_size", None), "repr": repr(f)})
+                         for k, f in scene_fixtures(spec).items()}
+        sc = load_scene(spec)
+        d["vlm_scene"] = plain({"object_pose": sc.object_pose, "tool_pose": sc.tool_pose,
+                                "robot_base": sc.robot_base, "goal": sc.goal})
+        obj = load_object(spec.object)
+        if t == "ScissorsHanging":
+            d["threshold"] = plain(load_threshold_config(spec))
+        else:
+            d["disturbance"] = plain(DisturbanceProtocol.for_task(spec, obj))
+        out[t] = d
+    out["train_default"] = plain(load_train_config())
+    for kind, load in (("tools", load_tool), ("objects", load_object)):
+        for n in available(kind):
+            b = load(n)
+            out[f"{kind}/{n}"] = plain({"mass": b.mass, "links": [(l.name, l.mass, [(pc.kind, pc.pose, getattr(pc, "radius", None),
+                                        getattr(pc, "half_length", None)) for pc in l.pieces]) for l in b.links],
+                                        "frames": getattr(b, "frames", None)})
+    for n in available("robots"):
+        out[f"robots/{n}"] = plain(load_robot(n))
+    out["perception/charuco"] = plain(load_board())
+    out["perception/synthetic_camera"] = plain(load_synthetic_camera())
+    out["vlm"] = plain(load_vlm_config())
+    json.dump(out, sys.stdout, indent=1, sort_keys=True)
+    print()
+
+
+if __name__ == "__main__":
+    main()
