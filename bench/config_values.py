@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
+from pathlib import PurePath
 
 import numpy as np
 
@@ -36,8 +37,8 @@ def plain(v):
         return int(v)
     if isinstance(v, (float, np.floating)):
         return float(v).hex()
-    if isinstance(v, str):
-        return v.replace(ROOT, "<repo>")
+    if isinstance(v, (str, PurePath)):
+        return str(v).replace(ROOT, "<repo>")
     if v is None:
         return v
     if hasattr(v, "__dict__"):

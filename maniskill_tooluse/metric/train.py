@@ -70,7 +70,7 @@ def load_train_config(path=None, task: str | None = None) -> TrainConfig:
         raise t.error("split", f"fractions must sum to 1, got {sum(split)}")
     cfg = TrainConfig(lr=t.req("lr", float, min=0), weight_decay=t.req("weight_decay", float, min=0),
                       batch_size=t.req("batch_size", int, min=1), epochs=t.req("epochs", int, min=1),
-                      patience=t.req("early_stopping_patience", int, min=0), split=tuple(split),
+                      patience=t.req("patience", int, min=0), split=tuple(split),
                       seed=t.req("seed", int), bound_loss=t.opt("bound_loss", False, bool),
                       link_positions=t.opt("link_positions", False, bool),
                       world_positions=t.opt("world_positions", False, bool))

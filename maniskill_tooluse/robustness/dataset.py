@@ -52,13 +52,20 @@ SEARCH_OPTIONAL = {"restarts": int,   # independent roadmap searches sharing max
 SEARCH_OPTIONAL_RANGE = {"restarts": (1, None), "roadmap_share": (0.05, 1.0)}
 #: The walks that labels try before the roadmap (``BottleneckSearch._walk``): below the start's energy
 #: (MEE), or never closer to the tool than the start's clearance less the PCC tolerance (PCC).
-WALK_KEYS = {"steps": ("walk_steps", int), "walkers": ("walks", int), "candidates": ("walk_candidates", int),
+#: A key of a section names the SearchParams field with the section's name as prefix (``walk.steps`` is
+#: ``walk_steps``, ``descent.fails`` is ``descent_fails``), or the field itself (``walk.walks``).
+WALK_KEYS = {"steps": ("walk_steps", int), "walks": ("walks", int), "candidates": ("walk_candidates", int),
              "down": ("walk_down", float), "batches": ("walk_batches", int)}   # config key: (SearchParams field, type)
 WALK_OPTIONAL = ("batches",)   # absent: 1 batch (and absent from the budget a dataset records)
 #: The descent that lowers the roadmap's best path (``BottleneckSearch._descend``), all keys optional:
 #: absent, the descent halves its step after each failure, runs one sweep and mixes every move, and the
 #: key is absent from the budget a dataset records.
 DESCENT_KEYS = {"fails": ("descent_fails", int), "sweeps": ("descent_sweeps", int), "split": ("descent_split", bool)}
+#: The names under which a dataset's budget (its provenance, compared key by key on ``--resume``)
+#: records keys that the YAML has renamed since, so that the shipped datasets still resume:
+#: ``search.time_budget`` is recorded as ``time_cap``, ``walk.walks`` as ``walk.walkers``.
+RECORDED_TIME_BUDGET = "time_cap"
+RECORDED_WALK_KEYS = {"walks": "walkers"}
 
 
 @dataclass(frozen=True)
@@ -90,7 +97,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     values = {k: s.req(k, kind, min=0, dim=SEARCH_DIMS.get(k)) for k, kind in SEARCH_KEYS.items()}
     values.update({k: s.req(k, kind, min=SEARCH_OPTIONAL_RANGE[k][0], max=SEARCH_OPTIONAL_RANGE[k][1])
                    for k, kind in SEARCH_OPTIONAL.items() if k in s})
-    time_cap = s.req("time_cap", float, min=0, dim="time")
+    time_budget = s.req("time_budget", float, min=0, dim="time")
     s.done()
     w = c.node("walk")
     walk = {k: w.req(k, kind, min=0) for k, (_, kind) in WALK_KEYS.items() if k not in WALK_OPTIONAL or k in w}
@@ -140,7 +147,8 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     draws = sm.req("max_draws", int, min=1)
     sm.done()
     c.done()
-    raw = dict(values, time_cap=time_cap, pcc_tol=tol, max_draws=draws, walk=walk)
+    raw = dict(values, **{RECORDED_TIME_BUDGET: time_budget}, pcc_tol=tol, max_draws=draws,
+               walk={RECORDED_WALK_KEYS.get(k, k): v for k, v in walk.items()})
     fixtures = load_task(task).escape.fixtures
     if fixtures:   # the escape problem's obstacles besides the tool: labels made without them differ
         raw["fixtures"] = list(fixtures)
@@ -157,7 +165,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
                                  "duration": physics.duration, "max_lift": physics.max_lift, "lift_step": physics.lift_step}
     if routes is not None:
         raw["routes"] = routes.as_dict()
-    params = SearchParams(time_budget=time_cap, **values, **{WALK_KEYS[k][0]: v for k, v in walk.items()},
+    params = SearchParams(time_budget=time_budget, **values, **{WALK_KEYS[k][0]: v for k, v in walk.items()},
                           **{DESCENT_KEYS[k][0]: v for k, v in descent.items()})
     return LabelConfig(params, tol, draws, raw, focus, settle, physics, routes)
 

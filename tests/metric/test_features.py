@@ -93,7 +93,7 @@ def test_world_positions_need_fixtures():
 def _config(tmp_path, tasks: str):
     path = tmp_path / "metric.yaml"
     path.write_text(
-        "training: {lr: 4.0e-5, weight_decay: 1.0e-4, batch_size: 32, epochs: 200, early_stopping_patience: 0,\n"
+        "training: {lr: 4.0e-5, weight_decay: 1.0e-4, batch_size: 32, epochs: 200, patience: 0,\n"
         "           split: [0.8, 0.1, 0.1], seed: 0}\n"
         "unified: {}\n" + tasks)
     return path
