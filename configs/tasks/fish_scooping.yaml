@@ -74,10 +74,7 @@ planner:
     sigma0: 0.3
     polish: 5
     margin: 1 mm
-    # The fish at the keyframe must be one that has come to rest on the blade: the best 12 keyframes of
-    # each tool (1 % of a variable's range apart) are dropped onto it in the simulator as the labels'
-    # settled starts are (configs/labels.yaml: 1 cm, 1.5 s) and scored again where they rest.
-    # Unsettled, the search put the fish where the network extrapolates (rated 34-52 mJ, labelled 0).
+    # the best keyframes (spacing: a fraction of each variable's range) dropped onto the blade and scored where they rest
     settle: {candidates: 12, spacing: 0.01, drop: 1 cm, duration: 1.5 s}
   trajectory:
     start: behind_object   # the blade's leading edge `gap` behind the fish's tail, on the table
@@ -94,16 +91,8 @@ planner:
     a_max: [1.0, 1.0, 3.0]
     beta: 0.002
     weights: {goal: 1.0, key_tool: 1.0, key_obj: 1.0}
-    # Rollouts at the execution's 500 Hz. At 250 Hz (half the planning time) the shovel plan through
-    # its settled keyframe reached the goal in its rollouts but dropped the fish when executed at 500 Hz,
-    # and lost it in 68 of 100 one-step-disturbed episodes; planned at 500 Hz it lost none of 50
-    # (end deviation 0.0026 m).
-    rollout_sim_freq: 500 Hz
-    # Execution check (not in the paper): the lowest-cost candidates (each VP-STO iteration's best) are
-    # executed in cost order as the plan's consumer executes it (tooluse-run: the robot; the evaluation:
-    # direct control in a fresh scene), and the first that succeeds is the plan. Rollouts are robot-less
-    # and reuse their scenes, and a fish barely on the blade can fall either way.
-    check_candidates: 8
+    rollout_sim_freq: 500 Hz       # physics rate of the planner's rollouts: the execution's (docs/configs.md)
+    check_candidates: 8            # execution check (not in the paper): candidates executed before one is chosen (docs/configs.md)
 
 # Evaluation (paper §VII): at every step a planar (x-y) force of the fish's weight at its centre of mass
 # in a random direction, plus a gravity compensation (upward, at the centre of mass) of 50-75 % of its

@@ -75,17 +75,10 @@ planner:
     sigma0: 0.5
     v_max: [0.30, 0.30, 0.8]       # per tool variable (x m/s, y m/s, yaw rad/s)
     a_max: [1.0, 1.0, 3.0]
-    # β' of Eq. 4 (per step and joule of Q̊) = 1 cm / (100 steps · 31.3 mJ, the umbrella's median held
-    # label): the object held at its typical energy all the way is worth 1 cm of goal error
-    # (docs/protocol.md, "the β' ablation")
-    beta: 0.0032
+    beta: 0.0032                   # β' of Eq. 4, per step and joule of Q̊ (docs/configs.md, docs/protocol.md)
     weights: {goal: 1.0, key_tool: 1.0, key_obj: 1.0}
     rollout_sim_freq: 200 Hz       # physics rate of the planner's rollouts (execution runs at sim_freq)
-    # Execution check (not in the paper): the lowest-cost candidates (each VP-STO iteration's best) are
-    # executed in cost order as the plan's consumer executes it (tooluse-run: the robot; the evaluation:
-    # direct control in a fresh scene), and the first that succeeds is the plan. Rollouts are robot-less
-    # and reuse their scenes, and a fish barely on the blade can fall either way.
-    check_candidates: 8
+    check_candidates: 8            # execution check (not in the paper): candidates executed before one is chosen (docs/configs.md)
 
 # Evaluation (paper §VII): at every one of the plan's steps a force of the roll's weight, at one of four
 # points of its outer rim (top, bottom, left, right in the top-down view: +y, -y, -x, +x), pointing

@@ -161,7 +161,8 @@ class TaskSpec:
         return tool
 
 
-STAGE_SECTIONS = ("scene", "goal", "disturbance", "planner", "labels", "keyframe", "evaluation")
+#: The sections that one stage reads: any other top-level key of a task config is refused.
+STAGE_SECTIONS = ("scene", "goal", "disturbance", "planner")
 
 
 def _variables(node: ConfigNode, allowed) -> tuple[Variable, ...]:
