@@ -5,9 +5,10 @@ versions of the code: run it on each and diff the output.
     PYTHONPATH=/tmp/old python bench/config_values.py > old.json
     python bench/config_values.py > new.json && diff old.json new.json && echo same
 
-Read without the simulator: tasks (TaskSpec), planner, labels (SearchParams, provenance budget),
-metric (training, unified), bodies (tools, objects), robots, fixtures and the VLM scene, disturbance
-and hanging-threshold protocols, perception and VLM configs.
+Read without the simulator: tasks (TaskSpec), what the environments read of the scene and goal
+sections, planner, labels (SearchParams, provenance budget), metric (training, unified), bodies (tools,
+objects), robots, fixtures and the VLM scene, disturbance and hanging-threshold protocols, perception
+and VLM configs.
 """
 from __future__ import annotations
 
@@ -46,6 +47,20 @@ def plain(v):
     return repr(v)
 
 
+def env_sections(spec) -> dict:
+    """What the task's environment reads of its scene and goal sections, without a simulator (an env
+    object that is never built)."""
+    from maniskill_tooluse import tasks
+
+    cls = getattr(tasks, f"{spec.name}Env")
+    env = cls.__new__(cls)
+    env.task_spec = spec
+    env._read_sections()
+    out = {k: v for k, v in vars(env).items() if k != "task_spec"}
+    out["_fixtures"] = {k: {"name": f.name, "pose": f.pose, "half": f.half_size} for k, f in out["_fixtures"].items()}
+    return plain(out)
+
+
 def main() -> None:
     global ROOT
     from maniskill_tooluse.config import REPO_ROOT, available
@@ -77,8 +92,9 @@ def main() -> None:
                              "focus": lc.focus, "settle": lc.settle, "physics": lc.physics, "routes": lc.routes})
         d["train"] = plain(load_train_config(task=t))
         d["unified"] = {m: plain(load_unified(t, m)) for m in ("mee", "pcc")}
-        d["fixtures"] = {k: plain({"pose": f.pose, "half": getattr(f, "half_size", None), "repr": repr(f)})
+        d["fixtures"] = {k: plain({"name": f.name, "pose": f.pose, "half": f.half_size})
                          for k, f in scene_fixtures(spec).items()}
+        d["env"] = env_sections(spec)
         sc = load_scene(spec)
         d["vlm_scene"] = plain({"object_pose": sc.object_pose, "tool_pose": sc.tool_pose,
                                 "robot_base": sc.robot_base, "goal": sc.goal})

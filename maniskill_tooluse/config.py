@@ -78,7 +78,7 @@ _QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Z
 
 def _dim_name(d: str | None) -> str:
     if d is None:
-        return "plain number (no unit)"
+        return "a plain number (no unit)"
     name = d.replace("_", " ")
     return f"{'an' if name[0] in 'aeiou' else 'a'} {name}"
 

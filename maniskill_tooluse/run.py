@@ -262,9 +262,8 @@ def _placer(spec, args, ex):
     x, y, yaw = args.object_pose
     from .geometry.transforms import make_pose
 
-    table = spec.section("scene").data.get("table", {})
-    for name, v, rng in (("x", x, table.get("x")), ("y", y, table.get("y"))):
-        if rng is not None and not float(rng[0]) <= v <= float(rng[1]):
+    for name, v, rng in zip("xy", (x, y), spec.scene.fixtures["table"].extent):
+        if not float(rng[0]) <= v <= float(rng[1]):
             raise ValueError(f"--object-pose: {name} = {v:g} m is off the table [{float(rng[0]):g}, {float(rng[1]):g}] m")
 
     def place(env):

@@ -84,11 +84,9 @@ def _draw_body_top(ax, body, pose, color, alpha, zorder=1):
 
 def _draw_fixtures_top(ax, task: str):
     """Fixtures other than the table (FishScooping's block) as hatched outlines."""
-    scene = load_task(task).section("scene")
-    block = scene.node("block", optional=True)
+    block = load_task(task).scene.fixtures.get("block")
     if block is not None:
-        c = block.req("center", "vec", length=3, dim="length")
-        h = block.req("half_size", "vec", length=3, dim="length")
+        c, h = block.pose[:3, 3], block.half_size
         ax.add_patch(_rect(c[0] - h[0], c[1] - h[1], 2 * h[0], 2 * h[1]))
 
 
@@ -112,8 +110,7 @@ def plot_paths(runs: dict, task: str, path: Path, title: str) -> Path | None:
     plt = _plt()
     # limits first: the figure's height follows the panels' aspect ratio. The view ends 10 cm beyond
     # the table: an object pushed off the table goes on sliding on the floor, metres away.
-    table = load_task(task).section("scene").node("table")
-    (tx0, tx1), (ty0, ty1) = table.range("x", dim="length"), table.range("y", dim="length")
+    (tx0, tx1), (ty0, ty1) = load_task(task).scene.fixtures["table"].extent
     table_lo, table_hi = np.array([tx0, ty0]) - 0.1, np.array([tx1, ty1]) + 0.1
     limits = {}
     for key, r in ok.items():

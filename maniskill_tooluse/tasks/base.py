@@ -50,9 +50,8 @@ from ..geometry.transforms import invert, make_pose, matrix_to_quat, slerp, tran
 from ..robots.description import load_robot
 from . import sim_build
 from .energy import EnergyField
-from .fixtures import read_fixtures
 from .sim_build import BuiltBody, pose_matrix
-from .spec import TaskSpec, load_task
+from .spec import ObjectStart, SceneSpec, TaskSpec, load_task
 
 TOOL_CONTROLS = ("robot", "direct")
 
@@ -146,20 +145,24 @@ class ToolUseEnv(BaseEnv):
             raise ConfigError(self.task_spec.file, name, "is missing") from None
 
     def _read_sections(self) -> None:
-        """Read and validate the stage-owned ``scene`` and ``goal`` sections (unknown keys are errors)."""
-        scene = self._section("scene")
-        self._fixtures = read_fixtures(scene)
-        self.robot_base = np.array(scene.req("robot_base", "vec", length=3, dim="length"))
-        self.floor_z = scene.req("floor_z", float, max=-0.05, dim="length")
-        self.object_angular_damping = scene.opt("object_angular_damping", sim_build.ANGULAR_DAMPING, float, min=0)
+        """Take the task's parsed ``scene`` (:class:`~.spec.SceneSpec`) and read and validate its ``goal``
+        section (unknown keys are errors)."""
+        scene = self.task_spec.scene
+        if scene is None:
+            raise ConfigError(self.task_spec.file, "scene", "is missing")
+        self._fixtures = dict(scene.fixtures)
+        self.robot_base = np.array(scene.robot_base)
+        self.floor_z = scene.floor_z
+        self.object_angular_damping = (sim_build.ANGULAR_DAMPING if scene.object_angular_damping is None
+                                       else scene.object_angular_damping)
+        self.object_start = scene.object_start
         self._read_scene(scene)
-        scene.done()
         goal = self._section("goal")
         self._read_goal(goal)
         goal.done()
 
-    def _read_scene(self, node: ConfigNode) -> None:
-        """Read the task's own keys of the ``scene`` section."""
+    def _read_scene(self, scene: SceneSpec) -> None:
+        """Check and take what the task needs of its parsed scene beyond the common parts."""
 
     def fixture_bodies(self) -> list[tuple[str, "Body", np.ndarray]]:
         """The scene's static boxes as (name, Body, world pose), from the same numbers the simulator's
@@ -169,16 +172,6 @@ class ToolUseEnv(BaseEnv):
 
     def _read_goal(self, node: ConfigNode) -> None:
         """Read the task's own keys of the ``goal`` section."""
-
-    @staticmethod
-    def _read_object_start(node: ConfigNode) -> dict:
-        """``{x, y, yaw, jitter_xy, jitter_yaw}`` of an object start on the table (metres, radians)."""
-        out = dict(
-            x=node.req("x", float, dim="length"), y=node.req("y", float, dim="length"), yaw=node.opt("yaw", 0.0, float, dim="angle"),
-            jitter_xy=node.opt("jitter_xy", 0.0, float, min=0, dim="length"), jitter_yaw=node.opt("jitter_yaw", 0.0, float, min=0, dim="angle"),
-        )
-        node.done()
-        return out
 
     # ------------------------------------------------------------------------------------------ #
     # Simulation setup
@@ -318,12 +311,12 @@ class ToolUseEnv(BaseEnv):
                   for i, p in self.object_body.pieces)
         return gap - low
 
-    def _table_start(self, start: dict, z: float, rng, base: np.ndarray | None = None) -> np.ndarray:
+    def _table_start(self, start: ObjectStart, z: float, rng, base: np.ndarray | None = None) -> np.ndarray:
         """Root pose at (x, y) + uniform jitter, height ``z``, yaw + jitter, times ``base`` (4x4)."""
         j = rng.uniform(-1.0, 1.0, size=3)
-        x = start["x"] + start["jitter_xy"] * j[0]
-        y = start["y"] + start["jitter_xy"] * j[1]
-        yaw = start["yaw"] + start["jitter_yaw"] * j[2]
+        x = start.x + start.jitter_xy * j[0]
+        y = start.y + start.jitter_xy * j[1]
+        yaw = start.yaw + start.jitter_yaw * j[2]
         t = make_pose((x, y, z), (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)))
         return t if base is None else t @ base
 

@@ -5,6 +5,7 @@ import numpy as np
 
 from mani_skill.utils.registration import register_env
 
+from ..config import ConfigError
 from . import sim_build
 from .base import ToolUseEnv
 from .spec import load_task
@@ -33,10 +34,9 @@ class FishScoopingEnv(ToolUseEnv):
     task_name = "FishScooping"
     SUPPORTED_ROBOTS = ["panda", "none"]
 
-    def _read_scene(self, node):
-        self.object_start = self._read_object_start(node.node("object_start"))
-        if "block" not in self._fixtures:
-            raise node.error("block", "is missing (the fixed block the fish is pushed against)")
+    def _read_scene(self, scene):
+        if "block" not in scene.fixtures:
+            raise ConfigError(self.task_spec.file, "scene.block", "is missing (the fixed block the fish is pushed against)")
 
     def _read_goal(self, node):
         self.lift_height = node.req("lift_height", float, min=0, dim="length")

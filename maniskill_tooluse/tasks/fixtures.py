@@ -33,6 +33,7 @@ class Fixture:
     name: str
     half_size: np.ndarray
     pose: np.ndarray
+    extent: tuple | None = None   # the table's ((x0, x1), (y0, y1)) as written (m)
 
     def body(self) -> Body:
         """The fixture as a one-link Body of one box piece (for collision checks outside the simulator)."""
@@ -49,7 +50,7 @@ def _table(node: ConfigNode) -> Fixture:
     h = node.opt("thickness", DEFAULT_TABLE_THICKNESS, float, min=1e-3, dim="length")
     node.done()
     return Fixture("table", np.array([(x1 - x0) / 2, (y1 - y0) / 2, h / 2]),
-                   make_pose(((x0 + x1) / 2, (y0 + y1) / 2, -h / 2)))
+                   make_pose(((x0 + x1) / 2, (y0 + y1) / 2, -h / 2)), ((x0, x1), (y0, y1)))
 
 
 def _block(node: ConfigNode) -> Fixture:
@@ -85,8 +86,8 @@ def read_fixtures(scene: ConfigNode) -> dict[str, Fixture]:
 
 
 def scene_fixtures(spec) -> dict[str, Fixture]:
-    """A task's fixtures (:class:`~.spec.TaskSpec`), read from its ``scene`` section."""
-    return read_fixtures(spec.section("scene"))
+    """A task's fixtures (:class:`~.spec.TaskSpec`), parsed with its ``scene`` section."""
+    return dict(spec.scene.fixtures)
 
 
 def escape_fixtures(spec) -> list[Fixture]:

@@ -56,8 +56,7 @@ class ReachChecker:
         self.tolerance = (float(tolerance[0]), float(tolerance[1]))
         self.iterations = int(iterations)
         self.kin = arm_kinematics(self.spec.robot)
-        scene = self.spec.section("scene")
-        self.root_pose = make_pose(np.array(scene.req("robot_base", "vec", length=3, dim="length"), dtype=float))
+        self.root_pose = make_pose(np.array(self.spec.scene.robot_base, dtype=float))
         self._root_inv = invert(self.root_pose)
         if self.spec.tool_space.names:
             from ..geometry import registry

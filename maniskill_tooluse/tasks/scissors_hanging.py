@@ -5,12 +5,13 @@ import numpy as np
 
 from mani_skill.utils.registration import register_env
 
+from ..config import ConfigError
 from ..geometry.pieces import Body, Link, hull
 from ..geometry.transforms import euler_to_quat, make_pose
 from . import sim_build
 from .agents.xarm7_suction import CUP_LENGTH, CUP_RADIUS, SuctionCup
 from .base import ToolUseEnv, _pose_values, pose7
-from .spec import POSE_DIMENSIONS, POSE_VARIABLES, load_task, pose_from_node
+from .spec import POSE_VARIABLES, load_task
 
 _SPEC = load_task("ScissorsHanging")
 
@@ -59,16 +60,13 @@ class ScissorsHangingEnv(ToolUseEnv):
         super().__init__(*args, robot_init_qpos_noise=robot_init_qpos_noise, **kwargs)
 
     # --- config --------------------------------------------------------------------------------
-    def _read_scene(self, node):
-        if "wall" not in self._fixtures:
-            raise node.error("wall", "is missing (the wall the hook is mounted on)")
-        self.object_start = self._read_object_start(node.node("object_start"))
-        cup = node.node("cup")
-        self.cup_start = pose_from_node(cup.node("start"))
-        bounds = cup.node("bounds")
-        self.cup_bounds = np.array([bounds.range(k, POSE_DIMENSIONS[k]) for k in POSE_VARIABLES])
-        bounds.done()
-        cup.done()
+    def _read_scene(self, scene):
+        if "wall" not in scene.fixtures:
+            raise ConfigError(self.task_spec.file, "scene.wall", "is missing (the wall the hook is mounted on)")
+        if scene.cup is None:
+            raise ConfigError(self.task_spec.file, "scene.cup", "is missing (the suction cup of direct control)")
+        self.cup_start = np.array(scene.cup.start)
+        self.cup_bounds = np.array(scene.cup.bounds)
 
     def _read_goal(self, node):
         self.capture_radius = node.req("capture_radius", float, min=0, dim="length")

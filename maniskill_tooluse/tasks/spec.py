@@ -2,9 +2,10 @@
 spaces of the object's and the tool's configurations, its energy field and its "escaped" region.
 
 Every stage reads the task through :class:`TaskSpec` (the simulator, the labeller, the network, the
-planner), so the bounds and constants live in one YAML file. Sections that belong to one stage only
-(``scene``, ``goal``, ``disturbance``, ``planner``) are kept as raw :class:`ConfigNode` s and validated by
-that stage.
+planner), so the bounds and constants live in one YAML file. The ``scene`` section, which the simulator,
+the reach checks, the VLM's picture and the reports all read, is parsed once here (:class:`SceneSpec`).
+Sections that belong to one stage only (``goal``, ``disturbance``, ``planner``) are kept as raw
+:class:`ConfigNode` s and validated by that stage.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from ..config import TASK_ENV_VERSION, ConfigNode, available, config_dir, load_y
 from ..config import canonical_task as config_canonical_task, task_names as config_task_names
 from ..geometry.transforms import euler_to_quat, make_pose
 from ..robots.description import robot_names
-from .fixtures import FIXTURE_KINDS
+from .fixtures import FIXTURE_KINDS, Fixture, read_fixtures
 
 POSE_VARIABLES = ("x", "y", "z", "roll", "pitch", "yaw")
 #: The dimension of each pose variable: positions are lengths, turns angles.
@@ -130,6 +131,76 @@ class EscapeSpec:
     fixtures: tuple[str, ...] = ()
 
 
+@dataclass(frozen=True)
+class ObjectStart:
+    """Where the object starts on the table (``scene.object_start``): its root at (``x``, ``y``) turned by
+    ``yaw``, each episode moved by up to ``jitter_xy`` along x and y and ``jitter_yaw`` about z (uniform;
+    metres, radians)."""
+
+    x: float
+    y: float
+    yaw: float = 0.0
+    jitter_xy: float = 0.0
+    jitter_yaw: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class CupSpec:
+    """The free suction cup of direct control (``scene.cup``): its TCP frame's start pose (4x4, z the
+    approach direction) and the (6, 2) bounds of its x, y, z, roll, pitch, yaw that the action's [-1, 1]
+    maps to."""
+
+    start: np.ndarray
+    bounds: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class SceneSpec:
+    """The simulator's scene (``scene``), parsed once: the fixtures (:mod:`.fixtures`; ``table`` always),
+    the robot's base position, the floor's height, the object's start, the object links' angular damping
+    (None: the simulator's default) and, for direct control of a suction cup, the cup. Its arrays are
+    read-only: every reader shares them."""
+
+    fixtures: dict[str, Fixture]
+    robot_base: np.ndarray
+    floor_z: float
+    object_start: ObjectStart
+    object_angular_damping: float | None = None
+    cup: CupSpec | None = None
+
+
+def _frozen(a) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _read_scene(node: ConfigNode) -> SceneSpec:
+    fixtures = read_fixtures(node)
+    for f in fixtures.values():
+        f.half_size.setflags(write=False)
+        f.pose.setflags(write=False)
+    robot_base = _frozen(node.req("robot_base", "vec", length=3, dim="length"))
+    floor_z = node.req("floor_z", float, max=-0.05, dim="length")
+    damping = node.opt("object_angular_damping", None, float, min=0)
+    st = node.node("object_start")
+    start = ObjectStart(x=st.req("x", float, dim="length"), y=st.req("y", float, dim="length"),
+                        yaw=st.opt("yaw", 0.0, float, dim="angle"),
+                        jitter_xy=st.opt("jitter_xy", 0.0, float, min=0, dim="length"),
+                        jitter_yaw=st.opt("jitter_yaw", 0.0, float, min=0, dim="angle"))
+    st.done()
+    cup = None
+    cn = node.node("cup", optional=True)
+    if cn is not None:
+        start_pose = _frozen(pose_from_node(cn.node("start")))
+        bounds = cn.node("bounds")
+        cup = CupSpec(start_pose, _frozen([bounds.range(k, POSE_DIMENSIONS[k]) for k in POSE_VARIABLES]))
+        bounds.done()
+        cn.done()
+    node.done()
+    return SceneSpec(fixtures, robot_base, floor_z, start, damping, cup)
+
+
 @dataclass
 class TaskSpec:
     name: str
@@ -147,9 +218,11 @@ class TaskSpec:
     escape: EscapeSpec
     file: str
     sections: dict[str, ConfigNode] = field(default_factory=dict)
+    scene: SceneSpec | None = None
 
     def section(self, name: str) -> ConfigNode:
-        """A stage-owned section (``scene``, ``goal``, ``disturbance``, ``planner``, …), fresh for reading."""
+        """A stage-owned section (``goal``, ``disturbance``, ``planner``), fresh for reading (the scene is
+        :attr:`scene`, parsed)."""
         if name not in self.sections:
             raise KeyError(f"{self.file}: task has no '{name}' section")
         node = self.sections[name]
@@ -255,8 +328,10 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
     sections = {}
     for s in STAGE_SECTIONS:
         node = c.node(s, optional=True)
-        if node is not None:
+        if node is not None and s != "scene":
             sections[s] = node
+    scene_node = c.node("scene", optional=True)
+    scene = _read_scene(scene_node) if scene_node is not None else None
     spec = TaskSpec(
         name=c.req("name", str, choices=[canon]),
         env_id=c.req("env_id", str),
@@ -273,6 +348,7 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
         escape=EscapeSpec(below, beyond, fixtures),
         file=str(path),
         sections=sections,
+        scene=scene,
     )
     c.done()
     return spec

@@ -33,8 +33,6 @@ class TapePullingEnv(ToolUseEnv):
     SUPPORTED_ROBOTS = ["panda", "none"]
     max_tilt = np.radians(10.0)
 
-    def _read_scene(self, node):
-        self.object_start = self._read_object_start(node.node("object_start"))
 
     def _read_goal(self, node):
         self.goal_x_max = node.req("x_max", float, dim="length")

@@ -67,8 +67,8 @@ def test_far_poses_are_unreachable_with_a_graded_violation():
 def _hooking_the_roll(tool: str, yaws) -> np.ndarray:
     """Tool (x, y, yaw) values placing the tool's work frame at the roll's start position."""
     spec = load_task("TapePulling")
-    start = spec.section("scene").node("object_start")
-    roll = np.array([start.req("x", float), start.req("y", float)])
+    start = spec.scene.object_start
+    roll = np.array([start.x, start.y])
     work = registry.load_tool(tool).info["frames"]["work"][:2, 3]
     out = []
     for yaw in yaws:

@@ -116,9 +116,8 @@ def load_scene(task: str | TaskSpec) -> Scene:
 
     spec = task if isinstance(task, TaskSpec) else load_task(task)
     obj = load_object(spec.object)
-    scene = spec.section("scene")
-    start = scene.node("object_start")
-    x, y, yaw = start.req("x", float, dim="length"), start.req("y", float, dim="length"), start.opt("yaw", 0.0, float, dim="angle")
+    start = spec.scene.object_start
+    x, y, yaw = start.x, start.y, start.yaw
     z = spec.object_space.z if spec.object_space.base == "se2" else _rest_height(obj)
     pose = make_pose((x, y, z), (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)))
     goal = spec.section("goal")
@@ -129,7 +128,7 @@ def load_scene(task: str | TaskSpec) -> Scene:
         g["target"] = np.array(goal.req("target_com", "vec", length=3, dim="length"))
     return Scene(spec=spec, object_body=obj, object_pose=pose, tools={t: load_tool(t) for t in spec.tools},
                  tool_pose=spec.tool_space.nominal.copy(), fixtures=scene_fixtures(spec),
-                 robot_base=np.array(scene.req("robot_base", "vec", length=3, dim="length")), goal=g)
+                 robot_base=np.array(spec.scene.robot_base), goal=g)
 
 
 # --- drawing ----------------------------------------------------------------------------------------
