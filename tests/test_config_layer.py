@@ -300,6 +300,7 @@ DEAD_KEYS = [
     ("tasks/tape_pulling.yaml", "labels", {}), ("tasks/fish_scooping.yaml", "evaluation", {"n": 1}),
     ("tasks/fish_scooping.yaml", "keyframe", {}), ("tasks/fish_scooping.yaml", "scene.table.colour", "oak"),
     ("tasks/scissors_hanging.yaml", "planner.keyframe.temperature", 1.0), ("tasks/tape_pulling.yaml", "goal.y_min", "0 m"),
+    ("tasks/tape_pulling.yaml", "planner.trajectory.goal.target", [0.4, 0.0]),   # one place: goal.target
     ("labels.yaml", "search.time_cap", "120 s"), ("labels.yaml", "walk.walkers", 8),
     ("metric.yaml", "training.early_stopping_patience", 0), ("tools/umbrella.yaml", "params.canopy.colour", "black"),
     ("robots/panda.yaml", "tcp.offset_z", "1 cm"), ("perception/charuco.yaml", "sheet.margin", "1 cm"),

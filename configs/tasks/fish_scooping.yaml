@@ -62,7 +62,7 @@ scene:
 goal:
   lift_height: 8 cm        # success: the fish's centre of mass at least this high above the table,
                            # touching the tool and not the table
-  target_com: [0.30, 0.0, 0.12]   # the planner's goal position of the fish's centre of mass
+  target_com: [0.30, 0.0, 0.12]   # s_obj^G, the fish's centre of mass goal: the env's distance and the planner's target
 
 # Planner (paper §V; budgets from §VI-C). Distances in metres, times in seconds.
 planner:
@@ -81,7 +81,7 @@ planner:
     start_offset: {gap: 1 cm, z: 2 mm, pitch: 3 deg}
     keyframe_phase: 0.5    # T_k: scooped into the keyframe halfway, then lifted
     free_end: true
-    goal: {kind: com, target: [0.30, 0.0, 0.12]}   # s_obj^G: the fish's centre of mass, lifted
+    goal: {kind: com}              # s_obj^G: the fish's centre of mass at the task's goal.target_com
     n_via: 5
     popsize: 100
     iterations: 50

@@ -51,7 +51,7 @@ scene:
 goal:
   x_max: 0.45 m            # success: roll centre pulled to x <= x_max (|y| <= y_max), still lying flat
   y_max: 0.30 m
-  target: [0.40, 0.0]      # the planner's goal position s_obj^G of the roll centre (x, y)
+  target: [0.40, 0.0]      # s_obj^G, the roll centre's goal position (x, y): the env's distance and the planner's target
   flat_tolerance: 1 cm     # centre height within this of its resting height, axis within 10 deg of vertical
 
 # Planner (paper §V; budgets from §VI-C). Distances in metres, times in seconds.
@@ -67,7 +67,7 @@ planner:
     start: keyframe        # T_k = 0: the pull starts at the keyframe
     keyframe_phase: 0.0
     free_end: true
-    goal: {kind: root_xy, target: [0.40, 0.0]}     # s_obj^G: the roll centre
+    goal: {kind: root_xy}          # s_obj^G: the roll centre at the task's goal.target
     n_via: 5
     popsize: 100
     iterations: 50
