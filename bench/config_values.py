@@ -1,9 +1,11 @@
 """Every value the config readers return, as JSON with floats in hex (bit-exact), for comparing two
 versions of the code: run it on each and diff the output.
 
-    git archive <commit> | tar -x -C /tmp/old
-    PYTHONPATH=/tmp/old python bench/config_values.py > old.json
-    python bench/config_values.py > new.json && diff old.json new.json && echo same
+    python bench/config_values.py                    # this tree's values, as JSON
+    python bench/config_values.py --against f615352  # the same on that commit (code and configs), compared
+
+``--against`` extracts the commit into a temporary folder, runs this script there and prints ``same`` or
+the differing lines (the repository's path is written ``<repo>`` so that it does not differ).
 
 Read without the simulator: tasks (TaskSpec), what the environments read of the scene and goal
 sections, planner, labels (SearchParams, provenance budget), metric (training, unified), bodies (tools,
@@ -15,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
-from pathlib import PurePath
+from pathlib import Path, PurePath
 
 import numpy as np
 
@@ -108,9 +110,9 @@ def main() -> None:
     for kind, load in (("tools", load_tool), ("objects", load_object)):
         for n in available(kind):
             b = load(n)
-            out[f"{kind}/{n}"] = plain({"mass": b.mass, "links": [(l.name, l.mass, [(pc.kind, pc.pose, getattr(pc, "radius", None),
-                                        getattr(pc, "half_length", None)) for pc in l.pieces]) for l in b.links],
-                                        "frames": getattr(b, "frames", None)})
+            links = [(link.name, link.mass, [(pc.kind, pc.pose, getattr(pc, "radius", None), getattr(pc, "half_length", None))
+                                             for pc in link.pieces]) for link in b.links]
+            out[f"{kind}/{n}"] = plain({"mass": b.mass, "links": links, "frames": getattr(b, "frames", None)})
     for n in available("robots"):
         out[f"robots/{n}"] = plain(load_robot(n))
     out["perception/charuco"] = plain(load_board())
@@ -120,5 +122,30 @@ def main() -> None:
     print()
 
 
+def against(rev: str) -> int:
+    import difflib
+    import os
+    import subprocess
+    import tempfile
+
+    repo = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory() as tmp:
+        archive = subprocess.run(["git", "-C", str(repo), "archive", rev], check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
+        outs = []
+        for root in (tmp, str(repo)):
+            env = dict(os.environ, PYTHONPATH=root)
+            env.pop("TOOLUSE_CONFIG_DIR", None)
+            outs.append(subprocess.run([sys.executable, str(Path(__file__).resolve())], env=env, cwd=tmp, check=True,
+                                       capture_output=True, text=True).stdout)
+    if outs[0] == outs[1]:
+        print(f"same: every value the config readers return is bit-identical on {rev} and this tree")
+        return 0
+    sys.stdout.writelines(difflib.unified_diff(outs[0].splitlines(True), outs[1].splitlines(True), rev, "this tree"))
+    return 1
+
+
 if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "--against":
+        sys.exit(against(sys.argv[2]))
     main()

@@ -90,7 +90,8 @@ def load_threshold_config(spec=None) -> tuple[ThresholdConfig, ImpulseConfig]:
     node.req("kind", str, choices=("hanging",))
     ramp = node.node("ramp")
     cfg = ThresholdConfig(settle=node.req("settle", float, min=0, dim="time"), tries=node.opt("tries", 10, int, min=1),
-                          max_force=ramp.req("max_force", float, min=0, dim="force"), ramp=ramp.req("duration", float, min=1e-3, dim="time"),
+                          max_force=ramp.req("max_force", float, min=0, dim="force"),
+                          ramp=ramp.req("duration", float, min=1e-3, dim="time"),
                           hold=ramp.opt("hold", 0.0, float, min=0, dim="time"))
     ramp.done()
     imp = node.node("impulse")

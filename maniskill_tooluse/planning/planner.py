@@ -106,7 +106,8 @@ def _load_insertion(node: ConfigNode, t: ConfigNode) -> InsertionConfig:
         angular_speed=t.req("angular_speed", float, min=1e-3, dim="angular_speed"),
         approach=pick.req("approach", float, min=0, dim="length"),
         lift=pick.req("lift", float, min=0, dim="length"), pick_duration=pick.req("duration", float, min=0.1, dim="time"),
-        settle=t.req("settle", float, min=0, dim="time"), n_via=t.req("n_via", int, min=1), popsize=t.req("popsize", int, min=4),
+        settle=t.req("settle", float, min=0, dim="time"), n_via=t.req("n_via", int, min=1),
+        popsize=t.req("popsize", int, min=4),
         iterations=t.req("iterations", int, min=1), sigma0=t.req("sigma0", float, min=1e-6),
         v_max=np.array(t.req("v_max", "vec", length=6, min=1e-6, dim=["speed"] * 3 + ["angular_speed"] * 3)),
         a_max=np.array(t.req("a_max", "vec", length=6, min=1e-6, dim=["acceleration"] * 3 + ["angular_acceleration"] * 3)),
@@ -174,7 +175,8 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, "TrajectoryConfig | Inser
         iterations=t.req("iterations", int, min=1), steps=t.req("steps", int, min=2), sigma0=t.req("sigma0", float, min=1e-6),
         v_max=np.array(t.req("v_max", "vec", length=n_var, min=1e-6, dim=v_dim)),
         a_max=np.array(t.req("a_max", "vec", length=n_var, min=1e-6, dim=a_dim)),
-        beta=t.req("beta", float, min=0), weights=weights, rollout_sim_freq=t.req("rollout_sim_freq", float, min=10, dim="frequency"),
+        beta=t.req("beta", float, min=0), weights=weights,
+        rollout_sim_freq=t.req("rollout_sim_freq", float, min=10, dim="frequency"),
         start_offset=offset, check_candidates=t.opt("check_candidates", 0, int, min=0))
     t.done()
     node.done()

@@ -161,7 +161,8 @@ def load_robot(uid: str) -> RobotDescription:
     suction = None
     s = c.node("suction", optional=True)
     if s is not None:
-        suction = Suction(s.req("cup_radius", float, min=1e-3, dim="length"), s.req("cup_length", float, min=1e-3, dim="length"),
+        suction = Suction(s.req("cup_radius", float, min=1e-3, dim="length"),
+                          s.req("cup_length", float, min=1e-3, dim="length"),
                           s.req("grab_distance", float, min=0, dim="length"))
         s.done()
     g = c.node("gripper", optional=True)
