@@ -6,7 +6,6 @@ instrumented to record each (file, dotted key) they are asked for."""
 from __future__ import annotations
 
 import shutil
-import types
 from pathlib import Path
 
 import pytest
@@ -17,7 +16,6 @@ from maniskill_tooluse.config import (DIMENSIONS, REPO_ROOT, UNIT_DIMENSION, UNI
                                       available, expected_units, parse_quantity)
 
 CONFIGS = REPO_ROOT / "configs"
-GOAL_ENVS = {"TapePulling": "TapePullingEnv", "FishScooping": "FishScoopingEnv", "ScissorsHanging": "ScissorsHangingEnv"}
 
 
 def _clear_caches():
@@ -32,18 +30,9 @@ def _clear_caches():
     query._cached.cache_clear()
 
 
-def _read_goal(spec):
-    """The goal section as the task's environment reads it (without building a simulator)."""
-    from maniskill_tooluse import tasks
-
-    node = spec.section("goal")
-    getattr(tasks, GOAL_ENVS[spec.name])._read_goal(types.SimpleNamespace(), node)
-    node.done()
-
-
 def load_task_file(name: str):
-    """Everything that reads a task's YAML: the spec (with its scene), the environment's goal, the
-    planner, the disturbance (or hanging-threshold) protocol."""
+    """Everything that reads a task's YAML: the spec (with its scene and goal), the planner, the
+    disturbance (or hanging-threshold) protocol."""
     from maniskill_tooluse.evaluation.disturbance import DisturbanceProtocol
     from maniskill_tooluse.evaluation.threshold import load_threshold_config
     from maniskill_tooluse.geometry.registry import load_object
@@ -51,7 +40,6 @@ def load_task_file(name: str):
     from maniskill_tooluse.tasks.spec import load_task
 
     spec = load_task(name)
-    _read_goal(spec)
     load_planner_config(spec)
     if spec.section("disturbance").data.get("kind") == "hanging":
         load_threshold_config(spec)

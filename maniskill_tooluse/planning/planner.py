@@ -88,8 +88,8 @@ class TrajectoryConfig:
 
 
 GOAL_KINDS = ("root_xy", "com")
-#: The key of the task's ``goal`` section that holds s_obj^G of each goal kind: the planner's target is the
-#: one the environment measures its distance to (one place for the setting).
+#: The field of the task's parsed goal (tasks/goals.py) that holds s_obj^G of each goal kind: the planner's
+#: target is the one the environment measures its distance to (one place for the setting).
 GOAL_TARGETS = {"root_xy": "target", "com": "target_com"}
 START_KINDS = ("keyframe", "behind_object")
 
@@ -153,8 +153,10 @@ def load_planner_config(spec) -> tuple[KeyframeConfig, "TrajectoryConfig | Inser
     goal = t.node("goal")
     kind = goal.req("kind", str, choices=GOAL_KINDS)
     goal.done()
-    target = np.array(spec.section("goal").req(GOAL_TARGETS[kind], "vec", length=2 if kind == "root_xy" else 3,
-                                               dim="length"))
+    target = getattr(spec.goal, GOAL_TARGETS[kind], None)
+    if target is None:
+        raise t.error("goal", f"kind {kind!r} needs the task's goal.{GOAL_TARGETS[kind]}")
+    target = np.array(target)
     n_var = len(spec.tool_space.variables)
     turns = [POSE_DIMENSIONS[v.name] == "angle" for v in spec.tool_space.variables]
     v_dim = ["angular_speed" if a else "speed" for a in turns]

@@ -43,7 +43,7 @@ from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.utils import common
 from mani_skill.utils.structs.types import SimConfig
 
-from ..config import ConfigError, ConfigNode
+from ..config import ConfigError
 from ..geometry.pieces import Body
 from ..geometry.sapien_shapes import to_sapien_pose
 from ..geometry.transforms import invert, make_pose, matrix_to_quat, slerp, transform_points
@@ -138,15 +138,8 @@ class ToolUseEnv(BaseEnv):
     # ------------------------------------------------------------------------------------------ #
     # Config
     # ------------------------------------------------------------------------------------------ #
-    def _section(self, name: str) -> ConfigNode:
-        try:
-            return self.task_spec.section(name)
-        except KeyError:
-            raise ConfigError(self.task_spec.file, name, "is missing") from None
-
     def _read_sections(self) -> None:
-        """Take the task's parsed ``scene`` (:class:`~.spec.SceneSpec`) and read and validate its ``goal``
-        section (unknown keys are errors)."""
+        """Take the task's parsed ``scene`` (:class:`~.spec.SceneSpec`) and ``goal`` (:mod:`.goals`)."""
         scene = self.task_spec.scene
         if scene is None:
             raise ConfigError(self.task_spec.file, "scene", "is missing")
@@ -157,9 +150,9 @@ class ToolUseEnv(BaseEnv):
                                        else scene.object_angular_damping)
         self.object_start = scene.object_start
         self._read_scene(scene)
-        goal = self._section("goal")
-        self._read_goal(goal)
-        goal.done()
+        if self.task_spec.goal is None:
+            raise ConfigError(self.task_spec.file, "goal", "is missing")
+        self._read_goal(self.task_spec.goal)
 
     def _read_scene(self, scene: SceneSpec) -> None:
         """Check and take what the task needs of its parsed scene beyond the common parts."""
@@ -170,8 +163,8 @@ class ToolUseEnv(BaseEnv):
         planner's)."""
         return [(name, f.body(), f.pose) for name, f in self._fixtures.items()]
 
-    def _read_goal(self, node: ConfigNode) -> None:
-        """Read the task's own keys of the ``goal`` section."""
+    def _read_goal(self, goal) -> None:
+        """Take what the task needs of its parsed goal (:mod:`.goals`)."""
 
     # ------------------------------------------------------------------------------------------ #
     # Simulation setup

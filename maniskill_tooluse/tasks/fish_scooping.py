@@ -38,9 +38,9 @@ class FishScoopingEnv(ToolUseEnv):
         if "block" not in scene.fixtures:
             raise ConfigError(self.task_spec.file, "scene.block", "is missing (the fixed block the fish is pushed against)")
 
-    def _read_goal(self, node):
-        self.lift_height = node.req("lift_height", float, min=0, dim="length")
-        self.target_com = np.array(node.req("target_com", "vec", length=3, dim="length"))
+    def _read_goal(self, goal):
+        self.lift_height = goal.lift_height
+        self.target_com = np.array(goal.target_com)
 
     def _load_task_scene(self, options):
         self.block = self.fixtures["block"]

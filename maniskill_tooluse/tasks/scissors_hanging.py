@@ -68,14 +68,9 @@ class ScissorsHangingEnv(ToolUseEnv):
         self.cup_start = np.array(scene.cup.start)
         self.cup_bounds = np.array(scene.cup.bounds)
 
-    def _read_goal(self, node):
-        self.capture_radius = node.req("capture_radius", float, min=0, dim="length")
-        self.min_height = node.req("min_height", float, dim="length")
-        self.max_ring_speed = node.req("max_ring_speed", float, min=0, dim="speed")
-        rest = node.node("rest")
-        self.rest_speed = rest.req("speed", float, min=0, dim="speed")
-        self.rest_angular_speed = rest.req("angular_speed", float, min=0, dim="angular_speed")
-        rest.done()
+    def _read_goal(self, goal):
+        self.capture_radius, self.min_height, self.max_ring_speed = goal.capture_radius, goal.min_height, goal.max_ring_speed
+        self.rest_speed, self.rest_angular_speed = goal.rest_speed, goal.rest_angular_speed
 
     # --- scene ---------------------------------------------------------------------------------
     def _load_task_scene(self, options):

@@ -3,9 +3,9 @@ spaces of the object's and the tool's configurations, its energy field and its "
 
 Every stage reads the task through :class:`TaskSpec` (the simulator, the labeller, the network, the
 planner), so the bounds and constants live in one YAML file. The ``scene`` section, which the simulator,
-the reach checks, the VLM's picture and the reports all read, is parsed once here (:class:`SceneSpec`).
-Sections that belong to one stage only (``goal``, ``disturbance``, ``planner``) are kept as raw
-:class:`ConfigNode` s and validated by that stage.
+the reach checks, the VLM's picture and the reports all read, is parsed once here (:class:`SceneSpec`),
+and so is the ``goal`` (:mod:`.goals`). Sections that belong to one stage only (``disturbance``,
+``planner``) are kept as raw :class:`ConfigNode` s and validated by that stage.
 """
 from __future__ import annotations
 
@@ -22,6 +22,7 @@ from ..config import canonical_task as config_canonical_task, task_names as conf
 from ..geometry.transforms import euler_to_quat, make_pose
 from ..robots.description import robot_names
 from .fixtures import FIXTURE_KINDS, Fixture, read_fixtures
+from .goals import read_goal
 
 POSE_VARIABLES = ("x", "y", "z", "roll", "pitch", "yaw")
 #: The dimension of each pose variable: positions are lengths, turns angles.
@@ -219,10 +220,11 @@ class TaskSpec:
     file: str
     sections: dict[str, ConfigNode] = field(default_factory=dict)
     scene: SceneSpec | None = None
+    goal: Any = None   # the parsed goal section (tasks/goals.py: TapeGoal, FishGoal, HangingGoal)
 
     def section(self, name: str) -> ConfigNode:
-        """A stage-owned section (``goal``, ``disturbance``, ``planner``), fresh for reading (the scene is
-        :attr:`scene`, parsed)."""
+        """A stage-owned section (``disturbance``, ``planner``), fresh for reading (the scene and the goal
+        are :attr:`scene` and :attr:`goal`, parsed)."""
         if name not in self.sections:
             raise KeyError(f"{self.file}: task has no '{name}' section")
         node = self.sections[name]
@@ -328,10 +330,12 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
     sections = {}
     for s in STAGE_SECTIONS:
         node = c.node(s, optional=True)
-        if node is not None and s != "scene":
+        if node is not None and s not in ("scene", "goal"):
             sections[s] = node
     scene_node = c.node("scene", optional=True)
     scene = _read_scene(scene_node) if scene_node is not None else None
+    goal_node = c.node("goal", optional=True)
+    goal = read_goal(canon, goal_node) if goal_node is not None else None
     spec = TaskSpec(
         name=c.req("name", str, choices=[canon]),
         env_id=c.req("env_id", str),
@@ -349,6 +353,7 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
         file=str(path),
         sections=sections,
         scene=scene,
+        goal=goal,
     )
     c.done()
     return spec

@@ -34,11 +34,9 @@ class TapePullingEnv(ToolUseEnv):
     max_tilt = np.radians(10.0)
 
 
-    def _read_goal(self, node):
-        self.goal_x_max = node.req("x_max", float, dim="length")
-        self.goal_y_max = node.req("y_max", float, min=0, dim="length")
-        self.goal_target = np.array(node.req("target", "vec", length=2, dim="length"))
-        self.flat_tolerance = node.req("flat_tolerance", float, min=0, dim="length")
+    def _read_goal(self, goal):
+        self.goal_x_max, self.goal_y_max, self.flat_tolerance = goal.x_max, goal.y_max, goal.flat_tolerance
+        self.goal_target = np.array(goal.target)
 
     def _sample_object_start(self, rng):
         return self._table_start(self.object_start, self.task_spec.object_space.z, rng), None

@@ -120,12 +120,12 @@ def load_scene(task: str | TaskSpec) -> Scene:
     x, y, yaw = start.x, start.y, start.yaw
     z = spec.object_space.z if spec.object_space.base == "se2" else _rest_height(obj)
     pose = make_pose((x, y, z), (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)))
-    goal = spec.section("goal")
+    goal = spec.goal
     g = {}
-    if "x_max" in goal and "y_max" in goal:
-        g["region"] = (goal.req("x_max", float, dim="length"), goal.req("y_max", float, dim="length"))
-    if "target_com" in goal:
-        g["target"] = np.array(goal.req("target_com", "vec", length=3, dim="length"))
+    if hasattr(goal, "x_max") and hasattr(goal, "y_max"):
+        g["region"] = (goal.x_max, goal.y_max)
+    if hasattr(goal, "target_com"):
+        g["target"] = np.array(goal.target_com)
     return Scene(spec=spec, object_body=obj, object_pose=pose, tools={t: load_tool(t) for t in spec.tools},
                  tool_pose=spec.tool_space.nominal.copy(), fixtures=scene_fixtures(spec),
                  robot_base=np.array(spec.scene.robot_base), goal=g)
