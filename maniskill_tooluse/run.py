@@ -224,7 +224,7 @@ def object_pose(text: str) -> tuple[float, float, float]:
     if len(parts) != 3:
         raise argparse.ArgumentTypeError(f"must be X,Y,YAW (e.g. 0.0,-0.22,15deg), got {text!r}")
     try:
-        x, y, yaw = (float(parse_quantity(p)) for p in parts)
+        x, y, yaw = (float(parse_quantity(p, d)) for p, d in zip(parts, ("length", "length", "angle")))
     except ValueError as e:
         raise argparse.ArgumentTypeError(f"must be X,Y,YAW (e.g. 0.0,-0.22,15deg): {e}") from None
     if not all(math.isfinite(v) for v in (x, y, yaw)):
@@ -258,9 +258,8 @@ def _placer(spec, args, ex):
     x, y, yaw = args.object_pose
     from .geometry.transforms import make_pose
 
-    table = spec.section("scene").data.get("table", {})
-    for name, v, rng in (("x", x, table.get("x")), ("y", y, table.get("y"))):
-        if rng is not None and not float(rng[0]) <= v <= float(rng[1]):
+    for name, v, rng in zip("xy", (x, y), spec.scene.fixtures["table"].extent):
+        if not float(rng[0]) <= v <= float(rng[1]):
             raise ValueError(f"--object-pose: {name} = {v:g} m is off the table [{float(rng[0]):g}, {float(rng[1]):g}] m")
 
     def place(env):

@@ -51,7 +51,7 @@ scene:
 goal:
   x_max: 0.45 m            # success: roll centre pulled to x <= x_max (|y| <= y_max), still lying flat
   y_max: 0.30 m
-  target: [0.40, 0.0]      # the planner's goal position s_obj^G of the roll centre (x, y)
+  target: [0.40, 0.0]      # s_obj^G, the roll centre's goal position (x, y): the env's distance and the planner's target
   flat_tolerance: 1 cm     # centre height within this of its resting height, axis within 10 deg of vertical
 
 # Planner (paper §V; budgets from §VI-C). Distances in metres, times in seconds.
@@ -67,7 +67,7 @@ planner:
     start: keyframe        # T_k = 0: the pull starts at the keyframe
     keyframe_phase: 0.0
     free_end: true
-    goal: {kind: root_xy, target: [0.40, 0.0]}     # s_obj^G: the roll centre
+    goal: {kind: root_xy}          # s_obj^G: the roll centre at the task's goal.target
     n_via: 5
     popsize: 100
     iterations: 50
@@ -75,17 +75,10 @@ planner:
     sigma0: 0.5
     v_max: [0.30, 0.30, 0.8]       # per tool variable (x m/s, y m/s, yaw rad/s)
     a_max: [1.0, 1.0, 3.0]
-    # β' of Eq. 4 (per step and joule of Q̊) = 1 cm / (100 steps · 31.3 mJ, the umbrella's median held
-    # label): the object held at its typical energy all the way is worth 1 cm of goal error
-    # (docs/protocol.md, "the β' ablation")
-    beta: 0.0032
+    beta: 0.0032                   # β' of Eq. 4, per step and joule of Q̊ (docs/configs.md, docs/protocol.md)
     weights: {goal: 1.0, key_tool: 1.0, key_obj: 1.0}
     rollout_sim_freq: 200 Hz       # physics rate of the planner's rollouts (execution runs at sim_freq)
-    # Execution check (not in the paper): the lowest-cost candidates (each VP-STO iteration's best) are
-    # executed in cost order as the plan's consumer executes it (tooluse-run: the robot; the evaluation:
-    # direct control in a fresh scene), and the first that succeeds is the plan. Rollouts are robot-less
-    # and reuse their scenes, and a fish barely on the blade can fall either way.
-    check_candidates: 8
+    check_candidates: 8            # execution check (not in the paper): candidates executed before one is chosen (docs/configs.md)
 
 # Evaluation (paper §VII): at every one of the plan's steps a force of the roll's weight, at one of four
 # points of its outer rim (top, bottom, left, right in the top-down view: +y, -y, -x, +x), pointing

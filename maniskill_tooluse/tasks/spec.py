@@ -2,9 +2,10 @@
 spaces of the object's and the tool's configurations, its energy field and its "escaped" region.
 
 Every stage reads the task through :class:`TaskSpec` (the simulator, the labeller, the network, the
-planner), so the bounds and constants live in one YAML file. Sections that belong to one stage only
-(``scene``, ``goal``, ``disturbance``, ``planner``) are kept as raw :class:`ConfigNode` s and validated by
-that stage.
+planner), so the bounds and constants live in one YAML file. The ``scene`` section, which the simulator,
+the reach checks, the VLM's picture and the reports all read, is parsed once here (:class:`SceneSpec`),
+and so is the ``goal`` (:mod:`.goals`). Sections that belong to one stage only (``disturbance``,
+``planner``) are kept as raw :class:`ConfigNode` s and validated by that stage.
 """
 from __future__ import annotations
 
@@ -20,9 +21,12 @@ from ..config import TASK_ENV_VERSION, ConfigNode, available, config_dir, load_y
 from ..config import canonical_task as config_canonical_task, task_names as config_task_names
 from ..geometry.transforms import euler_to_quat, make_pose
 from ..robots.description import robot_names
-from .fixtures import FIXTURE_KINDS
+from .fixtures import FIXTURE_KINDS, Fixture, read_fixtures
+from .goals import read_goal
 
 POSE_VARIABLES = ("x", "y", "z", "roll", "pitch", "yaw")
+#: The dimension of each pose variable: positions are lengths, turns angles.
+POSE_DIMENSIONS = {"x": "length", "y": "length", "z": "length", "roll": "angle", "pitch": "angle", "yaw": "angle"}
 OBJECT_BASES = ("se2", "se3")
 
 
@@ -38,8 +42,8 @@ ENV_VERSION = TASK_ENV_VERSION
 
 def pose_from_node(node: ConfigNode) -> np.ndarray:
     """4x4 pose from ``{p: [x, y, z], rpy: [roll, pitch, yaw]}`` (metres, radians; both optional)."""
-    p = node.opt("p", [0.0, 0.0, 0.0], "vec", length=3)
-    rpy = node.opt("rpy", [0.0, 0.0, 0.0], "vec", length=3)
+    p = node.opt("p", [0.0, 0.0, 0.0], "vec", length=3, dim="length")
+    rpy = node.opt("rpy", [0.0, 0.0, 0.0], "vec", length=3, dim="angle")
     node.done()
     return make_pose(p, euler_to_quat(*rpy))
 
@@ -128,6 +132,76 @@ class EscapeSpec:
     fixtures: tuple[str, ...] = ()
 
 
+@dataclass(frozen=True)
+class ObjectStart:
+    """Where the object starts on the table (``scene.object_start``): its root at (``x``, ``y``) turned by
+    ``yaw``, each episode moved by up to ``jitter_xy`` along x and y and ``jitter_yaw`` about z (uniform;
+    metres, radians)."""
+
+    x: float
+    y: float
+    yaw: float = 0.0
+    jitter_xy: float = 0.0
+    jitter_yaw: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class CupSpec:
+    """The free suction cup of direct control (``scene.cup``): its TCP frame's start pose (4x4, z the
+    approach direction) and the (6, 2) bounds of its x, y, z, roll, pitch, yaw that the action's [-1, 1]
+    maps to."""
+
+    start: np.ndarray
+    bounds: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class SceneSpec:
+    """The simulator's scene (``scene``), parsed once: the fixtures (:mod:`.fixtures`; ``table`` always),
+    the robot's base position, the floor's height, the object's start, the object links' angular damping
+    (None: the simulator's default) and, for direct control of a suction cup, the cup. Its arrays are
+    read-only: every reader shares them."""
+
+    fixtures: dict[str, Fixture]
+    robot_base: np.ndarray
+    floor_z: float
+    object_start: ObjectStart
+    object_angular_damping: float | None = None
+    cup: CupSpec | None = None
+
+
+def _frozen(a) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _read_scene(node: ConfigNode) -> SceneSpec:
+    fixtures = read_fixtures(node)
+    for f in fixtures.values():
+        f.half_size.setflags(write=False)
+        f.pose.setflags(write=False)
+    robot_base = _frozen(node.req("robot_base", "vec", length=3, dim="length"))
+    floor_z = node.req("floor_z", float, max=-0.05, dim="length")
+    damping = node.opt("object_angular_damping", None, float, min=0)
+    st = node.node("object_start")
+    start = ObjectStart(x=st.req("x", float, dim="length"), y=st.req("y", float, dim="length"),
+                        yaw=st.opt("yaw", 0.0, float, dim="angle"),
+                        jitter_xy=st.opt("jitter_xy", 0.0, float, min=0, dim="length"),
+                        jitter_yaw=st.opt("jitter_yaw", 0.0, float, min=0, dim="angle"))
+    st.done()
+    cup = None
+    cn = node.node("cup", optional=True)
+    if cn is not None:
+        start_pose = _frozen(pose_from_node(cn.node("start")))
+        bounds = cn.node("bounds")
+        cup = CupSpec(start_pose, _frozen([bounds.range(k, POSE_DIMENSIONS[k]) for k in POSE_VARIABLES]))
+        bounds.done()
+        cn.done()
+    node.done()
+    return SceneSpec(fixtures, robot_base, floor_z, start, damping, cup)
+
+
 @dataclass
 class TaskSpec:
     name: str
@@ -145,9 +219,12 @@ class TaskSpec:
     escape: EscapeSpec
     file: str
     sections: dict[str, ConfigNode] = field(default_factory=dict)
+    scene: SceneSpec | None = None
+    goal: Any = None   # the parsed goal section (tasks/goals.py: TapeGoal, FishGoal, HangingGoal)
 
     def section(self, name: str) -> ConfigNode:
-        """A stage-owned section (``scene``, ``goal``, ``disturbance``, ``planner``, …), fresh for reading."""
+        """A stage-owned section (``disturbance``, ``planner``), fresh for reading (the scene and the goal
+        are :attr:`scene` and :attr:`goal`, parsed)."""
         if name not in self.sections:
             raise KeyError(f"{self.file}: task has no '{name}' section")
         node = self.sections[name]
@@ -159,7 +236,8 @@ class TaskSpec:
         return tool
 
 
-STAGE_SECTIONS = ("scene", "goal", "disturbance", "planner", "labels", "keyframe", "evaluation")
+#: The sections that one stage reads: any other top-level key of a task config is refused.
+STAGE_SECTIONS = ("scene", "goal", "disturbance", "planner")
 
 
 def _variables(node: ConfigNode, allowed) -> tuple[Variable, ...]:
@@ -167,7 +245,7 @@ def _variables(node: ConfigNode, allowed) -> tuple[Variable, ...]:
     for k in node.keys():
         if k not in allowed:
             raise node.error(k, f"is not a pose variable; allowed: {', '.join(allowed)}")
-        lo, hi = node.range(k)
+        lo, hi = node.range(k, POSE_DIMENSIONS[k])
         out.append(Variable(k, lo, hi))
     node.done()
     return tuple(out)
@@ -191,14 +269,14 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
             raise c.error("tools", f"tool {t!r} has no configs/tools/{t}.yaml; known: {', '.join(known_tools)}")
     obj = c.req("object", str, choices=available("objects"))
     sim = c.node("sim")
-    sim_freq = sim.req("sim_freq", float, min=1)
-    control_freq = sim.req("control_freq", float, min=1)
+    sim_freq = sim.req("sim_freq", float, min=1, dim="frequency")
+    control_freq = sim.req("control_freq", float, min=1, dim="frequency")
     steps = sim.req("max_episode_steps", int, min=1)
     sim.done()
 
     os_node = c.node("object_space")
     base = os_node.req("base", str, choices=OBJECT_BASES)
-    z = os_node.req("z", float) if base == "se2" else None
+    z = os_node.req("z", float, dim="length") if base == "se2" else None
     nom = os_node.node("nominal", optional=True)
     obj_nominal = pose_from_node(nom) if nom is not None else np.eye(4)
     allowed = ("x", "y", "yaw") if base == "se2" else POSE_VARIABLES
@@ -209,8 +287,8 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
         if not isinstance(jb, list):
             raise os_node.error("joint_bounds", "expected a list of [low, high] pairs")
         sub = ConfigNode({f"j{i}": v for i, v in enumerate(jb)}, path, os_node.key("joint_bounds"))
-        joint_bounds = tuple(sub.range(f"j{i}") for i in range(len(jb)))
-    joint_sample = os_node.range("joint_sample") if "joint_sample" in os_node else None
+        joint_bounds = tuple(sub.range(f"j{i}", "angle") for i in range(len(jb)))
+    joint_sample = os_node.range("joint_sample", "angle") if "joint_sample" in os_node else None
     os_node.opt("joint_sample", None, Any)
     os_node.done()
 
@@ -221,11 +299,11 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
     ts.done()
 
     en = c.node("energy")
-    gravity = en.req("gravity", float, min=0)
+    gravity = en.req("gravity", float, min=0, dim="acceleration")
     pull = en.node("pull", optional=True)
     pf, pdir = 0.0, (1.0, 0.0)
     if pull is not None:
-        pf = pull.req("force", float, min=0)
+        pf = pull.req("force", float, min=0, dim="force")
         d = np.array(pull.req("direction", "vec", length=2))
         if np.linalg.norm(d) < 1e-9:
             raise pull.error("direction", "must be a non-zero 2-vector")
@@ -235,8 +313,8 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
     en.done()
 
     es = c.node("escape")
-    below = es.opt("below", None, float, min=0)
-    beyond = es.opt("beyond", None, float, min=0)
+    below = es.opt("below", None, float, min=0, dim="length")
+    beyond = es.opt("beyond", None, float, min=0, dim="length")
     if below is None and beyond is None:
         raise es.error("", "needs 'below' or 'beyond'")
     fixtures = tuple(es.opt("fixtures", [], "strs", choices=FIXTURE_KINDS))
@@ -252,8 +330,12 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
     sections = {}
     for s in STAGE_SECTIONS:
         node = c.node(s, optional=True)
-        if node is not None:
+        if node is not None and s not in ("scene", "goal"):
             sections[s] = node
+    scene_node = c.node("scene", optional=True)
+    scene = _read_scene(scene_node) if scene_node is not None else None
+    goal_node = c.node("goal", optional=True)
+    goal = read_goal(canon, goal_node) if goal_node is not None else None
     spec = TaskSpec(
         name=c.req("name", str, choices=[canon]),
         env_id=c.req("env_id", str),
@@ -270,6 +352,8 @@ def _load_task(canon: str, _config_dir: str) -> TaskSpec:
         escape=EscapeSpec(below, beyond, fixtures),
         file=str(path),
         sections=sections,
+        scene=scene,
+        goal=goal,
     )
     c.done()
     return spec

@@ -33,14 +33,10 @@ class TapePullingEnv(ToolUseEnv):
     SUPPORTED_ROBOTS = ["panda", "none"]
     max_tilt = np.radians(10.0)
 
-    def _read_scene(self, node):
-        self.object_start = self._read_object_start(node.node("object_start"))
 
-    def _read_goal(self, node):
-        self.goal_x_max = node.req("x_max", float)
-        self.goal_y_max = node.req("y_max", float, min=0)
-        self.goal_target = np.array(node.req("target", "vec", length=2))
-        self.flat_tolerance = node.req("flat_tolerance", float, min=0)
+    def _read_goal(self, goal):
+        self.goal_x_max, self.goal_y_max, self.flat_tolerance = goal.x_max, goal.y_max, goal.flat_tolerance
+        self.goal_target = np.array(goal.target)
 
     def _sample_object_start(self, rng):
         return self._table_start(self.object_start, self.task_spec.object_space.z, rng), None
