@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..tasks.spec import load_task
+
 PAPER = {"mee": 0.83, "pcc": 0.50}
 LABEL = {"mee": "MEE", "pcc": "PCC", "norob": "NoRob"}
 COLOURS = {"mee": "tab:blue", "pcc": "tab:orange", "norob": "tab:gray"}
@@ -115,6 +117,7 @@ def write_report(out_dir: Path, runs: list[dict], opts: dict, machine: dict, wal
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     methods = opts["methods"]
+    spec = load_task("ScissorsHanging")
     png = plot(runs, out_dir / "real_world.png")
     # the calibration used, against the synthetic camera's truth
     K = intr.K
@@ -207,8 +210,10 @@ def write_report(out_dir: Path, runs: list[dict], opts: dict, machine: dict, wal
     if png is not None:
         L.append(f"![success against the pose error]({png.name})\n")
     L.append("## Protocol\n")
+    st, goal = spec.scene.object_start, spec.goal
     L.append("- **Scene:** the task's reset with the run's seed: the scissors lie closed, blade A up, ring A within "
-             "±2 cm of (0, −0.22) m and turned within ±15° (configs/tasks/scissors_hanging.yaml); the physics settles them.")
+             f"±{st.jitter_xy * 100:g} cm of ({st.x:g}, {st.y:g}) m and turned within ±{math.degrees(st.jitter_yaw):g}° "
+             f"(configs/tasks/{Path(spec.file).name}); the physics settles them.")
     L.append(f"- **Rig:** `{opts['rig']}`: the xArm backend against the sim-backed fake (bring-up, envelope, streaming, "
              "suction), as `tooluse-run --backend xarm --pose-source camera`.")
     L.append("- **Look:** a joint move to the rig file's `camera.look` pose; one frame of the synthetic camera mounted where "
@@ -224,7 +229,7 @@ def write_report(out_dir: Path, runs: list[dict], opts: dict, machine: dict, wal
              "reuses its scene's.")
     L.append("- **Execute:** the whole plan on the fake: approach, suction on (the simulated cup grabs what its lip "
              "touches), carry, release, settle. **Success** is the simulator's verdict (released, on the hook, ring A "
-             "slow, centre of mass ≥ 15 cm above the table). A stop by the backend (`stopped (tracking)`: the arm "
+             f"slow, centre of mass ≥ {goal.min_height * 100:g} cm above the table). A stop by the backend (`stopped (tracking)`: the arm "
              "held back, e.g. the scissors carried off-centre running into the hook or the wall) is a failure.")
     L.append("")
     L.append("## The calibration used\n")

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..datasets.files import OutputLock, atomic_write, atomic_write_text
-from ..datasets.labels import dataset_path, is_held, read_metadata
+from ..datasets.labels import HELD_ENERGY, dataset_path, is_held, read_metadata
 from ..tasks.spec import load_task, task_names
 from .train import load_checkpoint, model_path, models_dir, predict, scores_of
 
@@ -130,7 +130,8 @@ def _write_report(root: Path, plt) -> Path:
         "partially caged), next to the standard deviation of those labels (MAE/std: 1 = no better than",
         "predicting the mean). `trained on` gives the labels a network learned from (rows, and the code",
         "version that produced them); a network trained on other labels than the shipped dataset says so.",
-        "`held MAE` (MEE) is the MAE over the test rows whose label says held (Q_mee > 0.1 mJ): in most",
+        "`held MAE` (MEE) is the MAE over the test rows whose label says held "
+        f"(Q_mee > {HELD_ENERGY * 1e3:g} mJ): in most",
         "pairs few starts are held, and these are the rows that steer the planner. `constant MAE` is the",
         "test MAE of answering the training labels' median everywhere; the labels are skewed (mostly 0),",
         "so that constant reaches a small MAE/std too. The answer with the least expected absolute error",

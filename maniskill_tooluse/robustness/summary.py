@@ -7,7 +7,7 @@ import numpy as np
 
 from ..config import REPO_ROOT
 from ..datasets.files import OutputLock, atomic_write_text
-from ..datasets.labels import budget_out_of, dataset_path, is_held, read_dataset
+from ..datasets.labels import HELD_ENERGY, budget_out_of, dataset_path, is_held, read_dataset
 from ..tasks.spec import load_task, task_names
 
 
@@ -89,8 +89,8 @@ def compare_lines(rev: str, root=None) -> list[str]:
                       capture_output=True).returncode != 0:
         raise ValueError(f"--compare: {rev!r} is not a git revision of {REPO_ROOT}")
     out = ["", f"## Before and after: the datasets against their versions at `{rev}`", "",
-           "Held: MEE Q_mee > 0.1 mJ, PCC partially caged; values are the held rows' median (mJ for MEE, mm "
-           "for PCC). `fixtures`: the escape problem's obstacles besides the tool (budget `fixtures`).", "",
+           f"Held: MEE Q_mee > {HELD_ENERGY * 1e3:g} mJ, PCC partially caged; values are the held rows' median "
+           "(mJ for MEE, mm for PCC). `fixtures`: the escape problem's obstacles besides the tool (budget `fixtures`).", "",
            "| task | tool | metric | rows before | rows after | held before | held after | median held before | "
            "median held after | fixtures before | fixtures after |",
            "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -152,7 +152,8 @@ def write_summary(root=None, compare: str | None = None) -> Path:
         "`out of budget`: rows whose search stopped before its roadmap had its guaranteed share of the budget",
         "(the time cap), column `budget_out`: no verdict, neither caged nor free, and left out of training.",
         "Most random starts are not held at all (Q_mee = 0), so besides the quartiles of all finite values the",
-        "table gives the share of starts with Q_mee > 0.1 mJ, the quartiles among those and the largest value.",
+        f"table gives the share of starts with Q_mee > {HELD_ENERGY * 1e3:g} mJ, the quartiles among those and the "
+        "largest value.",
         "",
         "| task | tool | MEE rows | q_c = 1 | out of budget | Q_mee quartiles (mJ) | Q_mee > 0 | quartiles of Q_mee > 0 (mJ) | max (mJ) | s/label | PCC rows | q_pc = 1 | out of budget | Q_pcc quartiles (mm) | s/label |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
@@ -201,7 +202,7 @@ def _draw_lines(rows) -> list[str]:
             def where_of(box):
                 return ", ".join(f"{part} {k} in [{lo:.3g}, {hi:.3g}]" for part in ("tool", "object")
                                  for k, (lo, hi) in (box.get(part) or {}).items())
-            what = "Q_mee > 0.1 mJ" if metric == "mee" else "q_pc = 1"
+            what = f"Q_mee > {HELD_ENERGY * 1e3:g} mJ" if metric == "mee" else "q_pc = 1"
             if "focus_box" in m:   # several boxes: each one's draws apart
                 fb = m["focus_box"]
                 kinds = [("uniform", fb < 0)] + [(f"box {k + 1}", fb == k) for k in range(len(boxes))]
