@@ -16,16 +16,16 @@ endpoint:
   image_detail: high           # image_url.detail: high | low | auto
 
 storage:                       # relative to the working directory, like the other commands' logs/
-  logs: logs/vlm               # every request and answer, one folder per request
-  cache: logs/vlm/cache        # valid answers by a hash of image, prompt, model and run index: replays offline
+  logs_dir: logs/vlm            # every request and answer, one folder per request
+  cache_dir: logs/vlm/cache     # valid answers by a hash of image, prompt, model and run index: replays offline
 
-prompt: vlm_prompt.md          # the one template (placeholders filled from the task configs)
+prompt_file: vlm_prompt.md       # the one template (placeholders filled from the task configs)
 answer:
-  schema: vlm_answer.schema.json
+  schema_file: vlm_answer.schema.json
   sum_tolerance: 0.02          # |sum of the confidences - 1| accepted (two-decimal answers round)
 
 image:
-  size_px: [1300, 1500]        # width, height of the PNG sent (OpenAI scales "high" images to <= 768 px short side)
+  px: [1300, 1500]             # width, height of the PNG sent (OpenAI scales "high" images to <= 768 px short side)
   dpi: 100
 
 runs: 5                        # independent requests per task (the paper's Table I: 5 runs)

@@ -292,7 +292,7 @@ DEAD_KEYS = [
     ("labels.yaml", "search.time_cap", "120 s"), ("labels.yaml", "walk.walkers", 8),
     ("metric.yaml", "training.early_stopping_patience", 0), ("tools/umbrella.yaml", "params.canopy.colour", "black"),
     ("robots/panda.yaml", "tcp.offset_z", "1 cm"), ("perception/charuco.yaml", "sheet.margin", "1 cm"),
-    ("vlm.yaml", "image.quality", 90),
+    ("vlm.yaml", "image.quality", 90), ("vlm.yaml", "image.size_px", [1300, 1500]), ("vlm.yaml", "storage.logs", "x"),
 ]
 
 

@@ -45,8 +45,8 @@ def main(argv=None) -> int:
     ap.add_argument("--draw-only", action="store_true", help="write the image and the prompt, ask nothing")
     ap.add_argument("--config", help="a VLM config file instead of configs/vlm.yaml")
     ap.add_argument("--out", default="reports", help="reports directory (default reports/; writes <out>/<task>/)")
-    ap.add_argument("--logs-dir", help="where requests are recorded (default: storage.logs of the config)")
-    ap.add_argument("--cache-dir", help="the answer cache (default: storage.cache of the config)")
+    ap.add_argument("--logs-dir", help="where requests are recorded (default: storage.logs_dir of the config)")
+    ap.add_argument("--cache-dir", help="the answer cache (default: storage.cache_dir of the config)")
     try:
         args = ap.parse_args(argv)
     except SystemExit as e:
