@@ -378,11 +378,14 @@ def _timing(task: str) -> dict:
             "substep_ms": 1e3 / float(spec.sim_freq), "period_ms": 1e3 / float(spec.control_freq)}
 
 
-def _configured_beta(task: str):
+def _trajectory_config(task: str):
     from ..planning.planner import load_planner_config
 
-    tc = load_planner_config(load_task(task))[1]
-    return getattr(tc, "beta", None)
+    return load_planner_config(load_task(task))[1]
+
+
+def _configured_beta(task: str):
+    return getattr(_trajectory_config(task), "beta", None)
 
 
 def _protocol_text(task: str) -> str:
@@ -721,7 +724,7 @@ def write_study_report(task: str, runs: dict, out_dir: Path, *, args: dict, per_
 
     tm = _timing(task)
     lines += ["## Metric and protocol", "",
-              f"- **Execution:** each plan (its {spec.section('planner').node('trajectory').req('steps', int)}-step tool "
+              f"- **Execution:** each plan (its {_trajectory_config(task).steps}-step tool "
               f"trajectory) is executed open loop in the simulator (PhysX CPU, {tm['sim_freq']:g} Hz physics, "
               f"{tm['control_freq']:g} Hz control) with **direct control of the tool**: the kinematic tool follows the plan's "
               f"tool poses (interpolated to the {tm['period_ms']:g} ms control periods); the robot is parked. Every execution "
