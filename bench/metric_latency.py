@@ -26,6 +26,7 @@ def main():
     ap.add_argument("--metric", default="mee")
     ap.add_argument("--trials", type=int, default=1000)
     args = ap.parse_args()
+    from maniskill_tooluse.metric.model import clamp_value
     from maniskill_tooluse.metric.query import RobustnessModel
     from maniskill_tooluse.robustness.problem import EscapeProblem
     from maniskill_tooluse.geometry.registry import load_object, load_tool
@@ -38,9 +39,11 @@ def main():
     tv = problem.sample_tool_values(10_000, rng)
     obj = problem.sample_object_states(10_000, rng)
 
-    def old(t, o):   # the query path before issue 27: numpy features (FeatureMap), then the network
-        p, v = model.predict_features(model.features(t, o))
-        return model.unified(p, v)
+    def old(t, o):   # the query path before issue 27: numpy features (FeatureMap), the network on the BLAS threads
+        xn = (np.asarray(model.features(t, o), np.float32) - model.x_mean) / model.x_std   # as loaded (two here)
+        logit, v = model.folded._forward(xn)
+        v = clamp_value(model.metric, v * model.v_std + model.v_mean)
+        return model.unified(0.5 * (1.0 + np.tanh(0.5 * logit)), v)
 
     def new(t, o):
         return model(t, o).unified
@@ -70,13 +73,14 @@ def main():
     reps = PLAN_QUERIES // batch
     tvb = np.resize(tv, (batch, tv.shape[1])) if tv.shape[1] else np.zeros((batch, 0))
     ob = np.resize(obj, (batch, obj.shape[1]))
-    cpu = {}
+    cpu, wall = {}, {}
     for name, f in (("old", old), ("new", new), ("old", old), ("new", new)):
         f(tvb, ob)
-        t0 = _cpu()
+        t0, w0 = _cpu(), time.perf_counter()
         for _ in range(reps):
             f(tvb, ob)
         cpu[name] = min(cpu.get(name, np.inf), _cpu() - t0)
+        wall[name] = min(wall.get(name, np.inf), time.perf_counter() - w0)
     feats = model.fast_features(tvb, ob)
     t0 = _cpu()
     for _ in range(reps):
@@ -98,6 +102,8 @@ def main():
     print(f"{PLAN_QUERIES:.0e} queries in batches of {batch}: old {cpu['old']:.3f} s, new {cpu['new']:.3f} s "
           f"(old/new {cpu['old'] / cpu['new']:.2f}×), network only {net_s:.3f} s (paper ≈ 29 s; ratio "
           f"{PAPER_PLAN_S / cpu['new']:.0f}×; target ≤ 0.5 s on an idle machine)")
+    print(f"{PLAN_QUERIES:.0e} queries, wall: old {wall['old']:.3f} s, new {wall['new']:.3f} s "
+          f"(old/new {wall['old'] / wall['new']:.2f}×; old: the network on the BLAS's threads, new: on one thread)")
 
 
 def _cpu() -> float:

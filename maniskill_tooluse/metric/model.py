@@ -4,11 +4,25 @@ into the following linear layers (numpy, float32), which answers a CMA-ES popula
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import torch
 from torch import nn
 
 HIDDEN = (128, 128, 64)
+#: Batches from this many rows run their matrix products on one BLAS thread. The planner's batches
+#: (10^4 rows of 128-wide layers) took 4.7x longer with OpenBLAS's two threads than with one on the
+#: loaded 2 cores here (bench/metric_latency.py); parallelism comes from the rollout worker processes.
+ONE_THREAD_FROM = 64
+
+
+@lru_cache(maxsize=1)
+def _blas_libraries() -> tuple:
+    """The BLAS libraries loaded in this process (threadpoolctl): numpy's OpenBLAS, torch's."""
+    from threadpoolctl import ThreadpoolController
+
+    return tuple(ThreadpoolController().select(user_api="blas").lib_controllers)
 
 
 def clamp_value(metric: str, value: np.ndarray) -> np.ndarray:
@@ -62,6 +76,17 @@ class FoldedMLP:
 
     def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         h = np.asarray(x, np.float32)
+        libs = _blas_libraries() if len(h) >= ONE_THREAD_FROM else ()
+        threads = [lib.get_num_threads() for lib in libs]
+        for lib in libs:
+            lib.set_num_threads(1)
+        try:
+            return self._forward(h)
+        finally:
+            for lib, n in zip(libs, threads):
+                lib.set_num_threads(n)
+
+    def _forward(self, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         for w, b in self.layers:
             h = h @ w
             h += b
