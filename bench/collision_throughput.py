@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests" / "robustness"))  # the agreement test's pairs and sampler
 
 from collision_cases import TOOL_POSE, load_pair, pick_scale, sample_configs, synthetic_pairs, task_pairs  # noqa: E402
-from maniskill_tooluse.robustness.collision import CollisionChecker, numba_threads  # noqa: E402
+from maniskill_tooluse.robustness.collision.numba_checker import CollisionChecker, numba_threads  # noqa: E402
 
 
 def rate(fn, n_items: int, repeats: int = 5) -> float:
@@ -54,11 +54,11 @@ def main() -> None:
 
     import numba
 
-    from maniskill_tooluse.robustness.physx_checker import PhysxCollisionChecker
+    from maniskill_tooluse.robustness.collision.physx_checker import PhysxCollisionChecker
     fcl_cls = None
     if not args.no_fcl:
         try:
-            from maniskill_tooluse.robustness.fcl_checker import FclCollisionChecker as fcl_cls
+            from maniskill_tooluse.robustness.collision.fcl_checker import FclCollisionChecker as fcl_cls
         except ImportError:
             print("python-fcl not importable: skipping FCL")
 

@@ -49,6 +49,28 @@ def plain(v):
     return repr(v)
 
 
+#: SearchParams' fields by the names they had before the walks and the descent became sections of their
+#: own (``params.walk.steps`` was ``params.walk_steps``), so that the output of either shape compares.
+FLAT_SEARCH = {("walk", "steps"): "walk_steps", ("walk", "walks"): "walks", ("walk", "candidates"): "walk_candidates",
+               ("walk", "down"): "walk_down", ("walk", "batches"): "walk_batches",
+               ("descent", "share"): "refine_fraction", ("descent", "candidates"): "refine_candidates",
+               ("descent", "fails"): "descent_fails", ("descent", "sweeps"): "descent_sweeps",
+               ("descent", "split"): "descent_split"}
+
+
+def search_fields(params) -> dict:
+    """SearchParams as one flat mapping of its old field names (a section's field unknown to
+    :data:`FLAT_SEARCH` is an error, so that a new one is named here)."""
+    out = {}
+    for f in dataclasses.fields(params):
+        v = getattr(params, f.name)
+        if dataclasses.is_dataclass(v):
+            out.update({FLAT_SEARCH[f.name, g.name]: getattr(v, g.name) for g in dataclasses.fields(v)})
+        else:
+            out[f.name] = v
+    return out
+
+
 def env_sections(spec) -> dict:
     """What the task's environment reads of its scene and goal sections, without a simulator (an env
     object that is never built)."""
@@ -78,7 +100,10 @@ def main() -> None:
     from maniskill_tooluse.planning.vlm.config import load_vlm_config
     from maniskill_tooluse.planning.vlm.scene import load_scene
     from maniskill_tooluse.robots.description import load_robot
-    from maniskill_tooluse.robustness.dataset import load_label_config
+    try:
+        from maniskill_tooluse.robustness.labels.dataset import load_label_config
+    except ModuleNotFoundError:   # a commit before robustness/ was split into collision/, search/ and labels/
+        from maniskill_tooluse.robustness.dataset import load_label_config
     from maniskill_tooluse.tasks.fixtures import scene_fixtures
     from maniskill_tooluse.tasks.spec import load_task, task_names
 
@@ -90,8 +115,9 @@ def main() -> None:
                                                   "tool_space", "energy", "escape")}
         d["planner"] = plain(load_planner_config(spec))
         lc = load_label_config(t)
-        d["labels"] = plain({"search": lc.search, "pcc_tol": lc.pcc_tol, "max_draws": lc.max_draws, "raw": lc.raw,
-                             "focus": lc.focus, "settle": lc.settle, "physics": lc.physics, "routes": lc.routes})
+        d["labels"] = plain({"search": search_fields(lc.search), "pcc_tol": lc.pcc_tol, "max_draws": lc.max_draws,
+                             "raw": lc.raw, "focus": lc.focus, "settle": lc.settle, "physics": lc.physics,
+                             "routes": lc.routes})
         d["train"] = plain(load_train_config(task=t))
         d["unified"] = {m: plain(load_unified(t, m)) for m in ("mee", "pcc")}
         d["fixtures"] = {k: plain({"name": f.name, "pose": f.pose, "half": f.half_size})

@@ -69,7 +69,7 @@ def overhead(engine_ray, items: int, cpus: int) -> list[tuple]:
 
 def label_rate(task, tool, metric, n, engine, out) -> tuple[float, list]:
     from maniskill_tooluse.datasets.labels import read_dataset
-    from maniskill_tooluse.robustness.dataset import LabelJob
+    from maniskill_tooluse.robustness.labels.dataset import LabelJob
 
     job = LabelJob(task, tool, metric, n, seed=11, out=out, progress=False, overwrite=True, engine=engine)
     t0 = time.perf_counter()

@@ -33,8 +33,8 @@ sys.path.insert(0, str(ROOT))
 
 from maniskill_tooluse.machine import machine_line  # noqa: E402
 from maniskill_tooluse.planning.planner import Planner  # noqa: E402
-from maniskill_tooluse.robustness.dataset import load_label_config  # noqa: E402
-from maniskill_tooluse.robustness.labels import label_mee  # noqa: E402
+from maniskill_tooluse.robustness.labels.dataset import load_label_config  # noqa: E402
+from maniskill_tooluse.robustness.labels.label import label_mee  # noqa: E402
 from maniskill_tooluse.robustness.problem import EscapeProblem  # noqa: E402
 
 HELD = 1e-3   # J

@@ -59,10 +59,10 @@ _W: dict = {}
 
 def _init(task: str, tool: str, metric: str) -> None:
     from maniskill_tooluse.geometry.registry import load_object, load_tool
-    from maniskill_tooluse.robustness.dataset import load_label_config, routes_for
+    from maniskill_tooluse.robustness.labels.dataset import load_label_config, routes_for
     from maniskill_tooluse.robustness.problem import EscapeProblem
-    from maniskill_tooluse.robustness.physics_escape import physics_for
-    from maniskill_tooluse.robustness.settling import settler_for
+    from maniskill_tooluse.robustness.labels.physics_escape import physics_for
+    from maniskill_tooluse.robustness.labels.settling import settler_for
     from maniskill_tooluse.tasks.spec import load_task
 
     spec = load_task(task)
@@ -72,7 +72,7 @@ def _init(task: str, tool: str, metric: str) -> None:
 
 
 def _relabel(args) -> dict:
-    from maniskill_tooluse.robustness.dataset import draw_start, label_start
+    from maniskill_tooluse.robustness.labels.dataset import draw_start, label_start
 
     seed, index, stored, gen = args
     pr, cfg = _W["problem"], _W["cfg"]

@@ -47,11 +47,11 @@ sys.path.insert(0, str(ROOT))
 
 from maniskill_tooluse.machine import machine_line  # noqa: E402
 from maniskill_tooluse.geometry.registry import load_object, load_tool  # noqa: E402
-from maniskill_tooluse.robustness.dataset import draw_start, label_start, load_label_config, routes_for  # noqa: E402
-from maniskill_tooluse.robustness.labels import label_mee  # noqa: E402
-from maniskill_tooluse.robustness.physics_escape import physics_for  # noqa: E402
+from maniskill_tooluse.robustness.labels.dataset import draw_start, label_start, load_label_config, routes_for  # noqa: E402
+from maniskill_tooluse.robustness.labels.label import label_mee  # noqa: E402
+from maniskill_tooluse.robustness.labels.physics_escape import physics_for  # noqa: E402
 from maniskill_tooluse.robustness.problem import EscapeProblem  # noqa: E402
-from maniskill_tooluse.robustness.settling import settler_for  # noqa: E402
+from maniskill_tooluse.robustness.labels.settling import settler_for  # noqa: E402
 from maniskill_tooluse.tasks.spec import load_task  # noqa: E402
 
 TASKS = ("TapePulling", "FishScooping", "ScissorsHanging")
@@ -88,7 +88,7 @@ def main() -> None:
     ap.add_argument("--mult", type=float, default=10.0)
     ap.add_argument("--refs", type=int, default=1, help="long runs per configuration (independent generators); the best is the reference")
     ap.add_argument("--refs-without-routes", action="store_true",
-                    help="long runs search without the pair's route library (robustness/routes.py): a reference the library cannot bias")
+                    help="long runs search without the pair's route library (robustness/labels/routes.py): a reference the library cannot bias")
     ap.add_argument("--bitstar", type=int, default=0, help="configurations also labelled with BIT*")
     ap.add_argument("--bitstar-seconds", type=float, default=3.0)
     ap.add_argument("--verbose", action="store_true", help="one line per configuration")

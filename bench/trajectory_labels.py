@@ -32,8 +32,8 @@ from maniskill_tooluse.execution.sim import SimExecutor  # noqa: E402
 from maniskill_tooluse.geometry.registry import load_object, load_tool  # noqa: E402
 from maniskill_tooluse.metric.query import RobustnessModel  # noqa: E402
 from maniskill_tooluse.robustness.cspace import states_from_poses  # noqa: E402
-from maniskill_tooluse.robustness.dataset import label_start, load_label_config, routes_for  # noqa: E402
-from maniskill_tooluse.robustness.physics_escape import physics_for  # noqa: E402
+from maniskill_tooluse.robustness.labels.dataset import label_start, load_label_config, routes_for  # noqa: E402
+from maniskill_tooluse.robustness.labels.physics_escape import physics_for  # noqa: E402
 from maniskill_tooluse.robustness.problem import EscapeProblem  # noqa: E402
 from maniskill_tooluse.tasks.spec import load_task  # noqa: E402
 

@@ -48,7 +48,7 @@ def load_task_file(name: str):
 
 
 def load_labels():
-    from maniskill_tooluse.robustness.dataset import load_label_config
+    from maniskill_tooluse.robustness.labels.dataset import load_label_config
     from maniskill_tooluse.tasks.spec import task_names
 
     for t in task_names():

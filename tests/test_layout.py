@@ -97,6 +97,22 @@ def test_stages_import_only_earlier_stages():
     assert not bad, bad
 
 
+def test_robustness_parts_import_only_earlier_parts():
+    # Inside robustness/, the escape problem is composed one way: collision checkers -> C-space (and the
+    # planner's offsets) -> searches -> the escape problem -> labels and their datasets -> the command.
+    order = ["collision", "cspace", "offsets", "search", "problem", "labels", "cli"]
+
+    def part(module):
+        parts = module.split(".")
+        return order.index(parts[2]) if len(parts) > 2 and parts[1] == "robustness" and parts[2] in order else None
+
+    graph = import_graph()
+    assert {m.split(".")[2] for m in graph if m.startswith("maniskill_tooluse.robustness.")} == set(order)
+    bad = [f"{m} imports {o}" for m, imports in graph.items() if part(m) is not None
+           for o in sorted(imports) if part(o) is not None and part(o) > part(m)]
+    assert not bad, bad
+
+
 def test_import_cycles_are_found():
     assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert import_cycles({"a": {"b"}, "b": set()}) == []
@@ -121,7 +137,7 @@ def test_the_metric_reads_labels_without_the_labeller():
         if m not in seen:
             seen.add(m)
             todo += graph[m]
-    labeller = {f"maniskill_tooluse.robustness.{m}" for m in ("dataset", "bottleneck", "labels", "problem")}
+    labeller = {f"maniskill_tooluse.robustness.{m}" for m in ("labels.dataset", "search.bottleneck", "labels.label", "problem")}
     assert "maniskill_tooluse.datasets.labels" in seen and not seen & labeller, sorted(seen & labeller)
 
 

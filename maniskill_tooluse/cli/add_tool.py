@@ -299,12 +299,12 @@ def _label_and_train(a) -> None:
 
     task = load_task(a.task).name
     if a.label:
-        from ..robustness.dataset import LabelJob, load_label_config
+        from ..robustness.labels.dataset import LabelJob, load_label_config
 
         for metric in a.metric_list:
             t0 = time.perf_counter()
             if metric == "mee" and load_label_config(task).routes is not None:
-                from ..robustness.route_builder import build_routes   # the MEE labels search with the pair's routes
+                from ..robustness.labels.route_builder import build_routes   # the MEE labels search with the pair's routes
 
                 build_routes(task, a.name, seed=a.seed, resume=not a.force, overwrite=a.force, root=a.data,
                              progress=not a.no_progress)

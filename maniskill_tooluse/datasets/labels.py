@@ -3,7 +3,7 @@
 A dataset is ``data/labels/<task>/<tool>/<metric>.parquet``: one row per labelled start (``index``, the
 tool-variable columns ``tool_<name>``, the object-state columns ``obj_<coordinate>``, then the columns of
 the labeller's ``Label``), and its provenance (task, tool, metric, seed, budget, code version, the
-configs' text) as JSON under the Parquet metadata key ``tooluse``. The labeller (``robustness/dataset.py``)
+configs' text) as JSON under the Parquet metadata key ``tooluse``. The labeller (``robustness/labels/dataset.py``)
 writes them; the metric, the summaries and the commands read them through this module, without
 importing the labeller.
 """

@@ -124,7 +124,7 @@ def load_arrays(task: str, tool: str, metric: str, data_root=None, features: dic
     x = fm(tv, ov)
     caged = np.asarray(cols["caged"], bool)
     value = np.asarray(cols["value"], float)
-    # rows whose search ran out of budget carry no label (robustness/labels.py): neither status nor value
+    # rows whose search ran out of budget carry no label (robustness/labels/label.py): neither status nor value
     keep = ~budget_out_of(table)
     x, caged, value = x[keep], caged[keep], value[keep]
     meta = dict(meta, path=str(path.relative_to(REPO_ROOT)) if path.is_relative_to(REPO_ROOT) else str(path))

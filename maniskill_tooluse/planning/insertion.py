@@ -3,7 +3,7 @@ object, carries it to the keyframe (the release pose on the hook) and lets go.
 
 The way onto the hook is found from the keyframe outward: the object's escape path that keeps the
 most clearance from the hook, wall and table (a minimax search on minus the clearance, the PCC search
-of :mod:`maniskill_tooluse.robustness.labels`) is a collision-free way off the hook, so reversed it is a
+of :mod:`maniskill_tooluse.robustness.labels.label`) is a collision-free way off the hook, so reversed it is a
 way on — it threads the finger ring over the hook's tip. It is straightened (shortcuts that keep
 ``shortcut_margin`` of clearance) and followed at a set speed. VP-STO plans the free-space transfer from
 the lifted pick to the insertion path's start (fixed ends; cost = duration + clearance and reach
@@ -16,9 +16,9 @@ import numpy as np
 
 from ..geometry.transforms import euler_to_quat, invert, make_pose, matrix_to_rpy
 from ..motion import TimedTrajectory
-from ..robustness.bottleneck import BottleneckSearch
-from ..robustness.collision import CollisionChecker
-from ..robustness.dataset import load_label_config
+from ..robustness.search.bottleneck import BottleneckSearch
+from ..robustness.collision.numba_checker import CollisionChecker
+from ..robustness.labels.dataset import load_label_config
 from ..robustness.problem import EscapeProblem
 from .vpsto import VPSTO
 from .errors import PlanningError

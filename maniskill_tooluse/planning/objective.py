@@ -8,7 +8,7 @@ method, and the violation of its constraints.
   the table is allowed — with the same convex pieces and checker as the labels;
 * the tool itself must not overlap the fixtures its task's escape problem counts (``escape.fixtures``,
   for tasks whose tool moves: a blade through the table), as the labels' tools never do
-  (``robustness/dataset.py`` draws them again); a fixed penalty per overlapping candidate;
+  (``robustness/labels/dataset.py`` draws them again); a fixed penalty per overlapping candidate;
 * c ≤ 0: the robot must reach the pose it has to hold (a ``reach`` callable per tool returning a
   violation ≥ 0, e.g. :class:`maniskill_tooluse.tasks.reach.ReachChecker`);
 * anchor: optionally the object's root must stay within ``tolerance`` of where it lies along some
@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..robustness.collision import CollisionChecker
+from ..robustness.collision.numba_checker import CollisionChecker
 
 METHODS = ("mee", "pcc", "norob")
 #: Every method a command accepts: the planner's, and ``vlm``, where a vision-language model chooses the tool

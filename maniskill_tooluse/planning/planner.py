@@ -22,7 +22,7 @@ import numpy as np
 from ..config import ConfigNode
 from ..geometry.registry import load_object, load_tool
 from ..robustness.cspace import ObjectCSpace
-from ..robustness.settling import Settle
+from ..robustness.labels.settling import Settle
 from ..tasks.spec import POSE_DIMENSIONS, load_task
 from .keyframe import KeyframeOptimizer, KeyframeResult, KeyframeSpace
 from .objective import METHODS, Anchor, KeyframeObjective

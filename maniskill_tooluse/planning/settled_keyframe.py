@@ -5,7 +5,7 @@ Keyframe optimization moves the object's configuration freely within the labels'
 network, trained where objects do rest, extrapolates there: the FishScooping keyframes it rated 34-52 mJ
 with the fish a few millimetres above the blade were labelled 0 mJ. So the best ``candidates`` feasible
 keyframes of every tool (at least ``spacing`` apart in the tool's configuration) are dropped onto their
-tool in the simulator exactly as the labels' settled starts are (:mod:`..robustness.settling`: raised by
+tool in the simulator exactly as the labels' settled starts are (:mod:`..robustness.labels.settling`: raised by
 ``drop``, simulated for ``duration`` with the scene's fixtures, lifted clear of the tool), scored again
 where they came to rest, and each tool's best settled keyframe replaces its unsettled one. Tool choice
 then compares settled keyframes. A resting object touches its tool, so the tool margin of the search
@@ -19,7 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..robustness.settling import Settle, Settler
+from ..robustness.labels.settling import Settle, Settler
 from .keyframe import KeyframeOptimizer, KeyframeResult
 
 

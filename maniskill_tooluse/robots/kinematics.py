@@ -35,7 +35,7 @@ from numba import njit
 from ..geometry.transforms import invert
 from .description import load_robot
 
-# numba's on-disk kernel cache: ours unless the user chose one (as in robustness.collision). The first
+# numba's on-disk kernel cache: ours unless the user chose one (as in robustness/collision/numba_checker.py). The first
 # process on a machine compiles the IK kernel (≈ 5–15 s); later ones load it in well under a second.
 if not numba.config.CACHE_DIR:
     numba.config.CACHE_DIR = os.environ.get(

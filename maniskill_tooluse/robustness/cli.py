@@ -22,7 +22,7 @@ from ..cli.args import (Parser, add_engine, add_workers, count, exclusive, exist
                         reals, requires, seed, task_name)
 from ..config import USER_ERRORS, user_error
 
-METRICS = ("mee", "pcc")   # as in .labels (not imported here: it imports the search, ~1 s before any check)
+METRICS = ("mee", "pcc")   # as in .labels.label (not imported here: it imports the search, ~1 s before any check)
 
 
 def check_start(problem, spec, state: np.ndarray, tool: np.ndarray) -> None:
@@ -60,7 +60,7 @@ def _single(args) -> int:
     from ..geometry.registry import load_object, load_tool
     from ..tasks.spec import load_task
     from ..datasets.labels import column_names
-    from .dataset import label_start, load_label_config, routes_for
+    from .labels.dataset import label_start, load_label_config, routes_for
     from .problem import EscapeProblem
 
     spec = load_task(args.task)
@@ -106,7 +106,7 @@ def parser(argv=None) -> Parser:
     ap.add_argument("--compare", metavar="REV",
                     help="with --summary: a before/after table against the datasets committed at git revision REV")
     ap.add_argument("--routes", action="store_true",
-                    help="build the (--task, --tool) pair's route library instead of a dataset (see robustness/routes.py)")
+                    help="build the (--task, --tool) pair's route library instead of a dataset (see robustness/labels/routes.py)")
     ap.add_argument("--save-every", type=real(0.1, 3600, unit="s"), default=5.0,
                     help="seconds between saves (default 5)")
     ap.add_argument("--no-progress", action="store_true")
@@ -146,12 +146,12 @@ def main(argv=None) -> int:
         return int(e.code or 0)
     try:
         if args.summary:
-            from .summary import write_summary
+            from .labels.summary import write_summary
 
             print(write_summary(args.out, compare=args.compare))
             return 0
         if args.routes:
-            from .route_builder import build_routes
+            from .labels.route_builder import build_routes
 
             path = build_routes(args.task, args.tool, seed=args.seed, resume=args.resume, overwrite=args.overwrite, root=args.out,
                                 label_config=args.label_config, progress=not args.no_progress)
@@ -160,7 +160,7 @@ def main(argv=None) -> int:
         if args.at is not None:
             return _single(args)
         from ..tasks.spec import load_task, task_names
-        from .dataset import LabelJob, load_label_config
+        from .labels.dataset import LabelJob, load_label_config
 
         if args.all:
             tasks = [args.task] if args.task else task_names()
@@ -174,7 +174,7 @@ def main(argv=None) -> int:
         with make_engine(args.engine, workers=args.workers, address=args.address, chunk=args.chunk) as engine:
             for task, tool, metric in jobs:
                 if args.all and metric == "mee" and load_label_config(task, args.label_config).routes is not None:
-                    from .route_builder import build_routes   # the labels search with the pair's routes: build them first
+                    from .labels.route_builder import build_routes   # the labels search with the pair's routes: build them first
 
                     build_routes(task, tool, seed=args.seed, resume=True, root=args.out, label_config=args.label_config,
                                  progress=not args.no_progress)

@@ -24,7 +24,7 @@ from numba import njit, prange
 
 from ..geometry.pieces import Body
 from ..geometry.transforms import make_pose, matrix_to_quat, quat_to_matrix, slerp
-from . import collision as _collision  # noqa: F401  (sets numba's on-disk cache directory first)
+from .collision import numba_checker as _collision  # noqa: F401  (sets numba's on-disk cache directory first)
 
 BASES = ("r3", "se2", "se3")
 _BASE_CODE = {"r3": 0, "se2": 1, "se3": 2}

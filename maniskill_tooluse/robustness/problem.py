@@ -34,7 +34,7 @@ from ..geometry.transforms import euler_to_quat, make_pose, matrix_to_quat, tran
 from ..tasks.energy import EnergyField
 from ..tasks.fixtures import escape_fixtures
 from ..tasks.spec import TaskSpec
-from .bottleneck import CostField
+from .search.bottleneck import CostField
 from .cspace import Box, ObjectCSpace
 
 
@@ -81,7 +81,7 @@ class EscapeProblem:
             fixtures = [(f.body(), f.pose) for f in escape_fixtures(spec)]
         self.fixtures = [(b, np.asarray(p, float)) for b, p in fixtures]
         if checker is None:
-            from .collision import CollisionChecker
+            from .collision.numba_checker import CollisionChecker
 
             checker = CollisionChecker(obj, tool, self.fixtures)
         self.checker = checker
@@ -115,7 +115,7 @@ class EscapeProblem:
         if not self.fixtures:
             return False
         if self._tool_vs_fixtures is None:
-            from .collision import CollisionChecker
+            from .collision.numba_checker import CollisionChecker
 
             # the tool as the moving body, the first fixture as the checker's "tool", the rest as obstacles
             (first, pose0), rest = self.fixtures[0], self.fixtures[1:]

@@ -97,7 +97,7 @@ def test_the_rows_of_a_dataset_at_the_real_ceiling_fit_in_memory(tmp_path, tiny)
     --n they take at most ROWS_BYTES. Before any row exists, --n itself costs nothing: the indices to
     label are drawn lazily (the old list of 10^12 indices was the 4 GB)."""
     from maniskill_tooluse.datasets.labels import read_dataset
-    from maniskill_tooluse.robustness.dataset import LabelJob
+    from maniskill_tooluse.robustness.labels.dataset import LabelJob
 
     table, _ = read_dataset(ROOT / "data" / "labels" / "FishScooping" / "shovel" / "mee.parquet")  # a wide row
     tracemalloc.start()

@@ -22,7 +22,7 @@ from maniskill_tooluse.engines import EngineError, make_engine, probe  # noqa: E
 from maniskill_tooluse.engines.local import LocalEngine  # noqa: E402
 from maniskill_tooluse.robustness.cli import main as label_main  # noqa: E402
 from maniskill_tooluse.datasets.labels import read_dataset  # noqa: E402
-from maniskill_tooluse.robustness.dataset import LabelJob  # noqa: E402
+from maniskill_tooluse.robustness.labels.dataset import LabelJob  # noqa: E402
 
 TASK, TOOL, N = "TapePulling", "umbrella", 120
 ROOT = Path(__file__).resolve().parents[2]

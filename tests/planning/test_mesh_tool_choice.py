@@ -71,8 +71,8 @@ def test_a_hook_added_from_a_mesh_is_labelled_trained_and_chosen_by_mee_over_the
     from maniskill_tooluse.datasets.labels import read_dataset
     from maniskill_tooluse.geometry.registry import load_object, load_tool
     from maniskill_tooluse.recording.replay import read_recording
-    from maniskill_tooluse.robustness.dataset import load_label_config
-    from maniskill_tooluse.robustness.labels import label_mee
+    from maniskill_tooluse.robustness.labels.dataset import load_label_config
+    from maniskill_tooluse.robustness.labels.label import label_mee
     from maniskill_tooluse.robustness.problem import EscapeProblem
     from maniskill_tooluse.run import main as run_main
     from maniskill_tooluse.tasks.spec import load_task

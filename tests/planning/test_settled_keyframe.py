@@ -19,7 +19,7 @@ def test_fish_keyframe_rests_on_the_chosen_tool():
     spec = load_task("FishScooping")
     if not all(model_path(spec.name, t, "mee").exists() for t in spec.tools):
         pytest.skip("no shipped FishScooping MEE models")
-    from maniskill_tooluse.robustness.fcl_checker import FclCollisionChecker
+    from maniskill_tooluse.robustness.collision.fcl_checker import FclCollisionChecker
     from maniskill_tooluse.tasks.direct import make_direct_env
 
     p = Planner("FishScooping", "mee", seed=0)      # the paper's keyframe budget: ~3 s with settling

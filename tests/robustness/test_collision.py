@@ -6,7 +6,7 @@ from scipy.spatial.transform import Rotation
 
 from maniskill_tooluse.geometry.pieces import Body, Joint, Link, box, capsule, hull, sphere
 from maniskill_tooluse.geometry.transforms import make_pose
-from maniskill_tooluse.robustness.collision import CollisionChecker
+from maniskill_tooluse.robustness.collision.numba_checker import CollisionChecker
 
 S2 = np.sqrt(2.0)
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from collision_cases import TOOL_POSE, load_pair, pick_scale, sample_configs, synthetic_pairs, task_pairs
-from maniskill_tooluse.robustness.collision import CollisionChecker
-from maniskill_tooluse.robustness.fcl_checker import FclCollisionChecker
-from maniskill_tooluse.robustness.physx_checker import PhysxCollisionChecker
+from maniskill_tooluse.robustness.collision.numba_checker import CollisionChecker
+from maniskill_tooluse.robustness.collision.fcl_checker import FclCollisionChecker
+from maniskill_tooluse.robustness.collision.physx_checker import PhysxCollisionChecker
 
 PAIRS = [f"{o}/{t}" for o, t in task_pairs()] + [name for name, _, _ in synthetic_pairs()]
 _SYNTHETIC = {name: (o, t) for name, o, t in synthetic_pairs()}

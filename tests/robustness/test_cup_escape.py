@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from cup_cases import EXPECTED, HEIGHT, INNER, WALL, closed_cup, problem, problem_r3, start
-from maniskill_tooluse.robustness.bottleneck import BottleneckSearch, SearchParams
+from maniskill_tooluse.robustness.search.bottleneck import BottleneckSearch, SearchParams
 from maniskill_tooluse.robustness.cspace import Box
-from maniskill_tooluse.robustness.dataset import load_label_config
-from maniskill_tooluse.robustness.labels import label_mee, label_pcc
+from maniskill_tooluse.robustness.labels.dataset import load_label_config
+from maniskill_tooluse.robustness.labels.label import label_mee, label_pcc
 
 TASKS = ["TapePulling", "ScissorsHanging", pytest.param("FishScooping", marks=pytest.mark.slow)]
 
@@ -149,7 +149,7 @@ def test_bitstar_escapes_the_cup_within_5_percent_at_3_s():
     """The paper's method on the ball (its C-space the centre's position: a ball's turns change
     nothing): within 5 % of the lift to the rim in 3 s (measured 0.8-1.7 %). In the old box it never got
     out: the box ended where the ball's centre touches the cup."""
-    from maniskill_tooluse.robustness.bitstar import bitstar_search
+    from maniskill_tooluse.robustness.search.bitstar import bitstar_search
 
     pr = problem_r3()
     s0 = start("ball")[:3]
@@ -168,7 +168,7 @@ def test_out_of_budget_rows_are_saved_counted_by_the_summary_and_left_out_of_tra
     save whichever row comes first, the summary counts the row, and training never sees it."""
     from maniskill_tooluse.metric.train import load_arrays
     from maniskill_tooluse.datasets.labels import dataset_path, read_dataset, write_dataset
-    from maniskill_tooluse.robustness.summary import summary_rows, write_summary
+    from maniskill_tooluse.robustness.labels.summary import summary_rows, write_summary
 
     rng = np.random.default_rng(0)
     rows = {}

@@ -13,9 +13,9 @@ import pytest
 from maniskill_tooluse.geometry.pieces import Body, Link, box, sphere
 from maniskill_tooluse.geometry.registry import load_object, load_tool
 from maniskill_tooluse.geometry.transforms import make_pose
-from maniskill_tooluse.robustness.dataset import load_label_config
+from maniskill_tooluse.robustness.labels.dataset import load_label_config
 from maniskill_tooluse.datasets.labels import HELD_ENERGY
-from maniskill_tooluse.robustness.labels import label_mee
+from maniskill_tooluse.robustness.labels.label import label_mee
 from maniskill_tooluse.robustness.problem import EscapeProblem
 from maniskill_tooluse.tasks.fixtures import escape_fixtures, scene_fixtures
 from maniskill_tooluse.tasks.spec import EscapeSpec, ToolSpace, load_task

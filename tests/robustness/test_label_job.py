@@ -12,7 +12,7 @@ import pytest
 
 from maniskill_tooluse.robustness.cli import main as label_main
 from maniskill_tooluse.datasets.labels import read_dataset
-from maniskill_tooluse.robustness.dataset import LabelJob
+from maniskill_tooluse.robustness.labels.dataset import LabelJob
 
 TINY = (Path(__file__).resolve().parents[1] / "data" / "tiny_labels.yaml").read_text()
 # N: enough rows that the interrupts land mid-run: with 200 (~3 s of labelling after the first save),
@@ -155,7 +155,7 @@ def test_bad_arguments_are_clear_errors(tiny_config, tmp_path, capsys):
 
 def test_task_overrides_reach_search_and_walks_and_bad_keys_are_named(tmp_path):
     from maniskill_tooluse.config import ConfigError
-    from maniskill_tooluse.robustness.dataset import load_label_config
+    from maniskill_tooluse.robustness.labels.dataset import load_label_config
 
     p = tmp_path / "labels.yaml"
     p.write_text(TINY.replace("tasks: {}", "tasks: {FishScooping: {resolution: 4 mm, walk: {batches: 3}, "
@@ -182,7 +182,7 @@ def test_focus_draws_its_share_of_starts_in_its_box_and_bad_boxes_are_named(tmp_
     checked against the box itself and a binomial bound on the share, and the rows say which they are."""
     from maniskill_tooluse.config import ConfigError
     from maniskill_tooluse.geometry.registry import load_object, load_tool
-    from maniskill_tooluse.robustness.dataset import label_row, load_label_config, sample_start
+    from maniskill_tooluse.robustness.labels.dataset import label_row, load_label_config, sample_start
     from maniskill_tooluse.robustness.problem import EscapeProblem
     from maniskill_tooluse.tasks.spec import load_task
 
@@ -230,10 +230,10 @@ def test_settled_starts_rest_on_the_tool_below_their_draw_whatever_came_before(t
     have nothing to fall from, and bad settings are named."""
     from maniskill_tooluse.config import ConfigError
     from maniskill_tooluse.geometry.registry import load_object, load_tool
-    from maniskill_tooluse.robustness.dataset import label_row, load_label_config, sample_start
-    from maniskill_tooluse.robustness.fcl_checker import FclCollisionChecker
+    from maniskill_tooluse.robustness.labels.dataset import label_row, load_label_config, sample_start
+    from maniskill_tooluse.robustness.collision.fcl_checker import FclCollisionChecker
     from maniskill_tooluse.robustness.problem import EscapeProblem
-    from maniskill_tooluse.robustness.settling import Settler
+    from maniskill_tooluse.robustness.labels.settling import Settler
     from maniskill_tooluse.tasks.spec import load_task
 
     p = tmp_path / "labels.yaml"
@@ -280,7 +280,7 @@ def test_label_summary_gives_the_held_share_of_each_kind_of_draw(tmp_path):
     uniform ones as drawn, none among the 2 uniform settled, 2 of 2 focused settled, 0 of 2 focused as
     drawn, so the line must read 50 % / 0 % / 0 % / 100 % of 2 rows each."""
     from maniskill_tooluse.datasets.labels import dataset_path, write_dataset
-    from maniskill_tooluse.robustness.summary import write_summary
+    from maniskill_tooluse.robustness.labels.summary import write_summary
 
     kinds = [(False, False, 0.03), (False, False, 0.0), (False, True, 0.0), (False, True, 0.0),
              (True, False, 0.0), (True, False, 0.0), (True, True, 0.02), (True, True, 0.05)]

@@ -6,7 +6,7 @@ union-find over the edges sorted by their true cost gives it without any search.
 import numpy as np
 import pytest
 
-from maniskill_tooluse.robustness.minimax_kernel import bottleneck_dijkstra
+from maniskill_tooluse.robustness.search.minimax_kernel import bottleneck_dijkstra
 
 
 def union_find_bottleneck(n, eu, ev, w, goal, start_cost):

@@ -8,7 +8,7 @@ import pytest
 
 from maniskill_tooluse.geometry.pieces import Body, Link, capsule_between, sphere
 from maniskill_tooluse.geometry.transforms import make_pose
-from maniskill_tooluse.robustness.bottleneck import BottleneckSearch, CostField, SearchParams
+from maniskill_tooluse.robustness.search.bottleneck import BottleneckSearch, CostField, SearchParams
 from maniskill_tooluse.robustness.cspace import Box, ObjectCSpace
 
 G = 9.81
@@ -137,7 +137,7 @@ def loop_pieces(radius, wire, n, centre=(0, 0, 0), axis="z"):
 
 def test_ring_around_closed_loop_is_caged():
     """A ring linked through a closed loop (two chain links) can never escape: q_c = 1."""
-    from maniskill_tooluse.robustness.collision import CollisionChecker
+    from maniskill_tooluse.robustness.collision.numba_checker import CollisionChecker
 
     ring = Body("ring", [Link("ring", loop_pieces(0.04, 0.006, 12), mass=0.05)])
     loop = Body("loop", [Link("loop", loop_pieces(0.04, 0.006, 12, centre=(0.04, 0, 0), axis="y"), mass=1.0)])
@@ -194,7 +194,7 @@ def test_bitstar_over_three_walls_is_an_upper_bound_near_the_highest_wall():
     finds an escape, whose value is a checked path's (never below the highest wall's 0.849 J) and, in
     8 s, within 40 % of it (BIT* converges far more slowly than the roadmap: 0.87-1.15 J after 3 s
     here, where the roadmap search reaches 2 % in well under a second)."""
-    from maniskill_tooluse.robustness.bitstar import bitstar_search
+    from maniskill_tooluse.robustness.search.bitstar import bitstar_search
 
     space, cost, box, start = three_walls()
     res = bitstar_search(space, CostField(cost, lambda s: s[:, 2]), lambda s: s[:, 0] > 3.0, box, start,

@@ -1,4 +1,4 @@
-"""Route libraries (robustness/routes.py): known escape paths in a search's first roadmap.
+"""Route libraries (robustness/labels/routes.py): known escape paths in a search's first roadmap.
 
 The search cases are analytic (boxes), with the answers worked out by hand; the library and its
 configuration are checked on the scissors with a tiny budget.
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from maniskill_tooluse.geometry.pieces import Body, Link, sphere
-from maniskill_tooluse.robustness.bottleneck import BottleneckSearch, CostField, SearchParams
+from maniskill_tooluse.robustness.search.bottleneck import BottleneckSearch, CostField, SearchParams
 from maniskill_tooluse.robustness.cspace import Box, ObjectCSpace
 
 G = 9.81
@@ -86,7 +86,7 @@ def test_route_states_in_collision_are_dropped_and_only_consecutive_valid_states
 
 def test_routes_config_is_checked_and_only_mee_budgets_carry_it(tmp_path):
     from maniskill_tooluse.config import ConfigError, config_dir
-    from maniskill_tooluse.robustness.dataset import LabelJob, load_label_config
+    from maniskill_tooluse.robustness.labels.dataset import LabelJob, load_label_config
 
     cfg = load_label_config("ScissorsHanging")
     assert cfg.routes is not None and cfg.raw["routes"]["starts"] == cfg.routes.starts
@@ -112,10 +112,10 @@ def test_a_library_builds_resumes_and_its_digest_enters_the_mee_budget(tmp_path)
     recorded pass is its highest energy, a resumed build changes nothing, a library for other configs
     is refused, and an MEE dataset's budget names the library's digest."""
     from maniskill_tooluse.geometry.registry import load_object, load_tool
-    from maniskill_tooluse.robustness.dataset import LabelJob, load_label_config
+    from maniskill_tooluse.robustness.labels.dataset import LabelJob, load_label_config
     from maniskill_tooluse.robustness.problem import EscapeProblem
-    from maniskill_tooluse.robustness.route_builder import build_routes
-    from maniskill_tooluse.robustness.routes import load_routes
+    from maniskill_tooluse.robustness.labels.route_builder import build_routes
+    from maniskill_tooluse.robustness.labels.routes import load_routes
     from maniskill_tooluse.config import config_dir
     from maniskill_tooluse.tasks.spec import load_task
 
@@ -152,7 +152,7 @@ def test_cli_names_the_missing_library_and_all_builds_it_first(tmp_path, capsys)
     from maniskill_tooluse.config import config_dir
     from maniskill_tooluse.robustness.cli import main as label_main
     from maniskill_tooluse.datasets.labels import read_dataset
-    from maniskill_tooluse.robustness.routes import load_routes, routes_path
+    from maniskill_tooluse.robustness.labels.routes import load_routes, routes_path
 
     args = ["--task", "ScissorsHanging", "--tool", "slatwall_hook", "--metric", "mee", "--n", "2", "--workers", "1",
             "--out", str(tmp_path), "--no-progress"]
@@ -179,9 +179,9 @@ def test_overwrite_keeps_the_old_library_until_a_new_route_replaces_it(tmp_path,
     import shutil
 
     from maniskill_tooluse.config import REPO_ROOT
-    from maniskill_tooluse.robustness import route_builder as routes_mod
-    from maniskill_tooluse.robustness.route_builder import build_routes
-    from maniskill_tooluse.robustness.routes import load_routes
+    from maniskill_tooluse.robustness.labels.label import route_builder as routes_mod
+    from maniskill_tooluse.robustness.labels.route_builder import build_routes
+    from maniskill_tooluse.robustness.labels.routes import load_routes
 
     path = tmp_path / "ScissorsHanging" / "coat_hook" / "routes.npz"
     path.parent.mkdir(parents=True)

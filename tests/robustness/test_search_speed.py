@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from maniskill_tooluse.geometry.registry import load_object, load_tool
-from maniskill_tooluse.robustness.bottleneck import BottleneckSearch, SearchParams
+from maniskill_tooluse.robustness.search.bottleneck import BottleneckSearch, SearchParams
 from maniskill_tooluse.robustness.cspace import Box, ObjectCSpace
 from maniskill_tooluse.robustness.problem import EscapeProblem
 from maniskill_tooluse.tasks.spec import load_task

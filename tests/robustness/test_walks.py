@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from maniskill_tooluse.geometry.registry import load_object, load_tool
-from maniskill_tooluse.robustness.bottleneck import BottleneckSearch, CostField, SearchParams
+from maniskill_tooluse.robustness.search.bottleneck import BottleneckSearch, CostField, SearchParams
 from maniskill_tooluse.robustness.cspace import Box, ObjectCSpace
-from maniskill_tooluse.robustness.dataset import load_label_config, sample_start
-from maniskill_tooluse.robustness.fcl_checker import FclCollisionChecker
+from maniskill_tooluse.robustness.labels.dataset import load_label_config, sample_start
+from maniskill_tooluse.robustness.collision.fcl_checker import FclCollisionChecker
 from maniskill_tooluse.robustness.problem import EscapeProblem
 from maniskill_tooluse.tasks.spec import load_task
 from test_reference_cases import ball, box_distance, shell_distance
@@ -144,7 +144,7 @@ def test_a_pcc_label_that_a_walk_settles_is_no_partial_cage():
     Labelled with a test that ignored that slack, they had come out partially caged by a fraction of a
     micrometre (ε_col − ε_min − tol of 0.4, 0.01 and 0.2 µm). Those starts were drawn without the
     wall as a fixture of the escape problem, so the problem here leaves it out too."""
-    from maniskill_tooluse.robustness.dataset import label_row
+    from maniskill_tooluse.robustness.labels.dataset import label_row
 
     spec = load_task("ScissorsHanging")
     cfg = load_label_config(spec.name)

@@ -14,7 +14,7 @@ set to ``margin + CONTACT_SLACK`` (the pair's reporting distance is twice that).
 collide with each other here (collision groups), matching the numba checker.
 
 It is slow (one simulation step per configuration, ≈ 7–20 k configurations/s) and exists to validate
-:class:`maniskill_tooluse.robustness.collision.CollisionChecker`. The scene uses the process-wide PhysX
+:class:`maniskill_tooluse.robustness.collision.numba_checker.CollisionChecker`. The scene uses the process-wide PhysX
 scene config (PCM contact generation on by default, as in ManiSkill), so it reproduces what the
 simulator would report.
 
@@ -42,8 +42,8 @@ import numpy as np
 import sapien
 from sapien import physx
 
-from ..geometry.pieces import Body
-from ..geometry.sapien_shapes import add_link_pieces
+from ...geometry.pieces import Body
+from ...geometry.sapien_shapes import add_link_pieces
 
 #: Extra contact offset (metres) beyond the queried margin, so that points just outside it are
 #: generated too and the sign decision is PhysX's, not the reporting cut-off's.

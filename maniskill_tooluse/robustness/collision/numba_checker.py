@@ -4,7 +4,7 @@ Every :class:`~maniskill_tooluse.geometry.pieces.Piece` is ``conv(core_points) â
 (a box is its corners, a capsule its segment plus radius, a sphere its centre plus radius, a hull its
 vertices), so one algorithm covers all piece pairs: GJK distance between the two cores, minus both
 radii. These are exactly the pieces the simulator is built from (``geometry/sapien_shapes.py``), and
-:mod:`maniskill_tooluse.robustness.physx_checker` answers the same questions with PhysX for the
+:mod:`maniskill_tooluse.robustness.collision.physx_checker` answers the same questions with PhysX for the
 agreement test.
 
 Distance values (metres):
@@ -55,7 +55,7 @@ import numpy as np
 import numba
 from numba import njit, prange
 
-from ..geometry.pieces import Body
+from ...geometry.pieces import Body
 
 # numba's on-disk cache must be writable and should not be __pycache__ beside the source (shared by
 # every checkout user, and read-only when installed): unless the user chose a directory, use ours. The

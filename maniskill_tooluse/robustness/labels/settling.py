@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cspace import states_from_poses
-from .problem import EscapeProblem
+from ..cspace import states_from_poses
+from ..problem import EscapeProblem
 
 LIFT_STEP = 5e-4      # m: a settled state in contact is raised in these steps ...
 MAX_LIFTS = 20        # ... at most this many times (1 cm) before the drop is given up
@@ -52,7 +52,7 @@ class Settler:
 
     def _scene(self):
         if self._env is None:
-            from ..tasks.direct import make_direct_env
+            from ...tasks.direct import make_direct_env
 
             self._env = make_direct_env(self.problem.spec.name, self.problem.tool.name, 0, robot=False)
         else:

@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import REPO_ROOT
-from ..datasets.files import atomic_write
+from ...config import REPO_ROOT
+from ...datasets.files import atomic_write
 
 #: The generator stream of the routes' starts: rows of datasets draw from ``default_rng([seed, i])``,
 #: these from ``default_rng([seed, ROUTE_STREAM, j])`` (and their searches from ``[..., j, g]``).

@@ -21,15 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import config_dir, load_yaml
-from ..datasets.files import OutputLock
-from ..datasets.labels import RESUME_KEYS, column_names, dataset_path, provenance, read_dataset, write_dataset
-from ..engines import Work, WorkersLost
-from ..engines.version import code_version  # noqa: F401  (the provenance's code version; routes import it from here)
-from ..tasks.spec import POSE_DIMENSIONS, load_task
-from .bottleneck import SearchParams
-from .labels import METRICS, label_mee, label_pcc
-from .problem import EscapeProblem
+from ...config import config_dir, load_yaml
+from ...datasets.files import OutputLock
+from ...datasets.labels import RESUME_KEYS, column_names, dataset_path, provenance, read_dataset, write_dataset
+from ...engines import Work, WorkersLost
+from ...engines.version import code_version  # noqa: F401  (the provenance's code version; routes import it from here)
+from ...tasks.spec import POSE_DIMENSIONS, load_task
+from ..search.bottleneck import SearchParams
+from .label import METRICS, label_mee, label_pcc
+from ..problem import EscapeProblem
 from .physics_escape import PhysicsEscape, PhysicsEscapes, physics_for
 from .routes import RouteLibrary, RoutesConfig, load_routes, routes_path
 from .settling import Settle, Settler, settler_for
@@ -390,7 +390,7 @@ def label_setup(task: str, tool: str, metric: str, seed: int, cfg: LabelConfig, 
     """A worker's state for labelling rows of (task, tool, metric, seed): the escape problem, the
     settler and simulator escapes the configs ask for, and the route library (``routes``, the engine's
     shared input: sent once per worker, not read from disk there)."""
-    from ..geometry.registry import load_object, load_tool
+    from ...geometry.registry import load_object, load_tool
 
     spec = load_task(task)
     problem = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
@@ -457,7 +457,7 @@ class LabelJob:
             raise ValueError(f"--save-every must be a positive number of seconds, got {save_every}")
         self.metric, self.n, self.seed, self.workers = metric, n, seed, workers
         if engine is None:
-            from ..engines.local import LocalEngine
+            from ...engines.local import LocalEngine
 
             engine = LocalEngine(workers)
         self.engine = engine

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..datasets.files import OutputLock
-from ..datasets.labels import HELD_ENERGY
-from .bottleneck import BottleneckSearch
+from ...datasets.files import OutputLock
+from ...datasets.labels import HELD_ENERGY
+from ..search.bottleneck import BottleneckSearch
 from .dataset import check_resumable, code_version, continues, draw_start, load_label_config
 from .routes import ROUTE_STREAM, RouteLibrary, load_routes, routes_path
 
@@ -25,7 +25,7 @@ def build_routes(task: str, tool: str, *, seed: int = 0, resume: bool = False, o
     so an interrupted build loses at most the start it was searching. One builder per library (its
     :class:`~maniskill_tooluse.datasets.files.OutputLock`, held from reading the old file to the last
     save); with ``overwrite`` the old library stays until the first new route replaces it."""
-    from ..tasks.spec import load_task
+    from ...tasks.spec import load_task
 
     spec = load_task(task)
     tool = spec.check_tool(tool)
@@ -38,8 +38,8 @@ def build_routes(task: str, tool: str, *, seed: int = 0, resume: bool = False, o
 
 
 def _build(spec, tool: str, cfg, path: Path, seed: int, resume: bool, overwrite: bool, progress: bool) -> Path:
-    from ..geometry.registry import load_object, load_tool
-    from .problem import EscapeProblem
+    from ...geometry.registry import load_object, load_tool
+    from ..problem import EscapeProblem
 
     rc = cfg.routes
     meta = {"task": spec.name, "tool": tool, "seed": seed, "routes": rc.as_dict(), "budget": cfg.raw,

@@ -20,10 +20,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .bitstar import bitstar_search
-from .bottleneck import BottleneckSearch, SearchParams
+from ..search.bitstar import bitstar_search
+from ..search.bottleneck import BottleneckSearch, SearchParams
 from .physics_escape import PhysicsEscapes
-from .problem import EscapeProblem
+from ..problem import EscapeProblem
 
 METRICS = ("mee", "pcc")
 METHODS = ("roadmap", "bitstar")

@@ -16,7 +16,7 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from .bottleneck import CostField, SearchResult
-from .cspace import Box, ObjectCSpace
+from ..cspace import Box, ObjectCSpace
 
 
 _OMPL_SEEDED = False

@@ -13,7 +13,7 @@ from typing import Sequence
 import fcl
 import numpy as np
 
-from ..geometry.pieces import Body, Piece
+from ...geometry.pieces import Body, Piece
 
 # FCL capsules lie along their local z axis; ours (SAPIEN's) along x. R maps FCL's frame into ours.
 _Z_TO_X = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])

@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
-from . import collision  # noqa: F401  (sets numba's on-disk cache directory before the kernels compile)
+from ..collision import numba_checker  # noqa: F401  (sets numba's on-disk cache directory before the kernels compile)
 
 EXHAUSTED, FOUND, BATCH, GROW = 0, 1, 2, 3
 START, RESUME, CONTINUE = 0, 1, 2

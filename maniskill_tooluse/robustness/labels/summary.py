@@ -5,10 +5,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import REPO_ROOT
-from ..datasets.files import OutputLock, atomic_write_text
-from ..datasets.labels import budget_out_of, dataset_path, is_held, read_dataset
-from ..tasks.spec import load_task, task_names
+from ...config import REPO_ROOT
+from ...datasets.files import OutputLock, atomic_write_text
+from ...datasets.labels import budget_out_of, dataset_path, is_held, read_dataset
+from ...tasks.spec import load_task, task_names
 
 
 def _q(v: np.ndarray, unit: float, fmt: str) -> str:

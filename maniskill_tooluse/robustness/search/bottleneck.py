@@ -49,7 +49,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import minimax_kernel as mk
-from .cspace import Box
+from ..cspace import Box
 
 
 @dataclass
@@ -162,10 +162,10 @@ class BottleneckSearch:
                  escape_source: Callable[[float], tuple[float, np.ndarray] | None] | None = None,
                  routes: Sequence[np.ndarray] = ()):
         """``escape_source(settle_level) -> (bottleneck, path) | None``: a checked escape from elsewhere
-        (:mod:`.physics_escape`), asked once when the walks do not settle the answer; when it gives one,
+        (:mod:`..labels.physics_escape`), asked once when the walks do not settle the answer; when it gives one,
         that is the answer and no roadmap is grown.
 
-        ``routes``: escape paths known from other starts of the same problem (:mod:`.routes`), each a
+        ``routes``: escape paths known from other starts of the same problem (:mod:`..labels.routes`), each a
         (P, dim) array of states. When the walks do not settle the answer, their states join the first
         round's roadmap with the edges between consecutive states; the search checks them like any
         other (a state or edge that collides is dropped), so the answer stays a checked path and an

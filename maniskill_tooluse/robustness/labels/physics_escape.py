@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bottleneck import edge_max_costs
-from .cspace import states_from_poses
-from .problem import EscapeProblem
+from ..search.bottleneck import edge_max_costs
+from ..cspace import states_from_poses
+from ..problem import EscapeProblem
 
 RECORD_EVERY = 5
 """Physics substeps (2 ms at 500 Hz) between recorded states: a 10 ms edge is checked at the labeller's
@@ -70,7 +70,7 @@ class PhysicsEscapes:
     def _scene(self):
         import sapien.physx as physx
 
-        from ..tasks.direct import make_direct_env
+        from ...tasks.direct import make_direct_env
 
         if self._env is None:
             self._env = make_direct_env(self.problem.spec.name, self.problem.tool.name, 0, robot=False)

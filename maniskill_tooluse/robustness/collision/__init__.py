@@ -1,0 +1,1 @@
+"""Collision checkers of the escape problems: compiled (numba, the labeller's), PhysX and FCL."""
