@@ -179,7 +179,7 @@ def test_overwrite_keeps_the_old_library_until_a_new_route_replaces_it(tmp_path,
     import shutil
 
     from maniskill_tooluse.config import REPO_ROOT
-    from maniskill_tooluse.robustness.labels.label import route_builder as routes_mod
+    from maniskill_tooluse.robustness.labels import route_builder as routes_mod
     from maniskill_tooluse.robustness.labels.route_builder import build_routes
     from maniskill_tooluse.robustness.labels.routes import load_routes
 
