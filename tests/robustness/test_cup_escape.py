@@ -49,8 +49,9 @@ def test_walks_that_spend_the_budget_leave_the_roadmap_its_whole_budget():
     150 k evaluations) leave the roadmap its whole budget after them: the ball escapes at the rim. Before,
     the roadmap stopped after its first round with the ball 'caged'."""
     pr = problem("ball")
-    base = dataclasses.replace(load_label_config("TapePulling").search, walk_batches=24, walk_steps=200)
-    share = base.max_evals * (1 - base.refine_fraction)
+    tape = load_label_config("TapePulling").search
+    base = dataclasses.replace(tape, walk=dataclasses.replace(tape.walk, batches=24, steps=200))
+    share = base.max_evals * (1 - base.descent.share)
     s = BottleneckSearch(pr.space, pr.mee_field(), pr.escaped, pr.search_box(), start("ball"), base,
                          np.random.default_rng(0))
     r = s.run()
@@ -71,7 +72,7 @@ def test_walks_within_the_share_leave_the_budget_as_it_was():
         s = BottleneckSearch(pr.space, pr.mee_field(), pr.escaped, pr.search_box(), start("ball"), p,
                              np.random.default_rng(3))
         r = s.run()
-        assert s._pre_evals <= (1 - 0.5) * p.max_evals * (1 - p.refine_fraction)
+        assert s._pre_evals <= (1 - 0.5) * p.max_evals * (1 - p.descent.share)
         out.append((r.value, r.cost_evals, r.nodes, r.rounds))
     assert out[0] == out[1]
 

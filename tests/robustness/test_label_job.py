@@ -163,10 +163,10 @@ def test_task_overrides_reach_search_and_walks_and_bad_keys_are_named(tmp_path):
     fish, tape = load_label_config("FishScooping", p), load_label_config("TapePulling", p)
     assert (fish.search.restarts, tape.search.restarts) == (2, 1)
     assert fish.raw["restarts"] == 2 and "restarts" not in tape.raw
-    assert (fish.search.resolution, fish.search.walk_batches, fish.search.walks) == (0.004, 3, 4)
-    assert (fish.search.descent_fails, fish.search.descent_sweeps, fish.search.descent_split) == (3, 1, True)
-    assert (tape.search.resolution, tape.search.walk_batches) == (0.005, 1)
-    assert (tape.search.descent_fails, tape.search.descent_split) == (1, False)
+    assert (fish.search.resolution, fish.search.walk.batches, fish.search.walk.walks) == (0.004, 3, 4)
+    assert (fish.search.descent.fails, fish.search.descent.sweeps, fish.search.descent.split) == (3, 1, True)
+    assert (tape.search.resolution, tape.search.walk.batches) == (0.005, 1)
+    assert (tape.search.descent.fails, tape.search.descent.split) == (1, False)
     # An absent optional key is absent from the budget a dataset records (older datasets resume).
     assert "batches" not in tape.raw["walk"] and fish.raw["walk"]["batches"] == 3
     assert "descent" not in tape.raw and fish.raw["descent"] == {"fails": 3, "split": True}

@@ -8,7 +8,7 @@ import pytest
 
 from maniskill_tooluse.geometry.pieces import Body, Link, capsule_between, sphere
 from maniskill_tooluse.geometry.transforms import make_pose
-from maniskill_tooluse.robustness.search.bottleneck import BottleneckSearch, CostField, SearchParams
+from maniskill_tooluse.robustness.search.bottleneck import BottleneckSearch, CostField, DescentParams, SearchParams
 from maniskill_tooluse.robustness.cspace import Box, ObjectCSpace
 
 G = 9.81
@@ -33,8 +33,8 @@ def search(space, cost, lower, escaped, box, start, seed=0, **kw):
 
 #: The path descent as the tape labels use it, as the scissors' labels do, and with two restarts as the fish's
 #: do (configs/labels.yaml).
-DESCENTS = {"plain": {}, "split": {"descent_fails": 3, "descent_sweeps": 3, "descent_split": True},
-            "split, 2 restarts": {"descent_fails": 3, "descent_sweeps": 3, "descent_split": True, "restarts": 2}}
+SPLIT = DescentParams(fails=3, sweeps=3, split=True)
+DESCENTS = {"plain": {}, "split": {"descent": SPLIT}, "split, 2 restarts": {"descent": SPLIT, "restarts": 2}}
 
 
 def three_walls(r=0.02):

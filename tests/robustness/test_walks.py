@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from maniskill_tooluse.geometry.registry import load_object, load_tool
-from maniskill_tooluse.robustness.search.bottleneck import BottleneckSearch, CostField, SearchParams
+from maniskill_tooluse.robustness.search.bottleneck import BottleneckSearch, CostField, SearchParams, WalkParams
 from maniskill_tooluse.robustness.cspace import Box, ObjectCSpace
 from maniskill_tooluse.robustness.labels.dataset import load_label_config, sample_start
 from maniskill_tooluse.robustness.collision.fcl_checker import FclCollisionChecker
@@ -19,7 +19,7 @@ from maniskill_tooluse.robustness.problem import EscapeProblem
 from maniskill_tooluse.tasks.spec import load_task
 from test_reference_cases import ball, box_distance, shell_distance
 
-WALKS = dict(walk_steps=80, walks=8, walk_candidates=16, walk_down=0.1)
+WALKS = dict(steps=80, walks=8, candidates=16, down=0.1)
 
 
 def dense(space, path, step):
@@ -49,7 +49,7 @@ def test_a_ball_on_a_table_rolls_off_the_edge_at_zero_energy():
     start = np.array([0.05, -0.03, r + 1e-3])
     box = Box(np.array([-0.5, -0.5, -0.3]), np.array([0.5, 0.5, 0.3]))
     for seed in range(3):
-        params = SearchParams(resolution=res, time_budget=20.0, **dict(WALKS, walk_steps=200))
+        params = SearchParams(resolution=res, time_budget=20.0, walk=WalkParams(**dict(WALKS, steps=200)))
         field = CostField(cost, lambda s: s[:, 2], lambda s: box_distance(s, lo, hi) - r, walkable=True)
         res_ = BottleneckSearch(space, field, escaped, box, start, params, np.random.default_rng(seed)).run()
         assert res_.escaped and res_.rounds == 0          # the walks answered
@@ -72,7 +72,7 @@ def test_walks_leave_a_ball_in_a_bowl_to_the_roadmap():
 
     box = Box(c - [0.25, 0.25, 0.25], c + [0.25, 0.25, 0.12])
     start = c - [0, 0, R - r - 1e-3]
-    params = SearchParams(resolution=0.005, time_budget=20.0, **WALKS)
+    params = SearchParams(resolution=0.005, time_budget=20.0, walk=WalkParams(**WALKS))
     s = BottleneckSearch(space, CostField(cost, lambda s: s[:, 2], walkable=True), lambda s: s[:, 2] < c[2] - R - t - r,
                          box, start, params, np.random.default_rng(0))
     res = s.run()
@@ -87,7 +87,7 @@ def test_walk_escapes_in_the_tasks_are_collision_free_and_never_climb(task, tool
     cfg = load_label_config(spec.name)
     pr = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
     fcl = FclCollisionChecker(pr.obj, pr.tool)
-    params = dataclasses.replace(cfg.search, **WALKS)
+    params = dataclasses.replace(cfg.search, walk=dataclasses.replace(cfg.search.walk, **WALKS))
     proved = 0
     for i in range(12):
         rng = np.random.default_rng([7, i])
@@ -116,7 +116,7 @@ def test_pcc_walk_escapes_keep_the_start_clearance_less_the_tolerance(task, tool
     cfg = load_label_config(spec.name)
     pr = EscapeProblem(spec, load_object(spec.object), load_tool(tool))
     fcl = FclCollisionChecker(pr.obj, pr.tool)
-    params = dataclasses.replace(cfg.search, **WALKS)
+    params = dataclasses.replace(cfg.search, walk=dataclasses.replace(cfg.search.walk, **WALKS))
     field = pr.clearance_field(cfg.pcc_tol)
     assert field.walkable and not pr.clearance_field().walkable   # insertion paths take no walks
     proved = 0
@@ -163,7 +163,7 @@ def test_a_given_escape_answers_when_the_walks_do_not_and_only_then():
     r = 0.02
     space = ObjectCSpace(ball(r), "r3")
     box = Box(np.array([-0.5, -0.5, -0.3]), np.array([0.5, 0.5, 0.3]))
-    params = SearchParams(resolution=0.005, time_budget=20.0, restarts=2, **dict(WALKS, walk_steps=40))
+    params = SearchParams(resolution=0.005, time_budget=20.0, restarts=2, walk=WalkParams(**dict(WALKS, steps=40)))
     asked = []
 
     def source(level):
@@ -185,6 +185,7 @@ def test_a_given_escape_answers_when_the_walks_do_not_and_only_then():
     lo, hi = np.array([[-0.2, -0.2, -0.05]]), np.array([[0.2, 0.2, 0.0]])
     table = CostField(lambda s: np.where(box_distance(s, lo, hi) > r, s[:, 2], np.inf), lambda s: s[:, 2], walkable=True)
     asked.clear()
-    res = BottleneckSearch(space, table, escaped, box, np.array([0.05, -0.03, r + 1e-3]),
-                           dataclasses.replace(params, walk_steps=200), np.random.default_rng(0), escape_source=source).run()
+    longer = dataclasses.replace(params, walk=dataclasses.replace(params.walk, steps=200))
+    res = BottleneckSearch(space, table, escaped, box, np.array([0.05, -0.03, r + 1e-3]), longer,
+                           np.random.default_rng(0), escape_source=source).run()
     assert res.source == "walk" and res.value <= params.tol_abs and asked == []

@@ -27,7 +27,7 @@ from ...datasets.labels import RESUME_KEYS, column_names, dataset_path, provenan
 from ...engines import Work, WorkersLost
 from ...engines.version import code_version  # noqa: F401  (the provenance's code version; routes import it from here)
 from ...tasks.spec import POSE_DIMENSIONS, load_task
-from ..search.bottleneck import SearchParams
+from ..search.bottleneck import DescentParams, SearchParams, WalkParams
 from .label import METRICS, label_mee, label_pcc
 from ..problem import EscapeProblem
 from .physics_escape import PhysicsEscape, PhysicsEscapes, physics_for
@@ -50,15 +50,14 @@ SEARCH_OPTIONAL = {"restarts": int,   # independent roadmap searches sharing max
 SEARCH_OPTIONAL_RANGE = {"restarts": (1, None), "roadmap_share": (0.05, 1.0)}
 #: The walks that labels try before the roadmap (``BottleneckSearch._walk``): below the start's energy
 #: (MEE), or never closer to the tool than the start's clearance less the PCC tolerance (PCC).
-#: A key of a section names the SearchParams field with the section's name as prefix (``walk.steps`` is
-#: ``walk_steps``, ``descent.fails`` is ``descent_fails``), or the field itself (``walk.walks``).
-WALK_KEYS = {"steps": ("walk_steps", int), "walks": ("walks", int), "candidates": ("walk_candidates", int),
-             "down": ("walk_down", float), "batches": ("walk_batches", int)}   # config key: (SearchParams field, type)
+#: A key of a section is the field of the same name of SearchParams' part (``walk.steps`` is
+#: ``SearchParams.walk.steps``, ``descent.fails`` is ``SearchParams.descent.fails``).
+WALK_KEYS = {"steps": int, "walks": int, "candidates": int, "down": float, "batches": int}   # WalkParams field: type
 WALK_OPTIONAL = ("batches",)   # absent: 1 batch (and absent from the budget a dataset records)
 #: The descent that lowers the roadmap's best path (``BottleneckSearch._descend``), all keys optional:
 #: absent, the descent halves its step after each failure, runs one sweep and mixes every move, and the
 #: key is absent from the budget a dataset records.
-DESCENT_KEYS = {"fails": ("descent_fails", int), "sweeps": ("descent_sweeps", int), "split": ("descent_split", bool)}
+DESCENT_KEYS = {"fails": int, "sweeps": int, "split": bool}   # DescentParams field: type
 #: The names under which a dataset's budget (its provenance, compared key by key on ``--resume``)
 #: records keys that the YAML has renamed since, so that the shipped datasets still resume:
 #: ``search.time_budget`` is recorded as ``time_cap``, ``walk.walks`` as ``walk.walkers``.
@@ -98,7 +97,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
     time_budget = s.req("time_budget", float, min=0, dim="time")
     s.done()
     w = c.node("walk")
-    walk = {k: w.req(k, kind, min=0) for k, (_, kind) in WALK_KEYS.items() if k not in WALK_OPTIONAL or k in w}
+    walk = {k: w.req(k, kind, min=0) for k, kind in WALK_KEYS.items() if k not in WALK_OPTIONAL or k in w}
     w.done()
     dn = c.node("descent", optional=True)
     descent = _keys_of(dn, DESCENT_KEYS, "descent", 1) if dn is not None else {}
@@ -163,8 +162,7 @@ def load_label_config(task: str, path: str | os.PathLike | None = None) -> Label
                                  "duration": physics.duration, "max_lift": physics.max_lift, "lift_step": physics.lift_step}
     if routes is not None:
         raw["routes"] = routes.as_dict()
-    params = SearchParams(time_budget=time_budget, **values, **{WALK_KEYS[k][0]: v for k, v in walk.items()},
-                          **{DESCENT_KEYS[k][0]: v for k, v in descent.items()})
+    params = SearchParams(time_budget=time_budget, **values, walk=WalkParams(**walk), descent=DescentParams(**descent))
     return LabelConfig(params, tol, draws, raw, focus, settle, physics, routes)
 
 
@@ -258,13 +256,13 @@ def _focus_of(node, spec) -> Focus:
 
 
 def _keys_of(node, keys: dict, what: str, least) -> dict:
-    """The values of a node whose keys must all be in ``keys`` (config key: (field, type)); numbers
+    """The values of a node whose keys must all be in ``keys`` (config key: type); numbers
     at least ``least``. An unknown key is named with the allowed ones."""
     out = {}
     for k in node.keys():
         if k not in keys:
             raise node.error(k, f"is not a {what} key; allowed: {', '.join(keys)}")
-        kind = keys[k][1]
+        kind = keys[k]
         out[k] = node.req(k, kind) if kind is bool else node.req(k, kind, min=least)
     node.done()
     return out

@@ -70,7 +70,7 @@ class CostField:
     free: Callable[[np.ndarray, float], np.ndarray] | None = None
     exact_lower: bool = False
     #: Whether walks that never rise above the start's cost are worth trying before the roadmap
-    #: (``SearchParams.walk_steps``): true for energies, where such walks are the object sliding or
+    #: (``SearchParams.walk``): true for energies, where such walks are the object sliding or
     #: dropping off the tool, and for the clearance, where they are the object moving off without
     #: coming closer to the tool than it starts.
     walkable: bool = False
@@ -94,8 +94,33 @@ def edge_max_costs(space, cost: Callable[[np.ndarray], np.ndarray], a: np.ndarra
     return out, len(rep)
 
 
+@dataclass(frozen=True)
+class WalkParams:
+    """The walks below the start's cost before the roadmap (:meth:`BottleneckSearch._walk`); the labels'
+    ``walk`` section."""
+    steps: int = 0                    # steps of each walk (0: no walks)
+    walks: int = 8                    # walks per batch, each heading a different way
+    candidates: int = 16              # candidates per walk and step
+    down: float = 0.1                 # downward component of each walk's heading (horizontal part: 1)
+    batches: int = 1                  # batches of ``walks`` walks, each with fresh headings; the next batch
+                                      # starts only when every walk of the previous one has stopped
+
+
+@dataclass(frozen=True)
+class DescentParams:
+    """The descent that lowers the roadmap's best path (:meth:`BottleneckSearch._descend`); the labels'
+    ``descent`` section sets ``fails``, ``sweeps`` and ``split``."""
+    share: float = 0.25               # of max_evals, kept for the descent (the roadmap rounds stop before it)
+    candidates: int = 48              # candidates per descent step
+    fails: int = 1                    # failed steps at a scale before the scale is halved
+    sweeps: int = 1                   # descents from the first scale again while a sweep still lowers the path
+    split: bool = False               # candidates in thirds: translate only, turn/joints only, both
+
+
 @dataclass
 class SearchParams:
+    """One search's budget and roadmap (the labels' ``search`` section, and the knobs no config sets),
+    with its walks and its descent as parts of their own."""
     time_budget: float = 1.0          # seconds (a safety cap; use max_evals for reproducible labels)
     max_nodes: int = 20000
     max_evals: int = 10**9            # cost evaluations (collision checks): a machine-independent budget
@@ -108,25 +133,16 @@ class SearchParams:
     tol_rel: float = 0.005            # improvement that counts, relative to (bottleneck - start cost)
     tol_abs: float = 1e-6             # ... plus this absolute amount (cost units)
     min_rounds: int = 2
-    refine_fraction: float = 0.25     # share of max_evals kept for the final path descent
-    refine_candidates: int = 48       # candidates per descent step
-    descent_fails: int = 1            # failed descent steps at a scale before the scale is halved
-    descent_sweeps: int = 1           # descents from the first scale again while a sweep still lowers the path
-    descent_split: bool = False       # descent candidates in thirds: translate only, turn/joints only, both
     prefetch: int = 64                # unchecked queue entries whose edges are checked in one batch
     coarse_stride: int = 4            # first-stage spacing (in resolution steps) of an edge check
     margins: tuple = (16.0, 4.0)      # certified-free margins (× resolution) tried before the fine check
     angular_boost: float = 3.0        # rotation/joint step multiplier in local samples (see sample_near)
     restarts: int = 1                 # independent searches sharing the budget; the best answer wins
-    walk_steps: int = 0               # steps of the walks below the start's cost before the roadmap (0: none)
-    walks: int = 8                    # walks, each heading a different way (see _walk)
-    walk_candidates: int = 16         # candidates per walk and step
-    walk_down: float = 0.1            # downward component of each walk's heading (horizontal part: 1)
-    walk_batches: int = 1             # batches of ``walks`` walks, each with fresh headings; the next batch
-                                      # starts only when every walk of the previous one has stopped
     roadmap_share: float = 0.5        # of the search's evaluations (max_evals less the descent's share) and
                                       # of max_nodes, per restart: walks that leave the roadmap less give
                                       # it the whole budget again after them (see the module docstring)
+    walk: WalkParams = field(default_factory=WalkParams)
+    descent: DescentParams = field(default_factory=DescentParams)
 
 
 @dataclass
@@ -504,14 +520,14 @@ class BottleneckSearch:
         return out
 
     def _descent_candidates(self, centre: np.ndarray, scale: float) -> np.ndarray:
-        """``refine_candidates`` perturbations of one path vertex. With ``descent_split``, a third only
+        """``descent.candidates`` perturbations of one path vertex. With ``descent.split``, a third only
         translate, a third only turn (about the root frame) and move joints, a third do both: in
         contact, as for a ring threaded on a hook, a mixed move usually collides where one of its parts
         alone would be free."""
-        n = self.p.refine_candidates
+        n = self.p.descent.candidates
         c = np.repeat(centre[None], n, 0)
         base = getattr(self.space, "base", "r3")
-        if not self.p.descent_split or (base == "r3" and not getattr(self.space, "dof", 0)):
+        if not self.p.descent.split or (base == "r3" and not getattr(self.space, "dof", 0)):
             return self.space.sample_near(c, scale, self.rng)   # nothing turns: plain moves
         k = n // 3
         pos = 2 if base == "se2" else 3
@@ -525,8 +541,8 @@ class BottleneckSearch:
         """Lower a path's bottleneck by local moves of its worst vertex (an elastic-band-like descent):
         the worst point (a vertex, or an edge's interior peak inserted as a vertex) is replaced by the
         best nearby candidate whose two edges stay below the current bottleneck. The step scale starts
-        at half the path's median edge and is halved after ``descent_fails`` failed steps in a row; a
-        sweep ends below a quarter of the resolution, and up to ``descent_sweeps`` sweeps run while each
+        at half the path's median edge and is halved after ``descent.fails`` failed steps in a row; a
+        sweep ends below a quarter of the resolution, and up to ``descent.sweeps`` sweeps run while each
         still lowers the path. Every accepted path is fully checked, so the result remains an upper
         bound."""
         stop_at = self.cost_evals + budget
@@ -534,7 +550,7 @@ class BottleneckSearch:
         floor = self.p.resolution / 4
         vc, em, ept, pts = self._profile(path)
         best = float(em.max()) if len(em) else float(vc.max())
-        for _ in range(max(int(self.p.descent_sweeps), 1)):
+        for _ in range(max(int(self.p.descent.sweeps), 1)):
             scale, fails, sweep_start = seg / 2, 0, best
             while self.cost_evals < stop_at and scale >= floor and len(path) > 1:
                 e = int(np.argmax(em))
@@ -573,7 +589,7 @@ class BottleneckSearch:
                             best = float(em.max())
                             accepted = True
                 fails = 0 if accepted else fails + 1
-                if fails >= max(int(self.p.descent_fails), 1):
+                if fails >= max(int(self.p.descent.fails), 1):
                     scale, fails = scale / 2, 0
             if best >= sweep_start or self.cost_evals >= stop_at:
                 break
@@ -678,12 +694,12 @@ class BottleneckSearch:
         return bottleneck <= self._settle_level()
 
     def _search_evals(self) -> float:
-        """Evaluations at which the roadmap rounds stop (the descent keeps ``refine_fraction``): the
+        """Evaluations at which the roadmap rounds stop (the descent keeps ``descent.share``): the
         search's share S of ``max_evals``, counting the walks' evaluations, while they leave the roadmap
         ``roadmap_share`` of S; past that, what the walks spent plus S (the walks would starve the
         roadmap: it gets its whole budget after them)."""
         p = self.p
-        share = p.max_evals * (1 - p.refine_fraction)
+        share = p.max_evals * (1 - p.descent.share)
         pre = getattr(self, "_pre_evals", 0)
         return share if pre <= (1 - p.roadmap_share) * share else pre + share
 
@@ -698,7 +714,7 @@ class BottleneckSearch:
         """Walks from the start that never rise above the start's cost, each heading its own way.
 
         Walk w heads along d_w: a horizontal direction (evenly spread over the walks, randomly turned)
-        tilted down by ``walk_down`` (horizontal only for planar objects). Each step draws candidates
+        tilted down by ``walk.down`` (horizontal only for planar objects). Each step draws candidates
         around the walk's current node at about its clearance, keeps the valid ones no costlier than
         the start as roadmap nodes, checks the edges to the few that advance most along d_w and moves
         to the one advancing most whose edge stays below that level too; a walk that finds nothing
@@ -707,7 +723,7 @@ class BottleneckSearch:
         (no escape is cheaper than where it starts); with the field's ``start_slack`` (PCC) the walk
         may rise that much, and any escape within it settles the label. The nodes the walks added
         stay in the roadmap either way.
-        When every walk of a batch has stopped, the next of ``walk_batches`` batches sets out with
+        When every walk of a batch has stopped, the next of ``walk.batches`` batches sets out with
         fresh headings (and the roadmap they grew so far).
 
         Most random starts are not held at all: the object can move aside at its height and drop.
@@ -716,34 +732,34 @@ class BottleneckSearch:
         slides sideways and down follows such a route directly. Walks cannot climb, so an object that
         is held sends every walk into a dead end, and the roadmap search takes over."""
         p = self.p
-        if p.walk_steps <= 0 or not self.field.walkable:
+        if p.walk.steps <= 0 or not self.field.walkable:
             return None
         if self.goal[0]:
             return [0], float(self.costs[0])
-        for _ in range(max(int(p.walk_batches), 1)):
+        for _ in range(max(int(p.walk.batches), 1)):
             found = self._walk_batch()
             if found is not None:
                 return found
         return None
 
     def _walk_batch(self) -> tuple[list[int], float] | None:
-        """One batch of ``walks`` walks from the start (see :meth:`_walk`)."""
+        """One batch of ``walk.walks`` walks from the start (see :meth:`_walk`)."""
         p = self.p
         level = self._settle_level()
         planar = getattr(self.space, "base", "r3") == "se2"
-        nw, nc = max(int(p.walks), 1), max(int(p.walk_candidates), 1)
+        nw, nc = max(int(p.walk.walks), 1), max(int(p.walk.candidates), 1)
         ang = 2 * np.pi * (np.arange(nw) + self.rng.random()) / nw
         if planar:
             head = np.stack([np.cos(ang), np.sin(ang)], 1)
         else:
-            head = np.stack([np.cos(ang), np.sin(ang), np.full(nw, -p.walk_down)], 1)
+            head = np.stack([np.cos(ang), np.sin(ang), np.full(nw, -p.walk.down)], 1)
             head /= np.linalg.norm(head, axis=1, keepdims=True)
         dim = head.shape[1]
         cur = np.zeros(nw, np.int64)
         shrink = np.ones(nw)
         top = np.full(nw, float(self.costs[0]))
         trail = [[0] for _ in range(nw)]
-        for _ in range(p.walk_steps):
+        for _ in range(p.walk.steps):
             alive = np.flatnonzero(shrink >= 1 / 16)
             if len(alive) == 0:
                 return None
@@ -857,14 +873,14 @@ class BottleneckSearch:
                          self.space.sample_uniform(m - m // 2 - m // 4, self.box, self.rng)]
             self._add(np.concatenate(batch), incumbent)
         if path is not None:
-            budget = int(max(p.max_evals - self.cost_evals, p.refine_fraction * min(p.max_evals, 10**6)))
+            budget = int(max(p.max_evals - self.cost_evals, p.descent.share * min(p.max_evals, 10**6)))
             path, refined = self._descend(path, budget)
             incumbent = min(incumbent, refined)
             history.append((time.perf_counter() - t0, incumbent, self.cost_evals))
         # Out of budget rather than caged: no escape, and the roadmap was cut off (the time cap) before
         # it spent its guaranteed share of the evaluations or of the nodes.
         starved = path is None and stopped == "time" and \
-            self.cost_evals - self._pre_evals < p.roadmap_share * p.max_evals * (1 - p.refine_fraction) and \
+            self.cost_evals - self._pre_evals < p.roadmap_share * p.max_evals * (1 - p.descent.share) and \
             len(self.states) - self._pre_nodes < p.roadmap_share * p.max_nodes
         return SearchResult(
             escaped=path is not None,
