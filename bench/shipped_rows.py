@@ -20,7 +20,7 @@ from pathlib import Path
 from maniskill_tooluse.datasets.labels import dataset_path, read_dataset
 from maniskill_tooluse.engines.local import LocalEngine
 from maniskill_tooluse.machine import machine_line
-from maniskill_tooluse.robustness.dataset import LabelJob
+from maniskill_tooluse.robustness.labels.dataset import LabelJob
 from maniskill_tooluse.config import task_names
 from maniskill_tooluse.tasks.spec import load_task
 
