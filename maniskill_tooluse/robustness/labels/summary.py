@@ -145,7 +145,7 @@ def write_summary(root=None, compare: str | None = None) -> Path:
         "found, an upper bound. The scissors' MEE searches start with their pair's route library",
         "(`<task>/<tool>/routes.npz`, `tooluse-label --task T --tool N --routes`, which `--all` builds first):",
         "escape paths over the hook searched for once, on held starts of their own, joined to every",
-        "search's roadmap and checked like its other edges (`maniskill_tooluse/robustness/routes.py`).",
+        "search's roadmap and checked like its other edges (`maniskill_tooluse/robustness/labels/routes.py`).",
         "",
         "MEE: `caged` is q_c (no escape found within the budget), `value` is Q_mee in J (inf when caged).",
         "PCC: `caged` is q_pc (partially caged), `value` is Q_pcc = -ε_min in m (NaN when not partially caged).",
