@@ -393,3 +393,34 @@ def test_a_kill_during_overwrite_keeps_the_old_rows_until_new_ones_replace_them(
     table, meta = read_dataset(path)
     assert meta["seed"] == 5 and 1 <= table.num_rows < N
     assert set(table.column("index").to_pylist()) <= set(range(N))
+
+
+def test_a_tool_with_no_room_for_the_object_is_drawn_again(monkeypatch):
+    """Around some tool configurations no object fits (a fish slice's blade drawn against the block, the
+    object's offsets reaching into it): the start draws another tool in the same box instead of failing
+    the whole job, and gives up, naming how many tools it tried, only when none has room. (Rows whose
+    first tool has room draw as before: bench/shipped_rows.py relabels shipped rows identically.)"""
+    from maniskill_tooluse.geometry.registry import load_object, load_tool
+    from maniskill_tooluse.robustness.labels.dataset import TOOL_ATTEMPTS, load_label_config, sample_start
+    from maniskill_tooluse.robustness.problem import EscapeProblem
+    from maniskill_tooluse.tasks.spec import load_task
+
+    spec = load_task("TapePulling")
+    pr = EscapeProblem(spec, load_object(spec.object), load_tool("umbrella"))
+    cfg = load_label_config("TapePulling")
+    tool0, _, _ = sample_start(pr, np.random.default_rng([7, 0]), cfg.max_draws)
+    collides, set_tool, now, blocked = pr.collides, pr.set_tool, [None], []
+
+    def no_room_around_the_first_tool(states):
+        if np.array_equal(now[0], tool0):
+            blocked.append(1)
+            return np.ones(len(states), bool)
+        return collides(states)
+
+    monkeypatch.setattr(pr, "set_tool", lambda t: (now.__setitem__(0, np.array(t)), set_tool(t))[1])
+    monkeypatch.setattr(pr, "collides", no_room_around_the_first_tool)
+    tool1, start1, _ = sample_start(pr, np.random.default_rng([7, 0]), cfg.max_draws)
+    assert blocked and not np.array_equal(tool1, tool0) and not collides(start1[None])[0]
+    monkeypatch.setattr(pr, "collides", lambda states: np.ones(len(states), bool))
+    with pytest.raises(RuntimeError, match=f"and {TOOL_ATTEMPTS - 1} other tool configurations"):
+        sample_start(pr, np.random.default_rng([7, 0]), 256)

@@ -283,6 +283,10 @@ def pick_focus(focus, rng: np.random.Generator) -> int:
     return -1
 
 
+#: Tool configurations a start tries before giving up when no object fits around the one drawn.
+TOOL_ATTEMPTS = 20
+
+
 def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: int, focus=None, with_box: bool = False):
     """(tool values, collision-free object state, focused) drawn in the task's bounds; with a ``focus``
     (one :class:`Focus` or several), in box k's sub-ranges with probability ``focus[k].fraction`` (one
@@ -291,24 +295,30 @@ def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: in
     the box's index (-1: none)."""
     k = pick_focus(focus, rng)
     box = None if k < 0 else ((focus,) if isinstance(focus, Focus) else tuple(focus))[k]
-    drawn = 0
-    while drawn < max_draws:
-        tool = problem.sample_tool_values(1, rng, box.tool if box else None)[0]
-        problem.set_tool(tool)
-        drawn += 1
-        # a fixed tool (no variables: a hook on its wall) is where the scene has it, touching or not
-        if not problem.spec.tool_space.variables or not problem.tool_penetrates_fixtures():
-            break
-    else:
-        raise RuntimeError(f"no tool configuration clear of the fixtures in {max_draws} draws")
-    while drawn < max_draws:
-        cand = problem.sample_object_states(64, rng, box.object if box else None)
-        drawn += len(cand)
-        free = np.flatnonzero(~problem.collides(cand))
-        if len(free):
-            out = (tool, cand[free[0]], k >= 0)
-            return (*out, k) if with_box else out
-    raise RuntimeError(f"no collision-free start found in {max_draws} draws around the tool at {tool}")
+    moving = bool(problem.spec.tool_space.variables)
+    for _ in range(TOOL_ATTEMPTS if moving else 1):
+        drawn = 0
+        while drawn < max_draws:
+            tool = problem.sample_tool_values(1, rng, box.tool if box else None)[0]
+            problem.set_tool(tool)
+            drawn += 1
+            # a fixed tool (no variables: a hook on its wall) is where the scene has it, touching or not
+            if not moving or not problem.tool_penetrates_fixtures():
+                break
+        else:
+            raise RuntimeError(f"no tool configuration clear of the fixtures in {max_draws} draws")
+        while drawn < max_draws:
+            cand = problem.sample_object_states(64, rng, box.object if box else None)
+            drawn += len(cand)
+            free = np.flatnonzero(~problem.collides(cand))
+            if len(free):
+                out = (tool, cand[free[0]], k >= 0)
+                return (*out, k) if with_box else out
+        # no object fits around this tool (e.g. a blade drawn against the block, with the object's offsets
+        # reaching into it): like a tool through a fixture, no configuration to learn; a moving tool is
+        # drawn again, in the same box (rows whose first tool had room draw exactly as before)
+    raise RuntimeError(f"no collision-free start found in {max_draws} draws around the tool at {tool}"
+                       + (f" (and {TOOL_ATTEMPTS - 1} other tool configurations)" if moving else ""))
 
 
 def draw_start(problem: EscapeProblem, cfg: LabelConfig, rng: np.random.Generator, settler: Settler | None = None,
