@@ -1,5 +1,6 @@
-"""The gymnasium ids of the tasks, and the placeholder registrations the package makes for them before
-ManiSkill is imported (:mod:`maniskill_tooluse`); imports neither ManiSkill nor the tasks."""
+"""The gymnasium ids of the tasks, and the lazy registrations the package makes for them before
+ManiSkill is imported (:mod:`maniskill_tooluse`: each builds the real environment on first use);
+imports neither ManiSkill nor the tasks."""
 from __future__ import annotations
 
 ENV_IDS = {
@@ -10,11 +11,11 @@ ENV_IDS = {
 """gym id -> task config stem (``configs/tasks/<stem>.yaml``)."""
 
 LAZY_ENTRY = "_lazy_entry"
-"""The ``__name__`` of a placeholder registration's entry point."""
+"""The ``__name__`` of a lazy registration's entry point."""
 
 
 def drop_lazy_registrations() -> None:
-    """Remove the package's placeholder gym registrations (before ManiSkill registers the real ones)."""
+    """Remove the package's lazy gym registrations (before ManiSkill registers the real ones)."""
     import gymnasium as gym
 
     for env_id in ENV_IDS:
