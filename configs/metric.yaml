@@ -28,3 +28,4 @@ tasks:
     lr: 2.0e-4
     bound_loss: true          # a label at the range's bound (Q_mee = 0) is missed only by an answer past it
     link_positions: true      # the object's other links' positions in the tool's frame as extra inputs
+    world_positions: true     # the tool's and the object's poses relative to the scene (the table, the block: escape.fixtures)

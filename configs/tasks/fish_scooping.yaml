@@ -89,7 +89,7 @@ planner:
     sigma0: 0.5
     v_max: [0.30, 0.20, 1.0]       # x m/s, z m/s, pitch rad/s
     a_max: [1.0, 1.0, 3.0]
-    beta: 0.002
+    beta: 0.042                    # beta' rule (docs/protocol.md): 1 cm / (50 steps x 4.7 mJ), python bench/beta_rule.py FishScooping
     weights: {goal: 1.0, key_tool: 1.0, key_obj: 1.0}
     rollout_sim_freq: 500 Hz       # physics rate of the planner's rollouts: the execution's (docs/configs.md)
     check_candidates: 8            # execution check (not in the paper): candidates executed before one is chosen (docs/configs.md)
