@@ -1,10 +1,11 @@
 """Finished parts of a study, kept so that an interrupted ``tooluse-eval`` run resumes.
 
 Parts live under ``<out>/<task>/.partial/<key>/<name>.pkl``. The key hashes the options every part
-depends on (task, budget scale), the networks' modification times (``models_dir()``) and the contents of
+depends on (task, budget scale), the contents of the task's networks (``models_dir()``) and of
 the package's code and of the configs the study reads (``config_dir()``, each file named
 ``configs/<path>`` whichever folder holds them; but :data:`PRESENTATION`, the report writer): retrained
-models, a changed config or changed code start afresh, a reworded report does not. Each
+models, a changed config or changed code start afresh, a reworded report does not. Contents, not
+modification times: a fresh clone of a commit whose parts were committed resumes them. Each
 part's name says what else it depends on (method, plan seed, reading, episode count, disturbance
 seed), so adding a sweep or more plan seeds to a finished study computes only what is new.
 """
@@ -41,7 +42,7 @@ class Parts:
     def __init__(self, out_dir: Path, options: dict, *, quiet: bool = False):
         from ..metric.train import models_dir
 
-        stamp = sorted((str(p.relative_to(models_dir())), p.stat().st_mtime_ns)
+        stamp = sorted((str(p.relative_to(models_dir())), hashlib.sha1(p.read_bytes()).hexdigest())
                        for p in (models_dir() / options["task"]).rglob("*.pt"))
         key = json.dumps([options, stamp, sources_digest()], sort_keys=True, default=str)
         self.dir = Path(out_dir) / ".partial" / hashlib.sha1(key.encode()).hexdigest()[:12]

@@ -208,3 +208,21 @@ def test_a_share_is_reported_with_its_interval_inside_0_and_1():
     assert share_interval(st) == "50% [0%, 100%]"
     assert share_interval(t_interval([0.2, 0.3, 0.25])) == "25% [13%, 37%]"
     assert share_interval(t_interval([0.4])) == "40%"
+
+
+def test_the_parts_key_follows_the_networks_contents_not_their_file_times(tmp_path, monkeypatch):
+    """A fresh clone (new file times, the same networks) finds the committed parts; a retrained network
+    (new bytes) does not."""
+    import os
+
+    net = tmp_path / "models" / "TapePulling" / "umbrella" / "mee.pt"
+    net.parent.mkdir(parents=True)
+    net.write_bytes(b"weights v1")
+    monkeypatch.setenv("TOOLUSE_MODELS_DIR", str(tmp_path / "models"))
+    options = {"task": "TapePulling", "budget_scale": 1.0}
+    first = Parts(tmp_path / "out", options, quiet=True).dir
+    os.utime(net, ns=(1_000_000_000, 1_000_000_000))          # as a checkout would leave it: another time
+    assert Parts(tmp_path / "out", options, quiet=True).dir == first
+    net.write_bytes(b"weights v2")
+    os.utime(net, ns=(1_000_000_000, 1_000_000_000))
+    assert Parts(tmp_path / "out", options, quiet=True).dir != first
