@@ -3,6 +3,7 @@
     tooluse-train --task ScissorsHanging --tool treble_hook --metric mee
     tooluse-train --all                 # all 18 models (every tool of every task, MEE and PCC)
     tooluse-train --report              # models/README.md and the violin plots
+    tooluse-train --report --compare cbc1653   # ... and a before/after table of the networks changed since
 """
 from __future__ import annotations
 
@@ -22,12 +23,16 @@ def parser(argv=None) -> Parser:
     ap.add_argument("--all", action="store_true")
     ap.add_argument("--report", action="store_true",
                     help="models/README.md and the violin plots ($TOOLUSE_MODELS_DIR/README.md when it is set)")
+    ap.add_argument("--compare", metavar="REV",
+                    help="with --report: a before/after table of the networks that differ from git revision REV")
     ap.add_argument("--epochs", type=count("epochs"), help="override the config's epochs")
     ap.add_argument("--no-progress", action="store_true")
 
     @ap.check
     def _modes(a):
         training = a.all or (a.task and a.tool and a.metric)
+        if a.compare and not a.report:
+            return "--compare applies to --report"
         if a.all and a.tool:
             return "--all trains every tool of the task(s); --tool does not apply"
         if not training and (a.task or a.tool or a.metric or not a.report):
@@ -69,7 +74,7 @@ def main(argv=None) -> int:
         if args.report:
             from .report import write_report
 
-            print(write_report())
+            print(write_report(compare=args.compare))
         return 0
     except KeyboardInterrupt:
         print("\ninterrupted", file=sys.stderr)

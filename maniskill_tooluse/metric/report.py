@@ -109,18 +109,83 @@ def held_auc(metric: str, caged: np.ndarray, value: np.ndarray, predicted: np.nd
     return rank_auc(predicted[m][held], predicted[m][~held])
 
 
-def write_report(root=None) -> Path:
+def _checkpoint_info_at(rev: str, path: Path) -> dict | None:
+    """The ``info`` of the checkpoint committed at ``rev`` (None where there was none)."""
+    import io
+
+    import torch
+
+    from ..datasets.revisions import file_at
+
+    data = file_at(rev, path)
+    if data is None:
+        return None
+    return torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)["info"]
+
+
+def _stored_figures(info: dict, metric: str) -> list[str]:
+    """A network's test figures as stored at training (test rows, value MAE, label std, MAE/std), its
+    extra inputs and the labels it learned from."""
+    unit, uname = UNITS[metric]
+    s = info["scores"]["test"]
+    mae, std = s["value_mae"], s["value_std"]
+    fmt = lambda v: f"{v / unit:.2f} {uname}" if np.isfinite(v) else "—"   # noqa: E731
+    ratio = f"{mae / std:.2f}" if np.isfinite(mae) and np.isfinite(std) and std > 1e-9 else "—"
+    cfg = info.get("train_config", {})
+    inputs = ", ".join(k for k in ("link_positions", "world_positions") if cfg.get(k)) or "none"
+    d = info.get("dataset", {})
+    return [str(s["n"]), fmt(mae), fmt(std), ratio, inputs, f"{d.get('rows', '?')} rows, {d.get('code_version', '?')}"]
+
+
+def compare_lines(rev: str, root=None) -> list[str]:
+    """A before/after table of every network whose checkpoint differs from the one committed at git
+    revision ``rev``, from the figures each stored at training (its own test split)."""
+    from ..datasets.revisions import check_revision, file_at
+
+    check_revision(rev)
+    root = Path(root) if root is not None else models_dir()
+    out = ["", f"## Before and after: the networks against their versions at `{rev}`", "",
+           "Figures stored at training, on each network's own test split of the labels it learned from (the",
+           "table above scores the current networks again on the shipped labels). `inputs`: features besides the",
+           "tool's configuration and the object's state (`configs/metric.yaml`, docs/configs.md).", "",
+           "| task | tool | metric | test rows before | after | value MAE before | after | label std before | after | "
+           "MAE/std before | after | inputs before | after | trained on before | after |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    n = 0
+    for task in task_names():
+        for tool in load_task(task).tools:
+            for metric in ("mee", "pcc"):
+                p = model_path(task, tool, metric, root)
+                if not p.exists():
+                    continue
+                if file_at(rev, p) == p.read_bytes():
+                    continue
+                old = _checkpoint_info_at(rev, p)
+                before = _stored_figures(old, metric) if old is not None else ["—"] * 6
+                after = _stored_figures(load_checkpoint(p)[2], metric)
+                cells = [task, tool, metric.upper()] + [c for pair in zip(before, after) for c in pair]
+                out.append("| " + " | ".join(cells) + " |")
+                n += 1
+    if not n:
+        out.append(f"| (no network differs from `{rev}`) |" + "  |" * 14)
+    return out
+
+
+def write_report(root=None, compare: str | None = None) -> Path:
+    """``models/README.md`` (under ``root``) and the violin plots; with ``compare`` (a git revision), a
+    before/after table of the networks that changed since it."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     root = Path(root) if root is not None else models_dir()
+    extra = compare_lines(compare, root) if compare else []   # a bad revision fails before anything is written
     with OutputLock(root / "README.md", "model report"):
-        return _write_report(root, plt)
+        return _write_report(root, plt, extra)
 
 
-def _write_report(root: Path, plt) -> Path:
+def _write_report(root: Path, plt, extra: list[str]) -> Path:
     lines = [
         "# Learned robustness metric: held-out test scores",
         "",
@@ -214,5 +279,5 @@ def _write_report(root: Path, plt) -> Path:
             plt.close(fig)
             figures.append(f"![{task} {metric}]({task}/report/{metric}_abs_error_violin.png)")
     lines += ["", "Prediction errors on the test split (the paper's Fig. 7): white dash median, black bar the",
-              "interquartile range, whiskers the extrema within 1.5 IQR.", ""] + [f + "\n" for f in figures]
+              "interquartile range, whiskers the extrema within 1.5 IQR.", ""] + [f + "\n" for f in figures] + extra
     return atomic_write_text(root / "README.md", "\n".join(lines) + "\n")

@@ -85,6 +85,8 @@ CASES = [
     Case("nothing-to-do", "tooluse-train", [], ("--task", "--all", "--report")),
     Case("all-with-tool", "tooluse-train", ["--all", "--tool", "umbrella"], ("--all", "--tool")),
     Case("report-with-epochs", "tooluse-train", ["--report", "--epochs", "3"], ("--epochs",)),
+    Case("compare-without-report", "tooluse-train", ["--compare", "HEAD"], ("--compare", "--report")),
+    Case("compare-bad-revision", "tooluse-train", ["--report", "--compare", "no-such-rev"], ("--compare", "no-such-rev", "git revision")),
     Case("corrupt-checkpoint", "tooluse-train", ["--report"], ("fish_slice", "mee.pt", "not a readable model checkpoint"),
          env={"TOOLUSE_MODELS_DIR": "{models_corrupt}"}),
     # --- tooluse-add-tool (meshes are checked before anything is decomposed or written) --------

@@ -49,3 +49,47 @@ def test_held_auc_ranks_only_rows_with_a_defined_value():
     # held 1e-3 beats 0 and loses to 2e-3 (1 of 2); held 0 ties 0 (half) and loses to 2e-3 -> 1.5 / 4
     assert np.isclose(held_auc("mee", caged, value, pred), 0.375)
     assert np.isnan(held_auc("pcc", caged, value, pred))
+
+
+def _info(rows, mae, std, world):
+    return {"scores": {"test": {"n": 10, "value_mae": mae, "value_std": std}},
+            "train_config": {"link_positions": True, "world_positions": world},
+            "dataset": {"rows": rows, "code_version": "abc1234"}}
+
+
+def test_stored_figures_are_the_training_scores_in_the_reports_units():
+    from maniskill_tooluse.metric.report import _stored_figures
+
+    # 2.35 mJ against a 19.05 mJ spread: MAE/std 0.12 (rounded by hand), both inputs listed
+    assert _stored_figures(_info(3000, 0.00235, 0.01905, True), "mee") == \
+        ["10", "2.35 mJ", "19.05 mJ", "0.12", "link_positions, world_positions", "3000 rows, abc1234"]
+    # a PCC network without values (no partial cage in its labels): no figure is made up
+    assert _stored_figures(_info(1000, float("nan"), float("nan"), False), "pcc")[1:4] == ["—", "—", "—"]
+
+
+def test_compare_lists_only_the_networks_that_changed_since_the_revision(tmp_path, monkeypatch):
+    """Against a revision whose shovel MEE checkpoint had other bytes, that one pair is listed, its
+    before from the old checkpoint and its after from the current one; a bad revision is refused."""
+    import io
+
+    import pytest
+    import torch
+
+    from maniskill_tooluse.datasets import revisions
+    from maniskill_tooluse.metric import report
+    from maniskill_tooluse.metric.train import model_path
+
+    monkeypatch.setattr(revisions, "check_revision", lambda rev, option="--compare": None)
+    changed = model_path("FishScooping", "shovel", "mee")
+    old = io.BytesIO()
+    torch.save({"info": _info(3500, 0.00072, 0.00342, False)}, old)
+    monkeypatch.setattr(revisions, "file_at",
+                        lambda rev, p: old.getvalue() if p == changed else p.read_bytes())
+    lines = report.compare_lines("before")
+    rows = [ln for ln in lines if ln.startswith("| FishScooping") or ln.startswith("| (no")]
+    assert len(rows) == 1 and rows[0].startswith("| FishScooping | shovel | MEE | 10 |")
+    assert "| 0.72 mJ |" in rows[0] and "| 3500 rows, abc1234 |" in rows[0]
+    assert "| link_positions | link_positions, world_positions |" in rows[0]    # today's config
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match="--compare: 'no-such-rev' is not a git revision"):
+        report.compare_lines("no-such-rev")

@@ -8,6 +8,7 @@ import numpy as np
 from ...config import REPO_ROOT
 from ...datasets.files import OutputLock, atomic_write_text
 from ...datasets.labels import HELD_ENERGY, budget_out_of, dataset_path, is_held, read_dataset
+from ...datasets.revisions import check_revision, file_at
 from ...tasks.spec import load_task, task_names
 
 
@@ -58,15 +59,11 @@ def _held_of(metric: str, table) -> tuple[int, float, float]:
 def _git_dataset(rev: str, path: Path):
     """The dataset table committed at ``rev`` (None where it did not exist)."""
     import io
-    import subprocess
 
     import pyarrow.parquet as pq
 
-    rel = path.resolve().relative_to(REPO_ROOT)
-    r = subprocess.run(["git", "-C", str(REPO_ROOT), "show", f"{rev}:{rel.as_posix()}"], capture_output=True, timeout=60)
-    if r.returncode != 0:
-        return None
-    return pq.read_table(io.BytesIO(r.stdout))
+    data = file_at(rev, path)
+    return None if data is None else pq.read_table(io.BytesIO(data))
 
 
 def _same_rows(a, b) -> bool:
@@ -83,11 +80,7 @@ def _same_rows(a, b) -> bool:
 
 def compare_lines(rev: str, root=None) -> list[str]:
     """A before/after table of every dataset that differs from its version at git revision ``rev``."""
-    import subprocess
-
-    if subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "--verify", f"{rev}^{{commit}}"],
-                      capture_output=True).returncode != 0:
-        raise ValueError(f"--compare: {rev!r} is not a git revision of {REPO_ROOT}")
+    check_revision(rev)
     out = ["", f"## Before and after: the datasets against their versions at `{rev}`", "",
            f"Held: MEE Q_mee > {HELD_ENERGY * 1e3:g} mJ, PCC partially caged; values are the held rows' median "
            "(mJ for MEE, mm for PCC). `fixtures`: the escape problem's obstacles besides the tool (budget `fixtures`).", "",
