@@ -74,8 +74,9 @@ class Parts:
             pickle.dump(value, f)
         tmp.replace(path)
 
-    def get(self, name: str, compute):
-        """The saved part ``name``, else ``compute()`` saved under that name."""
+    def get(self, name: str, compute, lasting=None):
+        """The saved part ``name``, else ``compute()``, saved under that name unless ``lasting`` (a
+        predicate on the value) says it must be computed again by the next run (a crash)."""
         missing = object()
         value = self.load(name, missing)
         if value is not missing:
@@ -83,6 +84,7 @@ class Parts:
                 print(f"resumed     {name} from {self.path(name)}", flush=True)
             return value
         value = compute()
-        self.save(name, value)
-        self.computed.append(name)
+        if lasting is None or lasting(value):
+            self.save(name, value)
+            self.computed.append(name)
         return value

@@ -42,7 +42,7 @@ import numpy as np
 from ..tasks.spec import load_task
 from .disturbance import Reading, duration_label
 from .episodes import DisturbedEpisodes, summarize_rows
-from .study_parts import METHOD_BASE, eval_name, plan_part, reading_part, reference_part
+from .study_parts import METHOD_BASE, eval_name, lasting, plan_part, reading_part, reference_part
 
 LABEL = {"mee": "MEE", "pcc": "PCC", "norob": "NoRob", "mee_beta0": "MEE, β' = 0", "vlm": "VLM"}
 
@@ -360,7 +360,8 @@ def plan_and_evaluate(task: str, method: str, seed: int, *, episodes: int, dseed
                       beta: float | None = None, tools: list | None = None, parts=None, progress: bool = False,
                       recorder_for=None) -> PlanRun:
     """Plan ``method`` with plan seed ``seed`` (saved as a part) and evaluate it; failures are kept in the
-    PlanRun (a planning failure is deterministic and saved too). ``tools``: the candidates (default the
+    PlanRun (a planning failure is deterministic and saved too, a crash is not: the next run plans again).
+    ``tools``: the candidates (default the
     task's), part of the parts' names when given (the VLM's choice may change with its model)."""
     pr = PlanRun(method, int(seed))
     tag = plan_tag(beta, tools)
@@ -370,7 +371,7 @@ def plan_and_evaluate(task: str, method: str, seed: int, *, episodes: int, dseed
         return plan_part(task, method, seed, dict(budget_scale=budget_scale, workers=workers, progress=progress,
                                                   beta=beta, **kw))
 
-    got = compute() if parts is None else parts.get(f"plan-{method}{tag}-s{seed}", compute)
+    got = compute() if parts is None else parts.get(f"plan-{method}{tag}-s{seed}", compute, lasting)
     if "plan" not in got:
         pr.error, pr.traceback = got["error"], got["traceback"]
         return pr

@@ -226,3 +226,32 @@ def test_the_parts_key_follows_the_networks_contents_not_their_file_times(tmp_pa
     net.write_bytes(b"weights v2")
     os.utime(net, ns=(1_000_000_000, 1_000_000_000))
     assert Parts(tmp_path / "out", options, quiet=True).dir != first
+
+
+def test_a_crashed_plan_is_planned_again_by_the_next_run_a_planning_failure_is_not(tmp_path, monkeypatch):
+    """A crash (here a worker pool lost, as a killed worker leaves it) is not kept as a part: resuming
+    plans that seed again; a PlanningError (the seed has no feasible plan) is kept and not retried."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from maniskill_tooluse.planning.errors import PlanningError
+
+    calls, outcome = [], {0: "crash", 1: "infeasible"}
+
+    def make_plan(task, method, seed, **kw):
+        calls.append(seed)
+        if outcome.get(seed) == "crash":
+            raise BrokenProcessPool("A process in the process pool was terminated abruptly")
+        raise PlanningError(f"seed {seed}: no feasible keyframe")
+    monkeypatch.setattr(study_parts, "make_plan", make_plan)
+
+    def run():
+        parts = Parts(tmp_path, {"task": "TapePulling", "budget_scale": 0.01}, quiet=True)
+        return study.run_method("TapePulling", "norob", runs=0, episodes=2, seed=0, plan_seeds=[0, 1], parts=parts)
+
+    first = run()
+    assert calls == [0, 1]
+    assert "planning crashed: BrokenProcessPool" in first.plans[0].error
+    assert "no feasible keyframe" in first.plans[1].error
+    calls.clear()
+    run()
+    assert calls == [0]                     # the crash is retried, the deterministic failure resumed
