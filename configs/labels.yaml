@@ -22,6 +22,14 @@ walk:
   candidates: 16            # candidates per walk and step (half of them only translate)
   down: 0.1                 # downward component of each heading (its horizontal part: 1)
 
+# The descent that lowers the roadmap's best path (maniskill_tooluse/robustness/search/bottleneck.py,
+# _descend). Added 2026-12-18 (issue 24: a cube over a cup's rim came out 0.7-5.3 % high); the shipped
+# datasets were labelled before it: their recorded budgets have no `drop`/`densify`, so `--resume`
+# refuses them and `--overwrite` relabels (data/labels/README.md).
+descent:
+  drop: 0.33                # share of each step's candidates lowered (-z) to just above contact
+  densify: true             # when the sweeps stall, halve the long edges at the path's peak and sweep again
+
 pcc:
   tol: 0.5 mm               # ε_min must be this much below the start clearance to count as partially caged (length)
 
@@ -30,7 +38,8 @@ sampling:
 
 # Per-task overrides of the `search` keys, and `restarts` (independent roadmap searches sharing
 # max_evals, the best answer wins; default 1). `walk`: overrides of the walk keys and `batches` (default
-# 1). `descent`: `fails` before its step halves (default 1), `sweeps` (1), `split` moves (false).
+# 1). `descent`: `fails` before its step halves (default 1), `sweeps` (1), `split` moves (false), and
+# the keys above.
 # `focus`: a `fraction` of the starts drawn in sub-ranges of the `tool` variables and `object` offsets.
 # `settle`: a `fraction` of the starts dropped onto the tool in the simulator first (`drop` above where
 # drawn, simulated for `duration`). `physics_escape`: simulator-generated escapes (`headings`,

@@ -6,6 +6,7 @@ caged, the most robust value there is); the sampling box must hold the escape ov
 samples only there); a label that runs out of budget says so instead of calling the object caged.
 """
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -33,15 +34,67 @@ def test_every_tasks_label_budget_lifts_the_object_over_the_rim(task, obj):
     FishScooping's walks (48 batches of 480 steps) spent more than its budget left the roadmap: one
     round, and the ball came out caged on every seed (issue 24).
 
-    The ball's labels lie within 2 % (0.03-0.4 % over 3-6 seeds per budget). The cube's lie 0.7-5.3 %
-    above (tape budget 1.0-3.1 % over 8 seeds, scissors 0.7-2.2 %, fish 0.8-5.3 %): its cheapest escape
-    crosses the wall on a 29 mm plateau at exactly rim + a, flat face down, and the path descent moves
-    one vertex at a time, which cannot lower a plateau (each vertex's edges stay as high as its
-    neighbours). Held to 6 % here; not within the issue's 2 %."""
+    The cube's cheapest escape crosses the wall at exactly rim + a, flat face down; before the
+    descent's `drop` and `densify` moves its labels lay 0.7-5.3 % above (a vertex tilted by a few
+    degrees sits a millimetre higher, its long edges held it up). Measured with them (2026-12-18):
+    cube tape budget at most +1.1 % over 16 seeds, scissors +0.04 % over 8, fish +0.21 % over 4; the
+    ball at most +0.02 %."""
     cfg = load_label_config(task)
     lab = label_mee(problem(obj), start(obj), cfg.search, np.random.default_rng(0))
     assert not lab.caged and not lab.budget_out
-    within(lab.value, rel=0.02 if obj == "ball" else 0.06)
+    within(lab.value)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 5, 12])
+def test_the_cube_is_within_2_percent_on_other_seeds_with_the_tape_budget(seed):
+    """The seeds whose cube labels lay highest before the descent's new moves (tape budget: +1.1 to
+    +3.1 %), now within 2 % (measured +0.6 / +0.4 / +0.8 / +1.1 %)."""
+    lab = label_mee(problem("cube"), start("cube"), load_label_config("TapePulling").search,
+                    np.random.default_rng(seed))
+    within(lab.value)
+
+
+def test_a_dropped_candidate_rests_just_above_what_supports_it():
+    """`drop` lowers a free candidate along -z by the most of the depth that stays free: the cube 5 mm
+    above the cup's floor (flat) comes to rest within the bisection's step (depth / 2^6) above it, its
+    orientation unchanged, and so does the start (1 mm above it); one inside the wall is not moved."""
+    pr = problem("cube")
+    s = BottleneckSearch(pr.space, pr.mee_field(), pr.escaped, pr.search_box(), start("cube"),
+                         load_label_config("TapePulling").search, np.random.default_rng(0))
+    x = start("cube").copy()
+    floor_rest = x[2] - 1e-3                       # the start is 1 mm above the floor (cup_cases.GAP)
+    above = x.copy()
+    above[2] = floor_rest + 5e-3
+    inside = x.copy()
+    inside[0] = INNER / 2 + WALL / 2               # the cube's centre in the wall: colliding
+    depth = 8e-3
+    out = s._drop(np.stack([above, x, inside]), depth)
+    assert floor_rest <= out[0, 2] <= floor_rest + depth / 2 ** 6 + 1e-12
+    np.testing.assert_array_equal(out[0, 3:], above[3:])
+    assert floor_rest <= out[1, 2] <= floor_rest + depth / 2 ** 6 + 1e-12   # its 1 mm of room taken
+    np.testing.assert_array_equal(out[2], inside)
+
+
+def test_densify_halves_the_long_edges_at_the_peak_only():
+    """Midpoints go into the edges within two of the highest vertex that are longer than twice the
+    resolution; a path without such an edge there is left alone (None)."""
+    pr = problem("ball")
+    params = load_label_config("TapePulling").search
+    s = BottleneckSearch(pr.space, pr.mee_field(), pr.escaped, pr.search_box(), start("ball"), params,
+                         np.random.default_rng(0))
+    x0 = start("ball")
+    z = [0.02, 0.03, 0.045, 0.055, 0.045, 0.03, 0.02, 0.019]   # peak at vertex 3 (free: above the rim
+    path = np.repeat(x0[None], len(z), 0)                       # at x = 0.08, outside the cup)
+    path[:, 0] = 0.08
+    path[:, 2] = z
+    dense = s._densify_at_peak(path)
+    # edges 1-2, 2-3, 3-4, 4-5 (within two of vertex 3) are 10-15 mm > 2 x 3 mm: four midpoints
+    assert len(dense) == len(path) + 4
+    np.testing.assert_allclose(dense[[0, 1, 3, 5, 7, 9, 10, 11]], path)
+    np.testing.assert_allclose(dense[2, 2], (z[1] + z[2]) / 2)
+    short = path.copy()
+    short[:, 2] = 0.02 + 1e-3 * np.arange(len(z))              # every edge 1 mm
+    assert s._densify_at_peak(short) is None
 
 
 def test_walks_that_spend_the_budget_leave_the_roadmap_its_whole_budget():
@@ -230,3 +283,32 @@ def test_the_cup_added_from_a_mesh_is_labelled_as_the_cup_of_boxes(task, obj, me
     assert not lab.caged and not lab.budget_out
     expected = EXPECTED + (top - HEIGHT)     # the pieces' rim, where the mesh's is within the tolerance
     within(lab.value, expected, rel=0.02 if obj == "ball" else 0.06)
+
+
+def test_the_summary_names_the_budget_keys_a_dataset_was_not_labelled_with():
+    """A dataset recorded with today's budget has no drift; one recorded before the descent's new moves
+    (no ``drop``/``densify``) or with another ``max_evals`` is named with exactly those keys."""
+    from maniskill_tooluse.robustness.labels.summary import budget_drift
+
+    now = load_label_config("ScissorsHanging").raw
+    assert budget_drift("ScissorsHanging", now) == []
+    old = dict(now, descent={k: v for k, v in now["descent"].items() if k not in ("drop", "densify")},
+               max_evals=now["max_evals"] // 2)
+    assert budget_drift("ScissorsHanging", old) == ["descent.densify", "descent.drop", "max_evals"]
+    assert budget_drift("ScissorsHanging", dict(now, routes={"digest": "another library"})) == []
+
+
+@pytest.mark.parametrize("old, new, words", [("drop: 0.33", "drop: 1.5", ("drop", "1.5")),
+                                              ("densify: true", "densify: 3", ("densify",)),
+                                              ("drop: 0.33", "lift: 2", ("lift", "allowed", "drop, densify"))])
+def test_a_bad_descent_key_is_refused_naming_it(tmp_path, old, new, words):
+    """`descent.drop` is a share (0-1), `densify` a yes/no; an unknown key is named with the allowed ones."""
+    src = (Path(__file__).resolve().parents[2] / "configs" / "labels.yaml").read_text()
+    bad = src.replace(f"  {old} ", f"  {new} ", 1)
+    assert bad != src
+    path = tmp_path / "labels.yaml"
+    path.write_text(bad)
+    with pytest.raises(ValueError) as e:
+        load_label_config("TapePulling", path)
+    for w in words:
+        assert w in str(e.value)

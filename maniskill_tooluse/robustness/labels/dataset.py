@@ -57,7 +57,8 @@ WALK_OPTIONAL = ("batches",)   # absent: 1 batch (and absent from the budget a d
 #: The descent that lowers the roadmap's best path (``BottleneckSearch._descend``), all keys optional:
 #: absent, the descent halves its step after each failure, runs one sweep and mixes every move, and the
 #: key is absent from the budget a dataset records.
-DESCENT_KEYS = {"fails": int, "sweeps": int, "split": bool}   # DescentParams field: type
+DESCENT_KEYS = {"fails": int, "sweeps": int, "split": bool, "drop": (float, 0.0, 1.0),   # DescentParams field: type,
+                "densify": bool}                                                          # or (type, min, max)
 #: The names under which a dataset's budget (its provenance, compared key by key on ``--resume``)
 #: records keys that the YAML has renamed since, so that the shipped datasets still resume:
 #: ``search.time_budget`` is recorded as ``time_cap``, ``walk.walks`` as ``walk.walkers``.
@@ -256,14 +257,19 @@ def _focus_of(node, spec) -> Focus:
 
 
 def _keys_of(node, keys: dict, what: str, least) -> dict:
-    """The values of a node whose keys must all be in ``keys`` (config key: type); numbers
-    at least ``least``. An unknown key is named with the allowed ones."""
+    """The values of a node whose keys must all be in ``keys`` (config key: type, or (type, min, max));
+    numbers at least ``least`` unless their key gives a range. An unknown key is named with the
+    allowed ones."""
     out = {}
     for k in node.keys():
         if k not in keys:
             raise node.error(k, f"is not a {what} key; allowed: {', '.join(keys)}")
         kind = keys[k]
-        out[k] = node.req(k, kind) if kind is bool else node.req(k, kind, min=least)
+        if isinstance(kind, tuple):
+            kind, lo, hi = kind
+            out[k] = node.req(k, kind, min=lo, max=hi)
+        else:
+            out[k] = node.req(k, kind) if kind is bool else node.req(k, kind, min=least)
     node.done()
     return out
 

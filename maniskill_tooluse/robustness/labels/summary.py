@@ -166,6 +166,7 @@ def write_summary(root=None, compare: str | None = None) -> Path:
             cells.append(f"{m['seconds']:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
     lines += _draw_lines(rows)
+    lines += _drift_lines(root)
     if compare:
         lines += compare_lines(compare, root)
     root = Path(root) if root is not None else REPO_ROOT / "data" / "labels"
@@ -173,6 +174,51 @@ def write_summary(root=None, compare: str | None = None) -> Path:
     with OutputLock(path, "label summary"):
         atomic_write_text(path, "\n".join(lines) + "\n")
     return path
+
+
+def budget_drift(task: str, recorded: dict) -> list[str]:
+    """The keys (``descent.drop``, ``max_evals``, ...) on which a dataset's recorded budget differs from
+    what ``configs/labels.yaml`` gives its task today: such a dataset was labelled by another search, and
+    ``--resume`` refuses it (``--overwrite`` relabels). The route library (``routes``, recorded with its
+    file's digest by the MEE sets that search with one) is left out: it is checked against its own file."""
+    from .dataset import load_label_config
+
+    now = {k: v for k, v in load_label_config(task).raw.items() if k != "routes"}
+    recorded = {k: v for k, v in (recorded or {}).items() if k != "routes"}
+
+    def diff(a, b, prefix=""):
+        out = []
+        for k in sorted(set(a) | set(b), key=str):
+            x, y = a.get(k), b.get(k)
+            if isinstance(x, dict) and isinstance(y, dict):
+                out += diff(x, y, f"{prefix}{k}.")
+            elif x != y:
+                out.append(f"{prefix}{k}")
+        return out
+    return diff(recorded, now)
+
+
+def _drift_lines(root=None) -> list[str]:
+    """A section listing the datasets labelled with another budget than today's config (empty if none)."""
+    rows = []
+    for task in task_names():
+        for tool in load_task(task).tools:
+            for metric in ("mee", "pcc"):
+                path = dataset_path(task, tool, metric, root)
+                if not path.exists():
+                    continue
+                _, meta = read_dataset(path)
+                keys = budget_drift(task, meta.get("budget") or {})
+                if keys:
+                    rows.append(f"| {task} | {tool} | {metric.upper()} | {', '.join(f'`{k}`' for k in keys)} |")
+    if not rows:
+        return []
+    return ["", "## Labelled with another budget than `configs/labels.yaml` today", "",
+            "These datasets' recorded budgets differ from their task's budget in `configs/labels.yaml` on the keys",
+            "given (a search changed since they were labelled; the networks were trained on them as they are).",
+            "`tooluse-label --resume` refuses them; `tooluse-label --task T --tool N --metric M --n ROWS --overwrite`",
+            "relabels one with today's search.", "",
+            "| task | tool | metric | keys that differ |", "|---|---|---|---|", *rows]
 
 
 def _draw_lines(rows) -> list[str]:

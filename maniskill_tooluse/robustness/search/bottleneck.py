@@ -115,6 +115,9 @@ class DescentParams:
     fails: int = 1                    # failed steps at a scale before the scale is halved
     sweeps: int = 1                   # descents from the first scale again while a sweep still lowers the path
     split: bool = False               # candidates in thirds: translate only, turn/joints only, both
+    drop: float = 0.0                 # share of the candidates then lowered (along -z) to just above contact
+    densify: bool = False             # when the sweeps stall, halve the long edges at the path's peak and
+                                      # sweep again (steps from the resolution up), while the budget lasts
 
 
 @dataclass
@@ -537,21 +540,56 @@ class BottleneckSearch:
         both = self.space.sample_near(c[2 * k:], scale, self.rng)
         return np.concatenate([move, turn, both])
 
+    def _drop(self, cand: np.ndarray, depth: float, steps: int = 6) -> np.ndarray:
+        """Each free candidate lowered along -z by the most of ``depth`` that stays free (bisection to
+        ``depth / 2**steps``): a turned candidate resting on what supports it. A vertex on a plateau of
+        the path (the object over a rim, raised by a slight tilt) is lowered by a turn only if the turn
+        comes with the drop it allows; a random move rarely has both."""
+        free = np.isfinite(self.field.cost(cand))
+        self.cost_evals += len(cand)
+        lo = np.zeros(len(cand))                        # free offsets (0: the candidate itself)
+        hi = np.full(len(cand), depth)                  # offsets not known to be free
+        for _ in range(steps):
+            mid = (lo + hi) / 2
+            trial = cand.copy()
+            trial[:, 2] -= mid
+            ok = np.isfinite(self.field.cost(trial[free])) if free.any() else np.zeros(0, bool)
+            self.cost_evals += int(free.sum())
+            m = np.zeros(len(cand), bool)
+            m[free] = ok
+            lo = np.where(m, mid, lo)
+            hi = np.where(free & ~m, mid, hi)
+        out = cand.copy()
+        out[:, 2] -= np.where(free, lo, 0.0)
+        return out
+
     def _descend(self, path: np.ndarray, budget: int) -> tuple[np.ndarray, float]:
         """Lower a path's bottleneck by local moves of its worst vertex (an elastic-band-like descent):
         the worst point (a vertex, or an edge's interior peak inserted as a vertex) is replaced by the
         best nearby candidate whose two edges stay below the current bottleneck. The step scale starts
         at half the path's median edge and is halved after ``descent.fails`` failed steps in a row; a
         sweep ends below a quarter of the resolution, and up to ``descent.sweeps`` sweeps run while each
-        still lowers the path. Every accepted path is fully checked, so the result remains an upper
-        bound."""
+        still lowers the path. ``descent.drop``: that share of each step's candidates is lowered to just
+        above contact (:meth:`_drop`). ``descent.densify``: when the sweeps stall, the long edges at the
+        path's peak are halved (:meth:`_densify_at_peak`) and the sweeps start again, each from at least
+        the resolution (a roadmap path can be so dense that half its median edge lies below the floor,
+        and the descent never moved), until no edge there is long or the budget is spent. Every
+        accepted path is fully checked, so the result remains an upper bound.
+
+        Why both (issue 24): a cube over a cup's rim rests on the wall at rim + a only when flat; a
+        vertex tilted by a few degrees sits a millimetre higher, and lowering it needs a turn *with*
+        the drop the turn allows (a random move rarely has both), while its long edges, whose
+        interpolated turns sweep the cube higher than either end, hold it up until they are split."""
         stop_at = self.cost_evals + budget
         seg = float(np.median(self.space.distance(path[:-1], path[1:]))) if len(path) > 1 else self.p.resolution
         floor = self.p.resolution / 4
         vc, em, ept, pts = self._profile(path)
         best = float(em.max()) if len(em) else float(vc.max())
-        for _ in range(max(int(self.p.descent.sweeps), 1)):
-            scale, fails, sweep_start = seg / 2, 0, best
+        densify = bool(self.p.descent.densify)
+        sweeps = 0
+        while True:
+            sweeps += 1
+            scale, fails, sweep_start = (max(seg / 2, self.p.resolution) if densify else seg / 2), 0, best
             while self.cost_evals < stop_at and scale >= floor and len(path) > 1:
                 e = int(np.argmax(em))
                 if ept[e] >= 0:
@@ -565,6 +603,10 @@ class BottleneckSearch:
                     if i is None or vc[0] >= em.max():
                         return path, best  # the start itself is the bottleneck: nothing to lower
                 cand = self._descent_candidates(path[i], scale)
+                nd = int(round(self.p.descent.drop * len(cand)))
+                if nd:
+                    pick = self.rng.permutation(len(cand))[:nd]
+                    cand[pick] = self._drop(cand[pick], 2 * scale)
                 cc = self.field.cost(cand)
                 self.cost_evals += len(cand)
                 ok = np.isfinite(cc) & (cc < best)
@@ -591,9 +633,33 @@ class BottleneckSearch:
                 fails = 0 if accepted else fails + 1
                 if fails >= max(int(self.p.descent.fails), 1):
                     scale, fails = scale / 2, 0
-            if best >= sweep_start or self.cost_evals >= stop_at:
+            if self.cost_evals >= stop_at:
                 break
+            if sweeps < max(int(self.p.descent.sweeps), 1) and best < sweep_start:
+                continue              # another sweep while each still lowers the path
+            if not densify:
+                break
+            dense = self._densify_at_peak(path)
+            if dense is None:
+                break
+            path, sweeps = dense, 0   # the denser path gets its sweeps again
+            vc, em, ept, pts = self._profile(path)
         return path, best
+
+    def _densify_at_peak(self, path: np.ndarray, reach: int = 2):
+        """The path with a midpoint inserted in each edge within ``reach`` edges of its highest vertex that
+        is longer than twice the resolution (None when there is none): a vertex over a rim is held up
+        by its long edges, whose interpolated turns sweep the object higher than either end."""
+        vc = self.field.cost(path)
+        self.cost_evals += len(path)
+        i = int(np.argmax(vc))
+        lo, hi = max(i - reach, 0), min(i + reach, len(path) - 1)
+        d = self.space.distance(path[lo:hi], path[lo + 1:hi + 1])
+        long_ = np.flatnonzero(d > 2 * self.p.resolution) + lo
+        if not len(long_):
+            return None
+        mids = self.space.interpolate(path[long_], path[long_ + 1], np.full(len(long_), 0.5))
+        return np.insert(path, long_ + 1, mids, axis=0)
 
     # --- sampling strategy ------------------------------------------------------------------
     def _local(self, centres: np.ndarray, n: int, scales: np.ndarray) -> np.ndarray:
