@@ -274,15 +274,15 @@ def mesh_cup(tmp_path_factory):
 def test_the_cup_added_from_a_mesh_is_labelled_as_the_cup_of_boxes(task, obj, mesh_cup):
     """The same cup through ``tooluse-add-tool``: its pieces lie within 1 mm of the mesh (so its rim
     within 1 mm of 5 cm: up to 1 mJ, 2.3 %, more for a 1 N object), and the labels with every task's
-    budgets are the lift over the rim, within 2 % for the ball (6 % for the cube, as above) above the
-    analytic 44 mJ, less the 1 mm the pieces may stand short of the rim."""
+    budgets are the lift over the rim, within 2 % above the analytic 44 mJ (less the 1 mm the pieces
+    may stand short of the rim) for the ball and the cube."""
     top = max(float(np.max(p.vertices[:, 2])) for _, p in mesh_cup.pieces)
     assert abs(top - HEIGHT) <= 1e-3
     cfg = load_label_config(task)
     lab = label_mee(problem(obj, mesh_cup), start(obj), cfg.search, np.random.default_rng(0))
     assert not lab.caged and not lab.budget_out
     expected = EXPECTED + (top - HEIGHT)     # the pieces' rim, where the mesh's is within the tolerance
-    within(lab.value, expected, rel=0.02 if obj == "ball" else 0.06)
+    within(lab.value, expected)
 
 
 def test_the_summary_names_the_budget_keys_a_dataset_was_not_labelled_with():
