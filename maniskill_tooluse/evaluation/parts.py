@@ -17,6 +17,16 @@ import pickle
 from pathlib import Path
 
 
+CRASHED = "crashed"
+"""The key a part's value (a dict) sets to True when its computation crashed (a killed worker, a lost
+process pool): such a value is returned to the run but never saved, so the next run computes it again."""
+
+
+def lasting(value) -> bool:
+    """Whether a computed value is kept as a part: anything but a crash (:data:`CRASHED`)."""
+    return not (isinstance(value, dict) and value.get(CRASHED, False))
+
+
 PRESENTATION = {(Path(__file__).resolve().parent / "report.py").resolve()}
 """Code that only writes reports from finished results: editing it keeps the parts."""
 
@@ -66,17 +76,20 @@ class Parts:
         except Exception:   # noqa: BLE001 — a truncated part is recomputed
             return default
 
-    def save(self, name: str, value) -> None:
+    def save(self, name: str, value) -> bool:
+        """Save ``value`` as the part ``name`` (atomically) unless it is a crash; whether it was saved."""
+        if not lasting(value):
+            return False
         self.dir.mkdir(parents=True, exist_ok=True)
         path = self.path(name)
         tmp = path.with_suffix(".tmp")
         with open(tmp, "wb") as f:
             pickle.dump(value, f)
         tmp.replace(path)
+        return True
 
-    def get(self, name: str, compute, lasting=None):
-        """The saved part ``name``, else ``compute()``, saved under that name unless ``lasting`` (a
-        predicate on the value) says it must be computed again by the next run (a crash)."""
+    def get(self, name: str, compute):
+        """The saved part ``name``, else ``compute()``, saved under that name (unless it crashed)."""
         missing = object()
         value = self.load(name, missing)
         if value is not missing:
@@ -84,7 +97,6 @@ class Parts:
                 print(f"resumed     {name} from {self.path(name)}", flush=True)
             return value
         value = compute()
-        if lasting is None or lasting(value):
-            self.save(name, value)
+        if self.save(name, value):
             self.computed.append(name)
         return value

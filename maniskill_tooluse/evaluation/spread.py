@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 from ..engines import Work
 from .disturbance import Reading
-from .study_parts import eval_name, lasting, plan_part, reading_part, reference_part
+from .study_parts import eval_name, plan_part, reading_part, reference_part
 
 
 @dataclass
@@ -127,8 +127,7 @@ def spread(engine, jobs: list[PlanJob], parts=None, *, progress: bool = False, r
 
     def keep(name, value):
         fresh[name] = value
-        if parts is not None and (not name.startswith("plan-") or lasting(value)):
-            parts.save(name, value)
+        if parts is not None and parts.save(name, value):
             parts.computed.append(name)
 
     # 1. plans

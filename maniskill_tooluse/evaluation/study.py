@@ -42,7 +42,7 @@ import numpy as np
 from ..tasks.spec import load_task
 from .disturbance import Reading, duration_label
 from .episodes import DisturbedEpisodes, summarize_rows
-from .study_parts import METHOD_BASE, eval_name, lasting, plan_part, reading_part, reference_part
+from .study_parts import METHOD_BASE, eval_name, plan_part, reading_part, reference_part
 
 LABEL = {"mee": "MEE", "pcc": "PCC", "norob": "NoRob", "mee_beta0": "MEE, β' = 0", "vlm": "VLM"}
 
@@ -371,7 +371,7 @@ def plan_and_evaluate(task: str, method: str, seed: int, *, episodes: int, dseed
         return plan_part(task, method, seed, dict(budget_scale=budget_scale, workers=workers, progress=progress,
                                                   beta=beta, **kw))
 
-    got = compute() if parts is None else parts.get(f"plan-{method}{tag}-s{seed}", compute, lasting)
+    got = compute() if parts is None else parts.get(f"plan-{method}{tag}-s{seed}", compute)
     if "plan" not in got:
         pr.error, pr.traceback = got["error"], got["traceback"]
         return pr

@@ -12,6 +12,7 @@ import numpy as np
 from ..execution.sim import PlanCheck
 from .disturbance import Reading
 from .episodes import DisturbedEpisodes, summarize
+from .parts import CRASHED
 
 METHOD_BASE = {"mee": "mee", "pcc": "pcc", "norob": "norob", "mee_beta0": "mee", "vlm": "norob"}
 """Each study method and the planner method it runs (``mee_beta0``: MEE with β' = 0 on the trajectory;
@@ -40,8 +41,8 @@ def make_plan(task: str, method: str, seed: int, *, budget_scale: float = 1.0, w
 def plan_part(task: str, method: str, seed: int, kwargs: dict, catch_all: bool = True) -> dict:
     """A plan's part: {plan, seconds}, or {error, traceback} when planning failed (a deterministic
     :class:`~maniskill_tooluse.planning.errors.PlanningError`, or with ``catch_all`` any crash: one plan's
-    crash must not lose the other plans' hours; a crash is marked ``crashed`` and not kept as a part, see
-    :func:`lasting`). ``kwargs``: :func:`make_plan`'s."""
+    crash must not lose the other plans' hours; a crash is marked :data:`~.parts.CRASHED`, so it is not kept
+    as a part and the next run plans that seed again). ``kwargs``: :func:`make_plan`'s."""
     from ..planning.errors import PlanningError
 
     t0 = time.perf_counter()
@@ -52,15 +53,8 @@ def plan_part(task: str, method: str, seed: int, kwargs: dict, catch_all: bool =
     except Exception as e:   # noqa: BLE001 — see the docstring
         if not catch_all:
             raise
-        return {"error": f"planning crashed: {type(e).__name__}: {e}", "traceback": tb.format_exc(), "crashed": True}
+        return {"error": f"planning crashed: {type(e).__name__}: {e}", "traceback": tb.format_exc(), CRASHED: True}
     return {"plan": plan, "seconds": time.perf_counter() - t0}
-
-
-def lasting(part: dict) -> bool:
-    """Whether a plan's part is kept for the next run: a plan or a planning failure (the same seed fails
-    the same way again), not a crash (a killed worker, a lost process pool, memory): the next run plans
-    that seed again."""
-    return not part.get("crashed", False)
 
 
 def eval_name(prefix: str, reading: Reading, episodes: int, seed: int) -> str:
