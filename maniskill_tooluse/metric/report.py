@@ -8,7 +8,7 @@ import numpy as np
 
 from ..datasets.files import OutputLock, atomic_write, atomic_write_text
 from ..datasets.labels import HELD_ENERGY, dataset_path, is_held, read_metadata
-from ..tasks.spec import load_task, task_names
+from ..tasks.spec import load_task, task_names, task_tool_metrics
 from .train import load_checkpoint, model_path, models_dir, predict, scores_of
 
 UNITS = {"mee": (1e-3, "mJ"), "pcc": (1e-3, "mm")}
@@ -109,17 +109,12 @@ def held_auc(metric: str, caged: np.ndarray, value: np.ndarray, predicted: np.nd
     return rank_auc(predicted[m][held], predicted[m][~held])
 
 
-def _checkpoint_info_at(rev: str, path: Path) -> dict | None:
-    """The ``info`` of the checkpoint committed at ``rev`` (None where there was none)."""
+def _checkpoint_info(data: bytes) -> dict:
+    """The ``info`` of a checkpoint given as its file's bytes."""
     import io
 
     import torch
 
-    from ..datasets.revisions import file_at
-
-    data = file_at(rev, path)
-    if data is None:
-        return None
     return torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)["info"]
 
 
@@ -151,22 +146,17 @@ def compare_lines(rev: str, root=None) -> list[str]:
            "| task | tool | metric | test rows before | after | value MAE before | after | label std before | after | "
            "MAE/std before | after | inputs before | after | trained on before | after |",
            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    n = 0
-    for task in task_names():
-        for tool in load_task(task).tools:
-            for metric in ("mee", "pcc"):
-                p = model_path(task, tool, metric, root)
-                if not p.exists():
-                    continue
-                if file_at(rev, p) == p.read_bytes():
-                    continue
-                old = _checkpoint_info_at(rev, p)
-                before = _stored_figures(old, metric) if old is not None else ["—"] * 6
-                after = _stored_figures(load_checkpoint(p)[2], metric)
-                cells = [task, tool, metric.upper()] + [c for pair in zip(before, after) for c in pair]
-                out.append("| " + " | ".join(cells) + " |")
-                n += 1
-    if not n:
+    rows = []
+    for task, tool, metric in task_tool_metrics():
+        p = model_path(task, tool, metric, root)
+        data = file_at(rev, p) if p.exists() else None
+        if not p.exists() or data == p.read_bytes():
+            continue
+        before = _stored_figures(_checkpoint_info(data), metric) if data is not None else ["—"] * 6
+        after = _stored_figures(load_checkpoint(p)[2], metric)
+        rows.append("| " + " | ".join([task, tool, metric.upper()] + [c for ba in zip(before, after) for c in ba]) + " |")
+    out += rows
+    if not rows:
         out.append(f"| (no network differs from `{rev}`) |" + "  |" * 14)
     return out
 

@@ -256,6 +256,15 @@ def load_task(name: str) -> TaskSpec:
     return _load_task(canonical_task(name), str(config_dir()))
 
 
+def task_tool_metrics(metrics=("mee", "pcc")):
+    """(task, tool, metric) for every tool of every task and each of ``metrics``, in the tasks' order:
+    every pair a label dataset or a network can exist for."""
+    for task in task_names():
+        for tool in load_task(task).tools:
+            for metric in metrics:
+                yield task, tool, metric
+
+
 @lru_cache(maxsize=None)
 def _load_task(canon: str, _config_dir: str) -> TaskSpec:
     # The config folder is part of the cache key (as for the bodies, geometry/registry.py): a process that

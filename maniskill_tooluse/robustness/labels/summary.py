@@ -9,7 +9,7 @@ from ...config import REPO_ROOT
 from ...datasets.files import OutputLock, atomic_write_text
 from ...datasets.labels import HELD_ENERGY, budget_out_of, dataset_path, is_held, read_dataset
 from ...datasets.revisions import check_revision, file_at
-from ...tasks.spec import load_task, task_names
+from ...tasks.spec import load_task, task_names, task_tool_metrics
 
 
 def _q(v: np.ndarray, unit: float, fmt: str) -> str:
@@ -201,16 +201,11 @@ def budget_drift(task: str, recorded: dict) -> list[str]:
 def _drift_lines(root=None) -> list[str]:
     """A section listing the datasets labelled with another budget than today's config (empty if none)."""
     rows = []
-    for task in task_names():
-        for tool in load_task(task).tools:
-            for metric in ("mee", "pcc"):
-                path = dataset_path(task, tool, metric, root)
-                if not path.exists():
-                    continue
-                _, meta = read_dataset(path)
-                keys = budget_drift(task, meta.get("budget") or {})
-                if keys:
-                    rows.append(f"| {task} | {tool} | {metric.upper()} | {', '.join(f'`{k}`' for k in keys)} |")
+    for task, tool, metric in task_tool_metrics():
+        path = dataset_path(task, tool, metric, root)
+        keys = budget_drift(task, read_dataset(path)[1].get("budget") or {}) if path.exists() else []
+        if keys:
+            rows.append(f"| {task} | {tool} | {metric.upper()} | {', '.join(f'`{k}`' for k in keys)} |")
     if not rows:
         return []
     return ["", "## Labelled with another budget than `configs/labels.yaml` today", "",
