@@ -87,14 +87,14 @@ def test_densify_halves_the_long_edges_at_the_peak_only():
     path = np.repeat(x0[None], len(z), 0)                       # at x = 0.08, outside the cup)
     path[:, 0] = 0.08
     path[:, 2] = z
-    dense = s._densify_at_peak(path)
+    dense = s._densify_at_peak(path, s.field.cost(path))
     # edges 1-2, 2-3, 3-4, 4-5 (within two of vertex 3) are 10-15 mm > 2 x 3 mm: four midpoints
     assert len(dense) == len(path) + 4
     np.testing.assert_allclose(dense[[0, 1, 3, 5, 7, 9, 10, 11]], path)
     np.testing.assert_allclose(dense[2, 2], (z[1] + z[2]) / 2)
     short = path.copy()
     short[:, 2] = 0.02 + 1e-3 * np.arange(len(z))              # every edge 1 mm
-    assert s._densify_at_peak(short) is None
+    assert s._densify_at_peak(short, s.field.cost(short)) is None
 
 
 def test_walks_that_spend_the_budget_leave_the_roadmap_its_whole_budget():

@@ -303,28 +303,40 @@ def sample_start(problem: EscapeProblem, rng: np.random.Generator, max_draws: in
     box = None if k < 0 else ((focus,) if isinstance(focus, Focus) else tuple(focus))[k]
     moving = bool(problem.spec.tool_space.variables)
     for _ in range(TOOL_ATTEMPTS if moving else 1):
-        drawn = 0
-        while drawn < max_draws:
-            tool = problem.sample_tool_values(1, rng, box.tool if box else None)[0]
-            problem.set_tool(tool)
-            drawn += 1
-            # a fixed tool (no variables: a hook on its wall) is where the scene has it, touching or not
-            if not moving or not problem.tool_penetrates_fixtures():
-                break
-        else:
-            raise RuntimeError(f"no tool configuration clear of the fixtures in {max_draws} draws")
-        while drawn < max_draws:
-            cand = problem.sample_object_states(64, rng, box.object if box else None)
-            drawn += len(cand)
-            free = np.flatnonzero(~problem.collides(cand))
-            if len(free):
-                out = (tool, cand[free[0]], k >= 0)
-                return (*out, k) if with_box else out
+        tool, drawn = _draw_tool(problem, rng, box, max_draws, moving)
+        state = _draw_object(problem, rng, box, max_draws - drawn)
+        if state is not None:
+            out = (tool, state, k >= 0)
+            return (*out, k) if with_box else out
         # no object fits around this tool (e.g. a blade drawn against the block, with the object's offsets
         # reaching into it): like a tool through a fixture, no configuration to learn; a moving tool is
         # drawn again, in the same box (rows whose first tool had room draw exactly as before)
     raise RuntimeError(f"no collision-free start found in {max_draws} draws around the tool at {tool}"
                        + (f" (and {TOOL_ATTEMPTS - 1} other tool configurations)" if moving else ""))
+
+
+def _draw_tool(problem: EscapeProblem, rng: np.random.Generator, box, max_draws: int, moving: bool):
+    """(tool values, draws used): set on ``problem``; a moving tool drawn again while it overlaps a fixture
+    (a fixed one, a hook on its wall, is where the scene has it, touching or not)."""
+    for drawn in range(1, max_draws + 1):
+        tool = problem.sample_tool_values(1, rng, box.tool if box else None)[0]
+        problem.set_tool(tool)
+        if not moving or not problem.tool_penetrates_fixtures():
+            return tool, drawn
+    raise RuntimeError(f"no tool configuration clear of the fixtures in {max_draws} draws")
+
+
+def _draw_object(problem: EscapeProblem, rng: np.random.Generator, box, max_draws: int):
+    """A collision-free object state around the tool set on ``problem``, in batches of 64 draws while
+    ``max_draws`` last; None when none is free."""
+    drawn = 0
+    while drawn < max_draws:
+        cand = problem.sample_object_states(64, rng, box.object if box else None)
+        drawn += len(cand)
+        free = np.flatnonzero(~problem.collides(cand))
+        if len(free):
+            return cand[free[0]]
+    return None
 
 
 def draw_start(problem: EscapeProblem, cfg: LabelConfig, rng: np.random.Generator, settler: Settler | None = None,

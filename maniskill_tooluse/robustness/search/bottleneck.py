@@ -545,22 +545,21 @@ class BottleneckSearch:
         ``depth / 2**steps``): a turned candidate resting on what supports it. A vertex on a plateau of
         the path (the object over a rim, raised by a slight tilt) is lowered by a turn only if the turn
         comes with the drop it allows; a random move rarely has both."""
-        free = np.isfinite(self.field.cost(cand))
+        free = np.flatnonzero(np.isfinite(self.field.cost(cand)))
         self.cost_evals += len(cand)
-        lo = np.zeros(len(cand))                        # free offsets (0: the candidate itself)
-        hi = np.full(len(cand), depth)                  # offsets not known to be free
+        out = cand.copy()
+        if not len(free):
+            return out
+        lo = np.zeros(len(free))                        # offsets known free (0: the candidate itself)
+        hi = np.full(len(free), depth)                  # offsets not known to be free
         for _ in range(steps):
             mid = (lo + hi) / 2
-            trial = cand.copy()
+            trial = cand[free]
             trial[:, 2] -= mid
-            ok = np.isfinite(self.field.cost(trial[free])) if free.any() else np.zeros(0, bool)
-            self.cost_evals += int(free.sum())
-            m = np.zeros(len(cand), bool)
-            m[free] = ok
-            lo = np.where(m, mid, lo)
-            hi = np.where(free & ~m, mid, hi)
-        out = cand.copy()
-        out[:, 2] -= np.where(free, lo, 0.0)
+            ok = np.isfinite(self.field.cost(trial))
+            self.cost_evals += len(free)
+            lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+        out[free, 2] -= lo
         return out
 
     def _descend(self, path: np.ndarray, budget: int) -> tuple[np.ndarray, float]:
@@ -639,19 +638,18 @@ class BottleneckSearch:
                 continue              # another sweep while each still lowers the path
             if not densify:
                 break
-            dense = self._densify_at_peak(path)
+            dense = self._densify_at_peak(path, vc)
             if dense is None:
                 break
             path, sweeps = dense, 0   # the denser path gets its sweeps again
             vc, em, ept, pts = self._profile(path)
         return path, best
 
-    def _densify_at_peak(self, path: np.ndarray, reach: int = 2):
-        """The path with a midpoint inserted in each edge within ``reach`` edges of its highest vertex that
-        is longer than twice the resolution (None when there is none): a vertex over a rim is held up
-        by its long edges, whose interpolated turns sweep the object higher than either end."""
-        vc = self.field.cost(path)
-        self.cost_evals += len(path)
+    def _densify_at_peak(self, path: np.ndarray, vc: np.ndarray, reach: int = 2):
+        """The path with a midpoint inserted in each edge within ``reach`` edges of its highest vertex
+        (``vc``: the vertices' costs) that is longer than twice the resolution (None when there is none):
+        a vertex over a rim is held up by its long edges, whose interpolated turns sweep the object
+        higher than either end."""
         i = int(np.argmax(vc))
         lo, hi = max(i - reach, 0), min(i + reach, len(path) - 1)
         d = self.space.distance(path[lo:hi], path[lo + 1:hi + 1])
